@@ -1,0 +1,193 @@
+//! Symbolic differentiation: derivative, gradient, Jacobian, Hessian.
+//!
+//! Derivatives are computed node by node in topological order with memoization, so the result
+//! shares structure with the input and its size grows linearly with the DAG (forward mode over
+//! the DAG). Rules for the non-smooth nodes: `d|x| = sign(x) dx`, `d sign(x) = 0`,
+//! `d min(a, b) = select(a <= b, da, db)`, `d max(a, b) = select(a >= b, da, db)`,
+//! `d select(c, a, b) = select(c, da, db)`, comparisons have derivative 0. Stumpff functions
+//! stay in their family: `c_n'(s) = (n c_{n+2}(s) − c_{n+1}(s)) / 2`.
+
+use crate::expr::{Context, ExprId, Fn1, Fn2, Node, SymId};
+
+impl Context {
+    /// `∂e/∂x` for each `e` in `roots`, sharing work between the roots.
+    pub fn diff_many(&mut self, roots: &[ExprId], x: SymId) -> Vec<ExprId> {
+        let order = self.reachable(roots);
+        let len = order.last().map_or(0, |l| l.index() + 1);
+        let zero = self.zero();
+        let mut d: Vec<ExprId> = vec![zero; len];
+        for id in order {
+            d[id.index()] = self.diff_node(id, x, &d, zero);
+        }
+        roots.iter().map(|r| d[r.index()]).collect()
+    }
+
+    /// `∂e/∂x`.
+    pub fn diff(&mut self, e: ExprId, x: SymId) -> ExprId {
+        self.diff_many(&[e], x)[0]
+    }
+
+    /// Gradient of `e` with respect to `vars`.
+    pub fn gradient(&mut self, e: ExprId, vars: &[SymId]) -> Vec<ExprId> {
+        vars.iter().map(|&v| self.diff(e, v)).collect()
+    }
+
+    /// Jacobian `J[i][j] = ∂f_i/∂x_j`, row-major.
+    pub fn jacobian(&mut self, fs: &[ExprId], vars: &[SymId]) -> Vec<Vec<ExprId>> {
+        let mut rows = vec![Vec::with_capacity(vars.len()); fs.len()];
+        for &v in vars {
+            let col = self.diff_many(fs, v);
+            for (row, c) in rows.iter_mut().zip(col) {
+                row.push(c);
+            }
+        }
+        rows
+    }
+
+    /// Hessian of `e`, row-major (symmetric; the upper triangle is mirrored, not recomputed).
+    pub fn hessian(&mut self, e: ExprId, vars: &[SymId]) -> Vec<Vec<ExprId>> {
+        let g = self.gradient(e, vars);
+        let n = vars.len();
+        let zero = self.zero();
+        let mut h = vec![vec![zero; n]; n];
+        for j in 0..n {
+            let col = self.diff_many(&g[j..], vars[j]);
+            for (k, c) in col.into_iter().enumerate() {
+                h[j + k][j] = c;
+                h[j][j + k] = c;
+            }
+        }
+        h
+    }
+
+    fn diff_node(&mut self, id: ExprId, x: SymId, d: &[ExprId], zero: ExprId) -> ExprId {
+        let node = self.node(id).clone();
+        let mut all_zero = true;
+        node.for_each_child(|c| all_zero &= d[c.index()] == zero);
+        match node {
+            Node::Num(_) => zero,
+            Node::Sym(s) => {
+                if s == x {
+                    self.one()
+                } else {
+                    zero
+                }
+            }
+            _ if all_zero => zero,
+            Node::Add(xs) => {
+                let ts: Vec<ExprId> = xs.iter().map(|c| d[c.index()]).collect();
+                self.add(&ts)
+            }
+            Node::Mul(xs) => {
+                let mut terms = Vec::with_capacity(xs.len());
+                for i in 0..xs.len() {
+                    let di = d[xs[i].index()];
+                    if di == zero {
+                        continue;
+                    }
+                    let mut fs: Vec<ExprId> = Vec::with_capacity(xs.len());
+                    fs.push(di);
+                    fs.extend(xs.iter().enumerate().filter(|&(j, _)| j != i).map(|(_, &f)| f));
+                    terms.push(self.mul(&fs));
+                }
+                self.add(&terms)
+            }
+            Node::Pow(b, e) => {
+                let (db, de) = (d[b.index()], d[e.index()]);
+                if de == zero {
+                    // e · b^(e−1) · b'
+                    let m1 = self.int(-1);
+                    let em1 = self.add2(e, m1);
+                    let p = self.pow(b, em1);
+                    self.mul(&[e, p, db])
+                } else {
+                    // b^e · (e' log b + e b'/b)
+                    let lb = self.log(b);
+                    let t1 = self.mul2(de, lb);
+                    let rb = self.recip(b);
+                    let t2 = self.mul(&[e, db, rb]);
+                    let s = self.add2(t1, t2);
+                    self.mul2(id, s)
+                }
+            }
+            Node::Fn1(f, a) => {
+                let da = d[a.index()];
+                let fp = match f {
+                    Fn1::Sin => self.cos(a),
+                    Fn1::Cos => {
+                        let s = self.sin(a);
+                        self.neg(s)
+                    }
+                    Fn1::Tan => {
+                        let one = self.one();
+                        let t2 = self.powi(id, 2);
+                        self.add2(one, t2)
+                    }
+                    Fn1::Exp => id,
+                    Fn1::Log => self.recip(a),
+                    Fn1::Abs => self.sign(a),
+                    Fn1::Sign => return zero,
+                };
+                self.mul2(fp, da)
+            }
+            Node::Fn2(f, a, b) => {
+                let (da, db) = (d[a.index()], d[b.index()]);
+                match f {
+                    Fn2::Atan2 => {
+                        // atan2(y, x)' = (x y' − y x') / (x² + y²)
+                        let xdy = self.mul2(b, da);
+                        let ydx = self.mul2(a, db);
+                        let num = self.sub(xdy, ydx);
+                        let a2 = self.powi(a, 2);
+                        let b2 = self.powi(b, 2);
+                        let den = self.add2(a2, b2);
+                        self.div(num, den)
+                    }
+                    Fn2::Min => {
+                        let c = self.le(a, b);
+                        self.select(c, da, db)
+                    }
+                    Fn2::Max => {
+                        let c = self.ge(a, b);
+                        self.select(c, da, db)
+                    }
+                }
+            }
+            Node::Stumpff(n, s) => {
+                let ds = d[s.index()];
+                let c1 = self.stumpff(n + 1, s);
+                let c2 = self.stumpff(n + 2, s);
+                let nn = self.int(n as i64);
+                let nc2 = self.mul2(nn, c2);
+                let diff = self.sub(nc2, c1);
+                let half = self.rational(1, 2);
+                self.mul(&[half, diff, ds])
+            }
+            Node::Cmp(..) => zero,
+            Node::Select(c, a, b) => {
+                let (da, db) = (d[a.index()], d[b.index()]);
+                self.select(c, da, db)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::Context;
+
+    #[test]
+    fn basic_rules() {
+        let mut c = Context::new();
+        let x = c.symbol("x");
+        let xs = c.as_sym(x).unwrap();
+        let x3 = c.powi(x, 3);
+        let d = c.diff(x3, xs);
+        let three = c.int(3);
+        let x2 = c.powi(x, 2);
+        assert_eq!(d, c.mul2(three, x2));
+        let s = c.sin(x);
+        let ds = c.diff(s, xs);
+        assert_eq!(ds, c.cos(x));
+    }
+}

@@ -1,0 +1,2 @@
+//! The `ocp` command-line tool.
+fn main() {}
