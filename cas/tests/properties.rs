@@ -88,7 +88,9 @@ struct R {
 }
 
 fn r(v: f64, m: f64, ok: bool) -> R {
-    R { v, m: m.abs(), ok: ok && v.is_finite() && v.abs() < 1e6 && m.is_finite() }
+    // m: magnitudes propagated from the operands, plus the rounding of this result itself.
+    let m = m.abs() + v.abs();
+    R { v, m, ok: ok && v.is_finite() && v.abs() < 1e6 && m.is_finite() }
 }
 
 /// Stumpff c_n(s) by its series summed naively in f64 (|s| is kept small by the domain rules).
@@ -112,36 +114,36 @@ fn reference(e: &E, x: &[f64]) -> R {
     use E::*;
     const KINK: f64 = 1e-3;
     match e {
-        Var(i) => r(x[*i], x[*i], true),
+        Var(i) => r(x[*i], 0.0, true),
         Int(n) => r(*n as f64, 0.0, true),
-        Rat(p, q) => r(*p as f64 / *q as f64, *p as f64 / *q as f64, true),
+        Rat(p, q) => r(*p as f64 / *q as f64, 0.0, true),
         Float(v) => r(*v, 0.0, true),
         Add(a, b) | Sub(a, b) => {
             let (a, b) = (reference(a, x), reference(b, x));
             let v = if matches!(e, Add(..)) { a.v + b.v } else { a.v - b.v };
-            r(v, a.m + b.m + v, a.ok && b.ok)
+            r(v, a.m + b.m, a.ok && b.ok)
         }
         Mul(a, b) => {
             let (a, b) = (reference(a, x), reference(b, x));
-            r(a.v * b.v, a.m * b.v.abs() + a.v.abs() * b.m + a.v * b.v, a.ok && b.ok)
+            r(a.v * b.v, a.m * b.v.abs() + a.v.abs() * b.m, a.ok && b.ok)
         }
         Div(a, b) => {
             let (a, b) = (reference(a, x), reference(b, x));
             let v = a.v / b.v;
-            r(v, (a.m + v.abs() * b.m) / b.v.abs() + v, a.ok && b.ok && b.v.abs() > 0.1)
+            r(v, (a.m + v.abs() * b.m) / b.v.abs(), a.ok && b.ok && b.v.abs() > 0.1)
         }
         PowI(a, n) => {
             let a = reference(a, x);
             let v = a.v.powi(*n);
             let d = *n as f64 * a.v.powi(*n - 1);
-            r(v, d.abs() * a.m + v, a.ok && (*n >= 0 || a.v.abs() > 0.1))
+            r(v, d.abs() * a.m, a.ok && (*n >= 0 || a.v.abs() > 0.1))
         }
         PowR(a, p, q) => {
             let a = reference(a, x);
             let ex = *p as f64 / *q as f64;
             let v = a.v.powf(ex);
             let d = ex * a.v.powf(ex - 1.0);
-            r(v, d.abs() * a.m + v, a.ok && a.v > 0.05)
+            r(v, d.abs() * a.m, a.ok && a.v > 0.05)
         }
         Neg(a) => {
             let a = reference(a, x);
@@ -154,20 +156,20 @@ fn reference(e: &E, x: &[f64]) -> R {
                 Cos(_) => (a.v.cos(), a.v.sin()),
                 _ => (a.v.exp(), a.v.exp()),
             };
-            r(v, d.abs() * a.m + v, a.ok && a.v.abs() < 50.0)
+            r(v, d.abs() * a.m, a.ok && a.v.abs() < 50.0)
         }
         Tan(a) => {
             let a = reference(a, x);
             let c = a.v.cos();
-            r(a.v.tan(), a.m / (c * c) + a.v.tan(), a.ok && c.abs() > 0.1)
+            r(a.v.tan(), a.m / (c * c), a.ok && c.abs() > 0.1)
         }
         Log(a) => {
             let a = reference(a, x);
-            r(a.v.ln(), a.m / a.v.abs() + a.v.ln(), a.ok && a.v > 0.1)
+            r(a.v.ln(), a.m / a.v.abs(), a.ok && a.v > 0.1)
         }
         Sqrt(a) => {
             let a = reference(a, x);
-            r(a.v.sqrt(), a.m / (2.0 * a.v.sqrt()) + a.v.sqrt(), a.ok && a.v > 0.05)
+            r(a.v.sqrt(), a.m / (2.0 * a.v.sqrt()), a.ok && a.v > 0.05)
         }
         Abs(a) => {
             let a = reference(a, x);
@@ -179,7 +181,7 @@ fn reference(e: &E, x: &[f64]) -> R {
             let v = a.v.atan2(b.v);
             // Away from the origin and from the branch cut (negative x axis).
             let cut = b.v < 0.0 && a.v.abs() < 0.05;
-            r(v, (b.v.abs() * a.m + a.v.abs() * b.m) / n2 + v, a.ok && b.ok && n2 > 0.01 && !cut)
+            r(v, (b.v.abs() * a.m + a.v.abs() * b.m) / n2, a.ok && b.ok && n2 > 0.01 && !cut)
         }
         Min(a, b) | Max(a, b) => {
             let (a, b) = (reference(a, x), reference(b, x));
@@ -190,7 +192,7 @@ fn reference(e: &E, x: &[f64]) -> R {
             let a = reference(a, x);
             let v = stumpff_ref(*n, a.v);
             let d = (*n as f64 * stumpff_ref(n + 2, a.v) - stumpff_ref(n + 1, a.v)) / 2.0;
-            r(v, d.abs() * a.m + v, a.ok && a.v.abs() < 30.0)
+            r(v, d.abs() * a.m, a.ok && a.v.abs() < 30.0)
         }
         Select(op, p, q, a, b) => {
             let (p, q) = (reference(p, x), reference(q, x));
