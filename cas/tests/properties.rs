@@ -52,30 +52,40 @@ fn cmp_op() -> impl Strategy<Value = CmpOp> {
 }
 
 fn expr() -> impl Strategy<Value = E> {
-    leaf().prop_recursive(6, 40, 3, |inner| {
-        let b = || inner.clone().prop_map(Box::new);
-        prop_oneof![
-            3 => (b(), b()).prop_map(|(a, c)| E::Add(a, c)),
-            2 => (b(), b()).prop_map(|(a, c)| E::Sub(a, c)),
-            3 => (b(), b()).prop_map(|(a, c)| E::Mul(a, c)),
-            1 => (b(), b()).prop_map(|(a, c)| E::Div(a, c)),
-            1 => (b(), -3i32..=4).prop_map(|(a, n)| E::PowI(a, n)),
-            1 => (b(), -3i32..=5, 2i32..=3).prop_map(|(a, p, q)| E::PowR(a, p, q)),
-            1 => b().prop_map(E::Neg),
-            1 => b().prop_map(E::Sin),
-            1 => b().prop_map(E::Cos),
-            1 => b().prop_map(E::Tan),
-            1 => b().prop_map(E::Exp),
-            1 => b().prop_map(E::Log),
-            1 => b().prop_map(E::Sqrt),
-            1 => b().prop_map(E::Abs),
-            1 => (b(), b()).prop_map(|(a, c)| E::Atan2(a, c)),
-            1 => (b(), b()).prop_map(|(a, c)| E::Min(a, c)),
-            1 => (b(), b()).prop_map(|(a, c)| E::Max(a, c)),
-            1 => (0u32..6, b()).prop_map(|(n, a)| E::Stumpff(n, a)),
-            1 => (cmp_op(), b(), b(), b(), b()).prop_map(|(o, p, q, a, c)| E::Select(o, p, q, a, c)),
-        ]
-    })
+    expr_of_depth(6)
+}
+
+/// Random trees of depth ≤ `depth` that branch with high probability at each level (proptest's
+/// `prop_recursive` favours tiny trees; these average a few dozen nodes).
+fn expr_of_depth(depth: u32) -> BoxedStrategy<E> {
+    if depth == 0 {
+        return leaf().boxed();
+    }
+    let inner = expr_of_depth(depth - 1);
+    let b = || inner.clone().prop_map(Box::new);
+    prop_oneof![
+        3 => leaf(),
+        3 => (b(), b()).prop_map(|(a, c)| E::Add(a, c)),
+        2 => (b(), b()).prop_map(|(a, c)| E::Sub(a, c)),
+        3 => (b(), b()).prop_map(|(a, c)| E::Mul(a, c)),
+        1 => (b(), b()).prop_map(|(a, c)| E::Div(a, c)),
+        1 => (b(), -3i32..=4).prop_map(|(a, n)| E::PowI(a, n)),
+        1 => (b(), -3i32..=5, 2i32..=3).prop_map(|(a, p, q)| E::PowR(a, p, q)),
+        1 => b().prop_map(E::Neg),
+        1 => b().prop_map(E::Sin),
+        1 => b().prop_map(E::Cos),
+        1 => b().prop_map(E::Tan),
+        1 => b().prop_map(E::Exp),
+        1 => b().prop_map(E::Log),
+        1 => b().prop_map(E::Sqrt),
+        1 => b().prop_map(E::Abs),
+        1 => (b(), b()).prop_map(|(a, c)| E::Atan2(a, c)),
+        1 => (b(), b()).prop_map(|(a, c)| E::Min(a, c)),
+        1 => (b(), b()).prop_map(|(a, c)| E::Max(a, c)),
+        1 => (0u32..6, b()).prop_map(|(n, a)| E::Stumpff(n, a)),
+        1 => (cmp_op(), b(), b(), b(), b()).prop_map(|(o, p, q, a, c)| E::Select(o, p, q, a, c)),
+    ]
+    .boxed()
 }
 
 /// Reference value, error-magnitude bound, and whether the point is safely inside the smooth,
@@ -391,4 +401,78 @@ fn deep_expressions_do_not_overflow_the_stack() {
     let v = tape.eval_vec(&[0.1]).unwrap();
     assert!(v.iter().all(|v| v.is_finite()));
     assert!((c.eval(e, &[0.1]) - v[0]).abs() < 1e-12);
+}
+
+proptest! {
+    #![proptest_config(cases(600))]
+
+    /// The Taylor polynomial of order 8 about 0 in x0 matches the reference value at x0 = t
+    /// (t = 0.01, so the remainder is far below the tolerance for the generated expressions,
+    /// whose singularities lie at distance ≳ 1/6).
+    #[test]
+    fn taylor_polynomial_matches_function_near_zero(e in expr(), y in point()) {
+        let t = 0.01;
+        let mut at0 = y.clone();
+        at0[0] = 0.0;
+        let mut at_t = y.clone();
+        at_t[0] = t;
+        let (r0, rt) = (reference(&e, &at0), reference(&e, &at_t));
+        prop_assume!(r0.ok && rt.ok);
+        let (mut c, syms, f) = setup(&e);
+        let Ok(poly) = c.taylor(f, syms[0], 8) else { return Err(TestCaseError::reject("not analytic")) };
+        let v = c.eval(poly, &at_t);
+        prop_assert!((v - rt.v).abs() <= 1e-8 * (1.0 + rt.m), "taylor {} vs f(t) {}", v, rt.v);
+    }
+}
+
+#[test]
+fn known_taylor_coefficients() {
+    use ocp_cas::Rational;
+    let mut c = Context::new();
+    let x = c.symbol("x");
+    let xs = c.as_sym(x).unwrap();
+    let rat = |c: &Context, e: ExprId| c.as_num(e).and_then(|n| n.as_rational());
+    let q = |p: i128, d: i128| Rational::new(p, d);
+    let check = |c: &mut Context, e: ExprId, want: &[Option<Rational>]| {
+        let cs = c.taylor_coeffs(e, xs, want.len() - 1).unwrap();
+        let got: Vec<Option<Rational>> = cs.iter().map(|&k| rat(c, k)).collect();
+        assert_eq!(got, want);
+    };
+    // tan x = x + x³/3 + 2x⁵/15 + 17x⁷/315
+    let e = c.tan(x);
+    check(&mut c, e, &[q(0, 1), q(1, 1), q(0, 1), q(1, 3), q(0, 1), q(2, 15), q(0, 1), q(17, 315)]);
+    // log(1 + x) = x − x²/2 + x³/3 − x⁴/4
+    let one = c.one();
+    let opx = c.add2(one, x);
+    let e = c.log(opx);
+    check(&mut c, e, &[q(0, 1), q(1, 1), q(-1, 2), q(1, 3), q(-1, 4)]);
+    // √(1 + x) = 1 + x/2 − x²/8 + x³/16 − 5x⁴/128
+    let e = c.sqrt(opx);
+    check(&mut c, e, &[q(1, 1), q(1, 2), q(-1, 8), q(1, 16), q(-5, 128)]);
+    // (1 − cos x)/x² = c₂(x²) = 1/2 − x²/24 + x⁴/720
+    let cx = c.cos(x);
+    let n = c.sub(one, cx);
+    let x2 = c.powi(x, 2);
+    let e = c.div(n, x2);
+    let want = [q(1, 2), q(0, 1), q(-1, 24), q(0, 1), q(1, 720)];
+    check(&mut c, e, &want);
+    let e = c.arc_versine(x2);
+    check(&mut c, e, &want);
+    // c₃(x²)·x³ = x − sin x
+    let e = c.arc_sine_remainder(x2);
+    let x3 = c.powi(x, 3);
+    let e = c.mul2(e, x3);
+    check(&mut c, e, &[q(0, 1), q(0, 1), q(0, 1), q(1, 6), q(0, 1), q(-1, 120)]);
+    // exp(sin x) = 1 + x + x²/2 − x⁴/8
+    let s = c.sin(x);
+    let e = c.exp(s);
+    check(&mut c, e, &[q(1, 1), q(1, 1), q(1, 2), q(0, 1), q(-1, 8)]);
+    // Symbolic coefficients: exp(a x) = Σ aᵏ xᵏ / k!
+    let a = c.symbol("a");
+    let ax = c.mul2(a, x);
+    let e = c.exp(ax);
+    let cs = c.taylor_coeffs(e, xs, 3).unwrap();
+    let a3 = c.powi(a, 3);
+    let sixth = c.rational(1, 6);
+    assert_eq!(cs[3], c.mul2(sixth, a3));
 }
