@@ -340,7 +340,7 @@ impl Context {
     }
 
     fn ser_normalize(&mut self, c: ExprId) -> ExprId {
-        c
+        self.expand(c)
     }
 
     /// The Taylor coefficients `c_0 … c_order` of `e` in `x` about 0, each expanded.

@@ -406,18 +406,22 @@ fn deep_expressions_do_not_overflow_the_stack() {
 proptest! {
     #![proptest_config(cases(600))]
 
-    /// The Taylor polynomial of order 8 about 0 in x0 matches the reference value at x0 = t
-    /// (t = 0.01, so the remainder is far below the tolerance for the generated expressions,
-    /// whose singularities lie at distance ≳ 1/6).
+    /// The Taylor polynomial of order 8 about 0 in x0 matches the reference value at x0 = t.
+    /// t = 1e-3 keeps the remainder below the tolerance even for generated expressions whose
+    /// complex singularities are as close as 0.02 (products of frequencies like tan(cos(23 x))
+    /// bring them that close); the exact higher coefficients are checked in
+    /// `known_taylor_coefficients`.
     #[test]
     fn taylor_polynomial_matches_function_near_zero(e in expr(), y in point()) {
-        let t = 0.01;
+        let t = 1e-3;
         let mut at0 = y.clone();
         at0[0] = 0.0;
         let mut at_t = y.clone();
         at_t[0] = t;
         let (r0, rt) = (reference(&e, &at0), reference(&e, &at_t));
-        prop_assume!(r0.ok && rt.ok);
+        // Large magnitudes (e.g. tan(exp(5 + …))) signal a radius of convergence comparable to
+        // t, where a degree-8 polynomial is not expected to match.
+        prop_assume!(r0.ok && rt.ok && r0.m < 100.0 && rt.m < 100.0);
         let (mut c, syms, f) = setup(&e);
         let Ok(poly) = c.taylor(f, syms[0], 8) else { return Err(TestCaseError::reject("not analytic")) };
         let v = c.eval(poly, &at_t);
