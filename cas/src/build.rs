@@ -7,6 +7,7 @@
 
 use crate::expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node};
 use crate::num::{Num, Rational};
+use std::ops::{Add as _, Mul as _, Neg as _};
 
 impl Context {
     /// A numeric constant.
@@ -512,6 +513,13 @@ impl Context {
         }
         if let Some(c) = self.as_num(cond) {
             return if c.to_f64() != 0.0 { a } else { b };
+        }
+        match self.node(cond).clone() {
+            // select(c ≠ 0, a, b) = select(c, a, b), NaN included (NaN ≠ 0 holds).
+            Node::Cmp(CmpOp::Ne, c, z) if self.is_zero(z) => return self.select(c, a, b),
+            // A comparison is already 1 or 0.
+            Node::Cmp(..) if self.is_one(a) && self.is_zero(b) => return cond,
+            _ => {}
         }
         self.intern(Node::Select(cond, a, b))
     }

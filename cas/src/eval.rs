@@ -28,9 +28,7 @@ impl Context {
 
     /// Evaluates one expression with `(symbol, value)` pairs; missing symbols give NaN.
     pub fn eval_pairs(&self, root: ExprId, pairs: &[(SymId, f64)]) -> f64 {
-        self.eval_with(&[root], |s| {
-            pairs.iter().find(|p| p.0 == s).map_or(f64::NAN, |p| p.1)
-        })[0]
+        self.eval_with(&[root], |s| pairs.iter().find(|p| p.0 == s).map_or(f64::NAN, |p| p.1))[0]
     }
 
     fn eval_node(&self, id: ExprId, v: &[f64], value_of: &mut impl FnMut(SymId) -> f64) -> f64 {

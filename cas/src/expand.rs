@@ -38,6 +38,7 @@ use crate::num::{Num, Rational};
 use rustc_hash::FxHashMap;
 use std::collections::BTreeMap;
 use std::fmt;
+use std::ops::{Add as _, Mul as _};
 
 /// How deep a freshly built product that is not yet expanded (for example `√s · √s → s` for a
 /// sum `s`) may be re-expanded before it is kept as it is.

@@ -315,8 +315,7 @@ impl Context {
 
     /// Symbols that occur in `roots`, sorted by id.
     pub fn free_symbols(&self, roots: &[ExprId]) -> Vec<SymId> {
-        let mut out: Vec<SymId> =
-            self.reachable(roots).into_iter().filter_map(|id| self.as_sym(id)).collect();
+        let mut out: Vec<SymId> = self.reachable(roots).into_iter().filter_map(|id| self.as_sym(id)).collect();
         out.sort_unstable();
         out
     }

@@ -43,6 +43,7 @@ use crate::expand::{ExpandError, ExpandOptions};
 use crate::expr::{Context, ExprId, Fn1, Node, SymId};
 use crate::num::{Num, Rational};
 use std::fmt;
+use std::ops::Mul as _;
 
 /// Why [`Context::integrate_definite`] or [`Context::antiderivative`] failed.
 #[derive(Clone, Debug, PartialEq, Eq)]

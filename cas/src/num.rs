@@ -15,15 +15,30 @@ pub struct Rational {
     den: i128,
 }
 
-fn gcd(mut a: i128, mut b: i128) -> i128 {
-    a = a.abs();
-    b = b.abs();
+/// Greatest common divisor of the magnitudes (works for `i128::MIN`, whose magnitude is 2^127).
+fn gcd(a: i128, b: i128) -> u128 {
+    let (mut a, mut b) = (a.unsigned_abs(), b.unsigned_abs());
     while b != 0 {
         let t = a % b;
         a = b;
         b = t;
     }
     a
+}
+
+/// `x / g` for a divisor `g` of `|x|`, `None` when the quotient does not fit.
+fn div_exact(x: i128, g: u128) -> Option<i128> {
+    match i128::try_from(g) {
+        Ok(g) => x.checked_div(g),
+        // g = 2^127 divides x only for x = 0 or x = i128::MIN.
+        Err(_) => Some(if x == 0 {
+            0
+        } else if x < 0 {
+            -1
+        } else {
+            1
+        }),
+    }
 }
 
 impl Rational {
@@ -40,7 +55,7 @@ impl Rational {
             return None;
         }
         let g = gcd(num, den);
-        let (mut n, mut d) = (num / g, den / g);
+        let (mut n, mut d) = (div_exact(num, g)?, div_exact(den, g)?);
         if d < 0 {
             n = n.checked_neg()?;
             d = d.checked_neg()?;
@@ -90,11 +105,9 @@ impl Rational {
     /// Exact sum, `None` on overflow.
     pub fn checked_add(self, o: Rational) -> Option<Rational> {
         let g = gcd(self.den, o.den);
-        let d = (self.den / g).checked_mul(o.den)?;
-        let n = self
-            .num
-            .checked_mul(o.den / g)?
-            .checked_add(o.num.checked_mul(self.den / g)?)?;
+        let (sd, od) = (div_exact(self.den, g)?, div_exact(o.den, g)?);
+        let d = sd.checked_mul(o.den)?;
+        let n = self.num.checked_mul(od)?.checked_add(o.num.checked_mul(sd)?)?;
         Rational::new(n, d)
     }
 
@@ -102,8 +115,8 @@ impl Rational {
     pub fn checked_mul(self, o: Rational) -> Option<Rational> {
         let g1 = gcd(self.num, o.den).max(1);
         let g2 = gcd(o.num, self.den).max(1);
-        let n = (self.num / g1).checked_mul(o.num / g2)?;
-        let d = (self.den / g2).checked_mul(o.den / g1)?;
+        let n = div_exact(self.num, g1)?.checked_mul(div_exact(o.num, g2)?)?;
+        let d = div_exact(self.den, g2)?.checked_mul(div_exact(o.den, g1)?)?;
         Rational::new(n, d)
     }
 
@@ -140,7 +153,7 @@ impl Rational {
         if self.num < 0 && q % 2 == 0 {
             return None;
         }
-        let rn = int_root(self.num.abs(), q)?;
+        let rn = int_root(self.num.checked_abs()?, q)?;
         let rd = int_root(self.den, q)?;
         let rn = if self.num < 0 { -rn } else { rn };
         Rational::new(rn, rd)
@@ -230,9 +243,15 @@ impl Num {
     /// Exact minus one.
     pub const MINUS_ONE: Num = Num::Rat(Rational::MINUS_ONE);
 
-    /// A float constant, normalizing `-0.0` to `0.0`.
+    /// A float constant, normalizing `-0.0` to `0.0` and every NaN to one bit pattern.
     pub fn float(x: f64) -> Num {
-        Num::Float(if x == 0.0 { 0.0 } else { x })
+        Num::Float(if x == 0.0 {
+            0.0
+        } else if x.is_nan() {
+            f64::NAN
+        } else {
+            x
+        })
     }
 
     /// Value as `f64`.
@@ -275,29 +294,27 @@ impl Num {
     }
 
     /// Sum (exact when both are rational and no overflow occurs).
-    pub fn add(self, o: Num) -> Num {
+    fn sum(self, o: Num) -> Num {
         match (self, o) {
-            (Num::Rat(a), Num::Rat(b)) => a
-                .checked_add(b)
-                .map(Num::Rat)
-                .unwrap_or_else(|| Num::float(a.to_f64() + b.to_f64())),
+            (Num::Rat(a), Num::Rat(b)) => {
+                a.checked_add(b).map(Num::Rat).unwrap_or_else(|| Num::float(a.to_f64() + b.to_f64()))
+            }
             _ => Num::float(self.to_f64() + o.to_f64()),
         }
     }
 
     /// Product.
-    pub fn mul(self, o: Num) -> Num {
+    fn product(self, o: Num) -> Num {
         match (self, o) {
-            (Num::Rat(a), Num::Rat(b)) => a
-                .checked_mul(b)
-                .map(Num::Rat)
-                .unwrap_or_else(|| Num::float(a.to_f64() * b.to_f64())),
+            (Num::Rat(a), Num::Rat(b)) => {
+                a.checked_mul(b).map(Num::Rat).unwrap_or_else(|| Num::float(a.to_f64() * b.to_f64()))
+            }
             _ => Num::float(self.to_f64() * o.to_f64()),
         }
     }
 
     /// Negation.
-    pub fn neg(self) -> Num {
+    fn negated(self) -> Num {
         match self {
             Num::Rat(a) => a.checked_neg().map(Num::Rat).unwrap_or_else(|| Num::float(-a.to_f64())),
             Num::Float(x) => Num::float(-x),
@@ -316,7 +333,7 @@ impl Num {
                     return Some(
                         b.checked_powi(n)
                             .map(Num::Rat)
-                            .unwrap_or_else(|| Num::float(b.to_f64().powi(n as i32))),
+                            .unwrap_or_else(|| Num::float(crate::numeric::pow(b.to_f64(), n as f64))),
                     );
                 }
                 let q = u32::try_from(er.denom()).ok()?;
@@ -332,6 +349,29 @@ impl Num {
     }
 }
 
+impl std::ops::Add for Num {
+    type Output = Num;
+    /// Exact when both are rational and the result fits; a float otherwise.
+    fn add(self, o: Num) -> Num {
+        self.sum(o)
+    }
+}
+
+impl std::ops::Mul for Num {
+    type Output = Num;
+    /// Exact when both are rational and the result fits; a float otherwise.
+    fn mul(self, o: Num) -> Num {
+        self.product(o)
+    }
+}
+
+impl std::ops::Neg for Num {
+    type Output = Num;
+    fn neg(self) -> Num {
+        self.negated()
+    }
+}
+
 impl fmt::Display for Num {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -344,6 +384,7 @@ impl fmt::Display for Num {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::ops::{Add as _, Mul as _};
 
     #[test]
     fn rational_arithmetic_is_exact_and_reduced() {
@@ -363,6 +404,19 @@ mod tests {
         let r = big.mul(Num::Rat(Rational::int(4)));
         assert!(matches!(r, Num::Float(_)));
         assert!((r.to_f64() / (2.0 * i128::MAX as f64) - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn extreme_integers_do_not_panic() {
+        let min = Rational::int(i128::MIN);
+        assert_eq!(Rational::new(i128::MIN, i128::MIN), Some(Rational::ONE));
+        assert_eq!(min.checked_neg(), None);
+        let r = Num::Rat(min).add(Num::MINUS_ONE);
+        assert!(matches!(r, Num::Float(_)));
+        assert_eq!(Num::Rat(min).mul(Num::Rat(Rational::int(2))).to_f64(), -(2f64.powi(128)));
+        assert_eq!(min.exact_root(3), None);
+        let big = Num::Rat(Rational::int(2)).pow(Num::Rat(Rational::int((1i128 << 32) + 1)));
+        assert_eq!(big.map(|n| n.to_f64()), Some(f64::INFINITY));
     }
 
     #[test]

@@ -234,7 +234,7 @@ impl Context {
                             Node::Pow(b, p) => self
                                 .as_num(*p)
                                 .and_then(|q| q.as_i64())
-                                .filter(|&k| k < 0 && k >= -64)
+                                .filter(|k| (-64..0).contains(k))
                                 .map(|k| (*b, -k)),
                             _ => None,
                         };

@@ -267,7 +267,7 @@ impl Lowering<'_> {
                 let rb = self.reg(*b);
                 match ctx.as_num(*e).map(|n| (n, n.as_i64())) {
                     Some((_, Some(k))) if k > 0 && k <= 64 => self.pos_power(rb, k),
-                    Some((_, Some(k))) if k < 0 && k >= -64 => {
+                    Some((_, Some(k))) if (-64..0).contains(&k) => {
                         let p = self.pos_power(rb, -k);
                         self.emit(Op::Recip(p))
                     }
@@ -330,7 +330,7 @@ impl Lowering<'_> {
             (Some(n), None) => n,
             (None, Some(d)) => {
                 return match coeff {
-                    Some(c) if c == -1.0 => {
+                    Some(-1.0) => {
                         let r = self.emit(Op::Recip(d));
                         self.emit(Op::Neg(r))
                     }
@@ -345,7 +345,7 @@ impl Lowering<'_> {
         };
         match coeff {
             None => value,
-            Some(c) if c == -1.0 => self.emit(Op::Neg(value)),
+            Some(-1.0) => self.emit(Op::Neg(value)),
             Some(c) => {
                 let rc = self.constant(c);
                 self.emit(Op::Mul(rc, value))
@@ -370,13 +370,12 @@ impl Tape {
             numbering: FxHashMap::default(),
             reg_of: FxHashMap::default(),
         };
-        let input_pos: FxHashMap<SymId, Reg> =
-            inputs.iter().enumerate().map(|(i, &s)| (s, i as Reg)).collect();
+        let input_pos: FxHashMap<SymId, Reg> = inputs.iter().enumerate().map(|(i, &s)| (s, i as Reg)).collect();
         for &id in &order {
             let r = match ctx.node(id) {
-                Node::Sym(s) => *input_pos
-                    .get(s)
-                    .ok_or_else(|| TapeError::UnboundSymbol(ctx.symbol_name(*s).to_string()))?,
+                Node::Sym(s) => {
+                    *input_pos.get(s).ok_or_else(|| TapeError::UnboundSymbol(ctx.symbol_name(*s).to_string()))?
+                }
                 _ => low.lower(id)?,
             };
             low.reg_of.insert(id, r);
