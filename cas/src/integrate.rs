@@ -160,7 +160,11 @@ impl Context {
     }
 
     fn unsupported(&self, t: ExprId) -> IntegrateError {
-        IntegrateError::Unsupported { term: self.describe(t) }
+        const CAP: usize = 200;
+        let text = crate::print::sympy(self, t);
+        let term =
+            if text.chars().count() > CAP { text.chars().take(CAP).chain("…".chars()).collect() } else { text };
+        IntegrateError::Unsupported { term }
     }
 
     /// Closed-form antiderivative of one term of an expanded integrand; `dep` is the dependency
@@ -247,44 +251,6 @@ impl Context {
         }
         Ok(self.add(&out))
     }
-
-    /// A short infix rendering of `root` for error messages: iterative (no recursion on depth),
-    /// each sub-expression truncated to a bounded length.
-    fn describe(&self, root: ExprId) -> String {
-        const CAP: usize = 200;
-        let order = self.reachable(&[root]);
-        let mut text: rustc_hash::FxHashMap<ExprId, String> = rustc_hash::FxHashMap::default();
-        let atomic = |c: &Context, e: ExprId| match c.node(e) {
-            Node::Sym(_) | Node::Fn1(..) | Node::Fn2(..) | Node::Stumpff(..) | Node::Select(..) => true,
-            Node::Num(n) => !n.is_negative() && n.as_rational().is_none_or(|r| r.is_integer()),
-            _ => false,
-        };
-        for id in order {
-            let get = |e: &ExprId| -> String {
-                let s = &text[e];
-                if atomic(self, *e) {
-                    s.clone()
-                } else {
-                    format!("({s})")
-                }
-            };
-            let s = match self.node(id) {
-                Node::Num(n) => n.to_string(),
-                Node::Sym(s) => self.symbol_name(*s).to_string(),
-                Node::Add(xs) => xs.iter().map(|e| text[e].clone()).collect::<Vec<_>>().join(" + "),
-                Node::Mul(xs) => xs.iter().map(get).collect::<Vec<_>>().join("*"),
-                Node::Pow(b, e) => format!("{}^{}", get(b), get(e)),
-                Node::Fn1(f, a) => format!("{}({})", f.name(), text[a]),
-                Node::Fn2(f, a, b) => format!("{}({}, {})", f.name(), text[a], text[b]),
-                Node::Stumpff(n, a) => format!("stumpff{}({})", n, text[a]),
-                Node::Cmp(op, a, b) => format!("{} {} {}", get(a), op.symbol(), get(b)),
-                Node::Select(c, a, b) => format!("select({}, {}, {})", text[c], text[a], text[b]),
-            };
-            let s = if s.chars().count() > CAP { s.chars().take(CAP).chain("…".chars()).collect() } else { s };
-            text.insert(id, s);
-        }
-        text.remove(&root).unwrap_or_default()
-    }
 }
 
 #[cfg(test)]
@@ -334,7 +300,7 @@ mod tests {
         let dg = c.diff(big_g, xs);
         let back = c.sub(dg, g);
         let back = c.expand(back);
-        assert!(c.is_zero(back), "{}", c.describe(back));
+        assert!(c.is_zero(back), "{}", crate::print::sympy(&c, back));
     }
 
     #[test]
@@ -347,7 +313,7 @@ mod tests {
         let x2 = c.powi(x, 2);
         let e = c.exp(x2);
         let err = c.integrate_definite(e, xs, zero, one).unwrap_err();
-        assert_eq!(err, IntegrateError::Unsupported { term: "exp(x^2)".into() });
+        assert_eq!(err, IntegrateError::Unsupported { term: "exp(x**2)".into() });
         let r = c.recip(x);
         assert!(matches!(c.antiderivative(r, xs), Err(IntegrateError::Unsupported { .. })));
         let sg = c.sign(x);
@@ -355,6 +321,6 @@ mod tests {
         assert!(matches!(c.antiderivative(s, xs), Err(IntegrateError::Unsupported { .. })));
         let s = c.sin(x2);
         let err = c.antiderivative(s, xs).unwrap_err();
-        assert!(err.to_string().contains("sin(x^2)"));
+        assert!(err.to_string().contains("sin(x**2)"));
     }
 }
