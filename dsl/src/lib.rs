@@ -1,8 +1,15 @@
 //! The `.ocp` language: grammar (pest), AST with spans, diagnostics, and elaboration into an IR of
-//! CAS expressions; the `mechanics` module derives equations of motion (DH chains, continuum
-//! joints, actuators).
+//! CAS expressions; the `mechanics` module (issue #4) will derive equations of motion.
 //!
 //! Owns: everything between `.ocp` text and CAS expressions. Must not: generate code, solve
 //! anything numerically at run time, or depend on `ocp-codegen`/`ocp-backends`.
 //!
-//! Status: empty; the language arrives with issue #3, mechanics with #4.
+//! Pipeline: [`parse::parse_file`] → [`ast::File`] (+ syntax diagnostics) →
+//! [`elaborate::elaborate`] → [`ir::Program`] (+ semantic diagnostics). [`check_source`] runs
+//! both and never panics on any input.
+
+pub mod ast;
+pub mod diag;
+pub mod parse;
+
+pub use diag::{Diagnostic, Severity};
