@@ -13,3 +13,23 @@ pub mod diag;
 pub mod parse;
 
 pub use diag::{Diagnostic, Severity};
+pub mod elaborate;
+pub mod ir;
+
+/// The result of checking one source text.
+#[derive(Debug)]
+pub struct Checked {
+    /// The elaborated program, when there was no error (warnings allowed).
+    pub program: Option<ir::Program>,
+    /// Every diagnostic, syntax errors first, in source order within each phase.
+    pub diagnostics: Vec<Diagnostic>,
+}
+
+/// Parses and elaborates `source`. Never panics; every problem is a diagnostic.
+pub fn check_source(source: &str) -> Checked {
+    let (file, mut diagnostics) = parse::parse_file(source);
+    let (program, semantic) = elaborate::elaborate(&file);
+    diagnostics.extend(semantic);
+    let failed = diagnostics.iter().any(Diagnostic::is_error);
+    Checked { program: if failed { None } else { Some(program) }, diagnostics }
+}
