@@ -177,7 +177,7 @@ pub enum Dynamics {
         rhs: Vec<ExprId>,
     },
     /// A mechanical chain; the equations of motion are derived by the mechanics module (#4).
-    Mechanical(Mechanism),
+    Mechanical(Box<Mechanism>),
 }
 
 /// DH convention of a chain.

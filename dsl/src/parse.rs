@@ -67,8 +67,7 @@ fn is_item_start(source: &str, i: usize) -> bool {
     let at_line_start = i == 0 || source[..i].ends_with('\n');
     at_line_start
         && ITEM_KEYWORDS.iter().any(|k| {
-            source[i..].starts_with(k)
-                && source[i + k.len()..].chars().next().is_some_and(|c| c.is_whitespace())
+            source[i..].starts_with(k) && source[i + k.len()..].chars().next().is_some_and(|c| c.is_whitespace())
         })
 }
 
@@ -173,11 +172,8 @@ fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: &str) -> (u
     expected.sort_unstable();
     expected.dedup();
     let msg = format!("unexpected {found_text}");
-    let label = if expected.is_empty() {
-        "not expected here".to_string()
-    } else {
-        format!("expected {}", join_or(&expected))
-    };
+    let label =
+        if expected.is_empty() { "not expected here".to_string() } else { format!("expected {}", join_or(&expected)) };
     let mut d = Diagnostic::error(msg, Span::new(pos, end.max(pos)), label);
     if let Some(h) = syntax_help(source, pos) {
         d = d.with_help(h);
@@ -301,9 +297,9 @@ impl B {
                 let name = self.ident(it.next().expect("call name"));
                 ExprKind::Call(name, it.map(|e| self.expr(e)).collect())
             }
-            Rule::matrix => ExprKind::Matrix(
-                p.into_inner().map(|row| row.into_inner().map(|e| self.expr(e)).collect()).collect(),
-            ),
+            Rule::matrix => {
+                ExprKind::Matrix(p.into_inner().map(|row| row.into_inner().map(|e| self.expr(e)).collect()).collect())
+            }
             Rule::norm => ExprKind::Norm(Box::new(self.expr(p.into_inner().next().expect("norm body")))),
             Rule::if_expr => {
                 let mut it = p.into_inner().map(|e| self.expr(e));

@@ -194,8 +194,12 @@ impl<'a> Elab<'a> {
                 }
             }
             self.error(
-                Diagnostic::error("elements of a vector must all be scalars, or all vectors of one length", span, "mixed shapes")
-                    .with_help("write a matrix as [a, b; c, d] or [[a, b], [c, d]]"),
+                Diagnostic::error(
+                    "elements of a vector must all be scalars, or all vectors of one length",
+                    span,
+                    "mixed shapes",
+                )
+                .with_help("write a matrix as [a, b; c, d] or [[a, b], [c, d]]"),
             );
             return None;
         }
@@ -368,7 +372,11 @@ impl<'a> Elab<'a> {
                 format!("{lo} to {hi}")
             };
             self.error(Diagnostic::error(
-                format!("`{name}` takes {want} argument{}, found {}", if lo == 1 && hi == 1 { "" } else { "s" }, args.len()),
+                format!(
+                    "`{name}` takes {want} argument{}, found {}",
+                    if lo == 1 && hi == 1 { "" } else { "s" },
+                    args.len()
+                ),
                 span,
                 "wrong number of arguments",
             ));
@@ -380,7 +388,11 @@ impl<'a> Elab<'a> {
             let fill = if name == "ones" { self.ctx.one() } else { self.ctx.zero() };
             return Some(if name == "eye" {
                 let (z, o) = (self.ctx.zero(), self.ctx.one());
-                Value::Matrix { rows: n, cols: n, data: (0..n * n).map(|k| if k / n == k % n { o } else { z }).collect() }
+                Value::Matrix {
+                    rows: n,
+                    cols: n,
+                    data: (0..n * n).map(|k| if k / n == k % n { o } else { z }).collect(),
+                }
             } else {
                 Value::Vector(vec![fill; n])
             });
@@ -409,9 +421,8 @@ impl<'a> Elab<'a> {
         if failed {
             return None;
         }
-        let f1 = |el: &mut Self, f: fn(&mut ocp_cas::Context, ExprId) -> ExprId, v: &Value| {
-            v.map(|x| f(&mut el.ctx, x))
-        };
+        let f1 =
+            |el: &mut Self, f: fn(&mut ocp_cas::Context, ExprId) -> ExprId, v: &Value| v.map(|x| f(&mut el.ctx, x));
         Some(match name {
             "sin" => f1(self, ocp_cas::Context::sin, &vals[0]),
             "cos" => f1(self, ocp_cas::Context::cos, &vals[0]),
@@ -462,7 +473,11 @@ impl<'a> Elab<'a> {
                         Value::Vector(v) => v.clone(),
                         Value::Scalar(x) => vec![*x],
                         Value::Matrix { .. } => {
-                            self.error(Diagnostic::error("`diag` of a matrix is not supported", args[0].span, "a matrix"));
+                            self.error(Diagnostic::error(
+                                "`diag` of a matrix is not supported",
+                                args[0].span,
+                                "a matrix",
+                            ));
                             return None;
                         }
                     }
@@ -511,12 +526,14 @@ impl<'a> Elab<'a> {
                 let s = self.ctx.add(&sq);
                 vec![self.ctx.mul2(*c, s)]
             }
-            Value::Vector(ws) if ws.len() == n => {
-                xs.iter().zip(ws).map(|(&x, &c)| {
+            Value::Vector(ws) if ws.len() == n => xs
+                .iter()
+                .zip(ws)
+                .map(|(&x, &c)| {
                     let x2 = self.ctx.powi(x, 2);
                     self.ctx.mul2(c, x2)
-                }).collect()
-            }
+                })
+                .collect(),
             Value::Matrix { rows, cols, data } if *rows == n && *cols == n => {
                 let mut t = Vec::new();
                 for i in 0..n {
@@ -548,13 +565,21 @@ impl<'a> Elab<'a> {
     fn prev_call(&mut self, args: &'a [Expr], span: Span, mode: Mode) -> Option<Value> {
         if mode != Mode::Stage {
             self.error(
-                Diagnostic::error("`prev` can only be used in a problem's stage cost or constraints", span, "not allowed here")
-                    .with_help("prev(u) is the input applied at the previous step, for Δu penalties"),
+                Diagnostic::error(
+                    "`prev` can only be used in a problem's stage cost or constraints",
+                    span,
+                    "not allowed here",
+                )
+                .with_help("prev(u) is the input applied at the previous step, for Δu penalties"),
             );
             return None;
         }
         if args.len() != 1 {
-            self.error(Diagnostic::error(format!("`prev` takes 1 argument, found {}", args.len()), span, "wrong number of arguments"));
+            self.error(Diagnostic::error(
+                format!("`prev` takes 1 argument, found {}", args.len()),
+                span,
+                "wrong number of arguments",
+            ));
             return None;
         }
         let v = self.eval(&args[0], mode)?;

@@ -44,8 +44,12 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
         if let ast::Item::Model(m) = item {
             if let Some((_, first, _)) = models.iter().find(|(n, _, _)| *n == m.name.name) {
                 el.error(
-                    Diagnostic::error(format!("model `{}` is defined twice", m.name.name), m.name.span, "second definition")
-                        .with_note(*first, "first defined here"),
+                    Diagnostic::error(
+                        format!("model `{}` is defined twice", m.name.name),
+                        m.name.span,
+                        "second definition",
+                    )
+                    .with_note(*first, "first defined here"),
                 );
                 continue;
             }
@@ -60,8 +64,12 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
         if let ast::Item::Problem(p) = item {
             if let Some((_, first, _)) = problems.iter().find(|(n, _, _)| *n == p.name.name) {
                 el.error(
-                    Diagnostic::error(format!("problem `{}` is defined twice", p.name.name), p.name.span, "second definition")
-                        .with_note(*first, "first defined here"),
+                    Diagnostic::error(
+                        format!("problem `{}` is defined twice", p.name.name),
+                        p.name.span,
+                        "second definition",
+                    )
+                    .with_note(*first, "first defined here"),
                 );
                 continue;
             }
@@ -82,8 +90,12 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
         if let ast::Item::Scenario(s) = item {
             if let Some((_, first)) = scenario_names.iter().find(|(n, _)| *n == s.name.name) {
                 el.error(
-                    Diagnostic::error(format!("scenario `{}` is defined twice", s.name.name), s.name.span, "second definition")
-                        .with_note(*first, "first defined here"),
+                    Diagnostic::error(
+                        format!("scenario `{}` is defined twice", s.name.name),
+                        s.name.span,
+                        "second definition",
+                    )
+                    .with_note(*first, "first defined here"),
                 );
                 continue;
             }
@@ -305,11 +317,8 @@ impl<'a> Elab<'a> {
 
     /// Resolves every pending definition of the innermost scope in source order.
     pub(crate) fn resolve_all_in_scope(&mut self, mode: Mode) {
-        let mut names: Vec<(Span, String)> = self
-            .scopes
-            .last()
-            .map(|s| s.iter().map(|(k, d)| (d.span, k.clone())).collect())
-            .unwrap_or_default();
+        let mut names: Vec<(Span, String)> =
+            self.scopes.last().map(|s| s.iter().map(|(k, d)| (d.span, k.clone())).collect()).unwrap_or_default();
         names.sort_by_key(|(s, _)| s.start);
         for (span, n) in names {
             let id = ast::Ident { name: n, span };
@@ -537,8 +546,27 @@ impl<'a> Elab<'a> {
 
 /// Names of the built-in functions (see [`expr`]).
 pub(crate) const BUILTIN_FUNCTIONS: &[&str] = &[
-    "sin", "cos", "tan", "exp", "log", "sqrt", "abs", "sign", "atan2", "min", "max", "sum", "dot", "quad", "diag",
-    "zeros", "ones", "eye", "transpose", "stumpff", "prev",
+    "sin",
+    "cos",
+    "tan",
+    "exp",
+    "log",
+    "sqrt",
+    "abs",
+    "sign",
+    "atan2",
+    "min",
+    "max",
+    "sum",
+    "dot",
+    "quad",
+    "diag",
+    "zeros",
+    "ones",
+    "eye",
+    "transpose",
+    "stumpff",
+    "prev",
 ];
 
 fn is_builtin_name(name: &str) -> bool {
@@ -581,4 +609,87 @@ fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::check_source;
+    use crate::ir::{Dynamics, InputParameterization};
+
+    fn program(src: &str) -> crate::ir::Program {
+        let c = check_source(src);
+        let errs: Vec<_> = c.diagnostics.iter().filter(|d| d.is_error()).collect();
+        assert!(errs.is_empty(), "{}", crate::diag::render("t.ocp", src, &c.diagnostics));
+        c.program.expect("program")
+    }
+
+    #[test]
+    fn units_convert_to_si_and_defaults_may_depend_on_each_other() {
+        let p = program(
+            "model m {\n param a = 90 deg, l = 250 mm, I = mass*l^2, mass = 2 kg\n state x\n der x = a*l*I*mass\n}\n",
+        );
+        let m = &p.models[0];
+        let get = |n: &str| m.param(n).unwrap().1.default;
+        assert!((get("a") - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!((get("l") - 0.25).abs() < 1e-15);
+        assert!((get("I") - 2.0 * 0.0625).abs() < 1e-15);
+        assert_eq!(m.param("a").unwrap().1.unit.as_deref(), Some("deg"));
+    }
+
+    #[test]
+    fn vectors_matrices_and_builtins_have_the_documented_values() {
+        let p = program(
+            "model m {\n const n = 2\n param K = [1, 2; 3, 4], w = [0.5, 2]\n state x[n]\n input u[n] in [-1, 1]\n let y = K * x + diag(w) * u\n der x = y\n}\n",
+        );
+        let m = &p.models[0];
+        assert_eq!(m.params.len(), 6);
+        assert_eq!(m.params[1].var.name, "K[0,1]");
+        let Dynamics::FreeForm { rhs } = &m.dynamics else { panic!() };
+        // ẋ0 = K00 x0 + K01 x1 + w0 u0 at K = [1,2;3,4], w = [0.5, 2], x = (1, -1), u = (2, 3).
+        let mut vals = vec![f64::NAN; p.ctx.symbol_count()];
+        for prm in &m.params {
+            vals[prm.var.sym.index()] = prm.default;
+        }
+        for (v, x) in m.states.vars.iter().zip([1.0, -1.0]) {
+            vals[v.sym.index()] = x;
+        }
+        for (v, x) in m.inputs.vars.iter().zip([2.0, 3.0]) {
+            vals[v.sym.index()] = x;
+        }
+        assert_eq!(p.ctx.eval(rhs[0], &vals), 1.0 - 2.0 + 0.5 * 2.0);
+        assert_eq!(p.ctx.eval(rhs[1], &vals), 3.0 - 4.0 + 2.0 * 3.0);
+        assert_eq!(m.input_bounds, vec![(-1.0, 1.0); 2]);
+    }
+
+    #[test]
+    fn loops_unroll_ders() {
+        let p =
+            program("model m {\n const n = 3\n state x[n]\n for i in 0..n {\n  der x[i] = -(i + 1) * x[i]\n }\n}\n");
+        let Dynamics::FreeForm { rhs } = &p.models[0].dynamics else { panic!() };
+        let mut vals = vec![1.0; p.ctx.symbol_count()];
+        vals[p.models[0].states.vars[2].sym.index()] = 2.0;
+        assert_eq!(p.ctx.eval(rhs[2], &vals), -6.0);
+    }
+
+    #[test]
+    fn mechanical_models_get_implicit_states_in_order() {
+        let src = |n: usize| {
+            format!(
+                "model arm {{\n input tau[{n}]\n chain {{\n  for i in 0..2 {{ revolute {{ a = 0.25, mass = 1 }} }}\n  continuum {{ height = 0.2, radius = 0.05, mass = 0.5 }}\n }}\n actuator torque(tau)\n}}\n"
+            )
+        };
+        let p = program(&src(4));
+        let m = &p.models[0];
+        let names: Vec<&str> = m.states.vars.iter().map(|v| v.name.as_str()).collect();
+        // Two revolute joints and one continuum joint (u, v): 4 coordinates.
+        assert_eq!(names, ["q[0]", "q[1]", "q[2]", "q[3]", "qd[0]", "qd[1]", "qd[2]", "qd[3]"]);
+        let Dynamics::Mechanical(mech) = &m.dynamics else { panic!() };
+        assert_eq!(mech.dof, 4);
+        assert_eq!(mech.elements.len(), 3);
+        let bad = src(3);
+        let c = check_source(&bad);
+        assert_eq!(c.diagnostics.len(), 1);
+        assert_eq!(c.diagnostics[0].line_column(&bad), (7, 18));
+        let _ = InputParameterization::Full;
+    }
 }

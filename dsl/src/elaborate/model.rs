@@ -124,7 +124,13 @@ impl<'a> Elab<'a> {
                             continue;
                         };
                         let n = v.elems().len();
-                        let b = self.bounds(it.bounds.as_ref(), n, it.span).unwrap_or(vec![(f64::NEG_INFINITY, f64::INFINITY); n]);
+                        let b = self.bounds(it.bounds.as_ref(), n, it.span).unwrap_or(vec![
+                            (
+                                f64::NEG_INFINITY,
+                                f64::INFINITY
+                            );
+                            n
+                        ]);
                         input_bounds.extend(b);
                     }
                 }
@@ -134,7 +140,7 @@ impl<'a> Elab<'a> {
         // Loops (unrolled with the loop variable as a constant).
         for st in &m.stmts {
             if let ModelStmt::For(f) = st {
-                self.unroll_model_for(f, &mut Vec::new(), &mut d);
+                self.unroll_model_for(f, &[], &mut d);
             }
         }
         // Parameters in declaration order.
@@ -177,7 +183,7 @@ impl<'a> Elab<'a> {
             self.free_form(&d, &states)
         } else {
             match self.mechanism(m, &d, &mut states, &inputs) {
-                Some(mech) => ir::Dynamics::Mechanical(mech),
+                Some(mech) => ir::Dynamics::Mechanical(Box::new(mech)),
                 None => ir::Dynamics::FreeForm { rhs: Vec::new() },
             }
         };
@@ -251,7 +257,12 @@ impl<'a> Elab<'a> {
     }
 
     /// Bounds `[lo, hi]` for `n` scalars (scalar bounds apply to every element).
-    pub(crate) fn bounds(&mut self, b: Option<&'a (ast::Expr, ast::Expr)>, n: usize, span: Span) -> Option<Vec<(f64, f64)>> {
+    pub(crate) fn bounds(
+        &mut self,
+        b: Option<&'a (ast::Expr, ast::Expr)>,
+        n: usize,
+        span: Span,
+    ) -> Option<Vec<(f64, f64)>> {
         let Some((lo, hi)) = b else { return Some(vec![(f64::NEG_INFINITY, f64::INFINITY); n]) };
         let l = self.const_values(lo, n)?;
         let h = self.const_values(hi, n)?;
@@ -260,9 +271,13 @@ impl<'a> Elab<'a> {
             if a > b {
                 let which = if n > 1 { format!(" (element {i})") } else { String::new() };
                 self.error(
-                    Diagnostic::error(format!("lower bound {a} is above upper bound {b}{which}"), lo.span.to(hi.span), "empty interval")
-                        .with_note(span, "for this declaration")
-                        .with_help("write bounds as [lower, upper]"),
+                    Diagnostic::error(
+                        format!("lower bound {a} is above upper bound {b}{which}"),
+                        lo.span.to(hi.span),
+                        "empty interval",
+                    )
+                    .with_note(span, "for this declaration")
+                    .with_help("write bounds as [lower, upper]"),
                 );
                 return None;
             }
@@ -295,18 +310,18 @@ impl<'a> Elab<'a> {
     fn unroll_model_for(
         &mut self,
         f: &'a ast::ForBlock<ModelStmt>,
-        outer: &mut Vec<(&'a ast::Ident, f64)>,
+        outer: &[(&'a ast::Ident, f64)],
         d: &mut Decls<'a>,
     ) {
         let Some(range) = self.loop_range(f.lo.clone(), f.hi.clone(), f.inclusive, &f.lo, &f.hi) else { return };
         for i in range {
-            let mut loops = outer.clone();
+            let mut loops = outer.to_vec();
             loops.push((&f.var, i as f64));
             for st in &f.body {
                 match st {
                     ModelStmt::Der(der) => d.ders.push((der, loops.clone())),
                     ModelStmt::Let(bs) => d.lets_in_loops.extend(bs.iter().map(|b| (b, loops.clone()))),
-                    ModelStmt::For(inner) => self.unroll_model_for(inner, &mut loops.clone(), d),
+                    ModelStmt::For(inner) => self.unroll_model_for(inner, &loops, d),
                     _ => {}
                 }
             }
@@ -336,7 +351,11 @@ impl<'a> Elab<'a> {
         }
         let (a, b) = (a as i64, b as i64 + i64::from(inclusive));
         if b - a > 10_000 {
-            self.error(Diagnostic::error("a loop may run at most 10,000 times", lo.span.to(hi.span), "too many iterations"));
+            self.error(Diagnostic::error(
+                "a loop may run at most 10,000 times",
+                lo.span.to(hi.span),
+                "too many iterations",
+            ));
             return None;
         }
         Some((a..b).collect())
@@ -348,7 +367,10 @@ impl<'a> Elab<'a> {
         for (id, x) in loops {
             let v = Value::Scalar(self.number(*x));
             let scope = self.scopes.last_mut().expect("scope");
-            scope.insert(id.name.clone(), super::Def { kind: DefKind::LoopVar, span: id.span, state: DefState::Ready(v), default: None });
+            scope.insert(
+                id.name.clone(),
+                super::Def { kind: DefKind::LoopVar, span: id.span, state: DefState::Ready(v), default: None },
+            );
         }
         let r = f(self);
         self.pop_scope();
@@ -371,21 +393,35 @@ impl<'a> Elab<'a> {
             if !missing.is_empty() {
                 let what = if g.len.is_some() { format!(" (elements {})", missing.join(", ")) } else { String::new() };
                 self.error(
-                    Diagnostic::error(format!("state `{}` has no `der` equation{what}", g.name), g.span, "declared here")
-                        .with_help(format!("add `der {} = …`", missing[0])),
+                    Diagnostic::error(
+                        format!("state `{}` has no `der` equation{what}", g.name),
+                        g.span,
+                        "declared here",
+                    )
+                    .with_help(format!("add `der {} = …`", missing[0])),
                 );
             }
         }
         ir::Dynamics::FreeForm { rhs: rhs.into_iter().map(|r| r.map_or(zero, |r| r.0)).collect() }
     }
 
-    fn der(&mut self, der: &'a ast::Der, states: &ir::VarList, rhs: &mut [Option<(ExprId, Span)>], attempted: &mut [bool]) {
+    fn der(
+        &mut self,
+        der: &'a ast::Der,
+        states: &ir::VarList,
+        rhs: &mut [Option<(ExprId, Span)>],
+        attempted: &mut [bool],
+    ) {
         let name = &der.target;
         let Some(group) = states.group(&name.name).cloned() else {
             match self.lookup_def(&name.name).map(|d| (d.kind, d.span)) {
                 Some((k, s)) => self.error(
-                    Diagnostic::error(format!("`der` needs a state, but `{}` is {}", name.name, k.with_article()), name.span, "not a state")
-                        .with_note(s, "defined here"),
+                    Diagnostic::error(
+                        format!("`der` needs a state, but `{}` is {}", name.name, k.with_article()),
+                        name.span,
+                        "not a state",
+                    )
+                    .with_note(s, "defined here"),
                 ),
                 None => {
                     let known: Vec<&str> = states.groups.iter().map(|g| g.name.as_str()).collect();
@@ -400,15 +436,23 @@ impl<'a> Elab<'a> {
                 let Some(k) = self.const_f64(ie, "an index") else { return };
                 if k.fract() != 0.0 || k < 0.0 || k as usize >= len {
                     self.error(
-                        Diagnostic::error(format!("index {k} is out of range for state `{}` of length {len}", name.name), ie.span, format!("must be 0..{len}"))
-                            .with_help("indices are 0-based"),
+                        Diagnostic::error(
+                            format!("index {k} is out of range for state `{}` of length {len}", name.name),
+                            ie.span,
+                            format!("must be 0..{len}"),
+                        )
+                        .with_help("indices are 0-based"),
                     );
                     return;
                 }
                 vec![group.start + k as usize]
             }
             (Some(ie), None) => {
-                self.error(Diagnostic::error(format!("state `{}` is a scalar and cannot be indexed", name.name), ie.span, "not a vector"));
+                self.error(Diagnostic::error(
+                    format!("state `{}` is a scalar and cannot be indexed", name.name),
+                    ie.span,
+                    "not a vector",
+                ));
                 return;
             }
         };
@@ -422,7 +466,11 @@ impl<'a> Elab<'a> {
             Shape::Matrix(..) => false,
         };
         if !ok {
-            let want = if targets.len() == 1 { "a scalar".to_string() } else { format!("a vector of length {}", targets.len()) };
+            let want = if targets.len() == 1 {
+                "a scalar".to_string()
+            } else {
+                format!("a vector of length {}", targets.len())
+            };
             self.error(Diagnostic::error(
                 format!("`der {}` needs {want}, found {}", name.name, v.shape()),
                 der.value.span,
@@ -433,8 +481,12 @@ impl<'a> Elab<'a> {
         for (k, &i) in targets.iter().enumerate() {
             if let Some((_, first)) = rhs[i] {
                 self.error(
-                    Diagnostic::error(format!("`{}` has two `der` equations", states.vars[i].name), der.span, "second equation")
-                        .with_note(first, "first equation"),
+                    Diagnostic::error(
+                        format!("`{}` has two `der` equations", states.vars[i].name),
+                        der.span,
+                        "second equation",
+                    )
+                    .with_note(first, "first equation"),
                 );
                 return;
             }
@@ -459,7 +511,9 @@ impl<'a> Elab<'a> {
         for s in &d.states {
             self.error(
                 Diagnostic::error("`state` cannot be combined with a `chain`", s.span, "unsupported combination")
-                    .with_help("a mechanical model's states are q, qd (and p for pressure actuators), created from the chain"),
+                    .with_help(
+                        "a mechanical model's states are q, qd (and p for pressure actuators), created from the chain",
+                    ),
             );
         }
         for (der, _) in &d.ders {
@@ -476,7 +530,7 @@ impl<'a> Elab<'a> {
         let mut elements = Vec::new();
         let errors_before = self.diags.iter().filter(|d| d.is_error()).count();
         for item in &chain.items {
-            self.chain_item(item, &mut Vec::new(), &mut elements);
+            self.chain_item(item, &[], &mut elements);
         }
         if self.diags.iter().filter(|d| d.is_error()).count() > errors_before {
             return None;
@@ -495,7 +549,11 @@ impl<'a> Elab<'a> {
                 match v {
                     Value::Vector(g) if g.len() == 3 => [g[0], g[1], g[2]],
                     other => {
-                        self.error(Diagnostic::error(format!("gravity must be a vector of length 3, found {}", other.shape()), e.span, "wrong shape"));
+                        self.error(Diagnostic::error(
+                            format!("gravity must be a vector of length 3, found {}", other.shape()),
+                            e.span,
+                            "wrong shape",
+                        ));
                         return None;
                     }
                 }
@@ -514,15 +572,20 @@ impl<'a> Elab<'a> {
         let actuation = match d.actuators.as_slice() {
             [] => {
                 self.error(
-                    Diagnostic::error(format!("model `{}` has a chain but no actuator", m.name.name), chain.span, "nothing drives this chain")
-                        .with_help("add e.g. `input tau[n]` and `actuator torque(tau)`"),
+                    Diagnostic::error(
+                        format!("model `{}` has a chain but no actuator", m.name.name),
+                        chain.span,
+                        "nothing drives this chain",
+                    )
+                    .with_help("add e.g. `input tau[n]` and `actuator torque(tau)`"),
                 );
                 return None;
             }
             [a] => self.actuator(a, dof, states, inputs)?,
             [a, b, ..] => {
                 self.error(
-                    Diagnostic::error("a model has at most one actuator", b.span, "second actuator").with_note(a.span, "first actuator"),
+                    Diagnostic::error("a model has at most one actuator", b.span, "second actuator")
+                        .with_note(a.span, "first actuator"),
                 );
                 return None;
             }
@@ -544,24 +607,24 @@ impl<'a> Elab<'a> {
         states.groups.push(ir::Group { name: name.name.clone(), start, len: Some(n), span: name.span });
     }
 
-    fn chain_item(&mut self, item: &'a ChainItem, loops: &mut Vec<(&'a ast::Ident, f64)>, out: &mut Vec<ir::Element>) {
+    fn chain_item(&mut self, item: &'a ChainItem, loops: &[(&'a ast::Ident, f64)], out: &mut Vec<ir::Element>) {
         match item {
             ChainItem::Elem(e) => {
-                let l = loops.clone();
-                if let Some(el) = self.with_loop_vars(&l, |s| s.chain_elem(e)) {
+                if let Some(el) = self.with_loop_vars(loops, |s| s.chain_elem(e)) {
                     out.push(el);
                 }
             }
             ChainItem::For(f) => {
-                let l = loops.clone();
-                let Some(range) = self.with_loop_vars(&l, |s| s.loop_range(f.lo.clone(), f.hi.clone(), f.inclusive, &f.lo, &f.hi)) else {
+                let Some(range) =
+                    self.with_loop_vars(loops, |s| s.loop_range(f.lo.clone(), f.hi.clone(), f.inclusive, &f.lo, &f.hi))
+                else {
                     return;
                 };
                 for i in range {
-                    let mut inner = loops.clone();
+                    let mut inner = loops.to_vec();
                     inner.push((&f.var, i as f64));
                     for it in &f.body {
-                        self.chain_item(it, &mut inner, out);
+                        self.chain_item(it, &inner, out);
                     }
                 }
             }
@@ -570,12 +633,12 @@ impl<'a> Elab<'a> {
 
     fn chain_elem(&mut self, e: &'a ast::ChainElem) -> Option<ir::Element> {
         let (what, keys, required): (&str, &[&str], &[&str]) = match e.kind {
-            ElemKind::Revolute | ElemKind::Prismatic | ElemKind::Fixed => (
-                "a DH joint",
-                &["a", "alpha", "d", "theta", "mass", "com", "inertia", "damping", "spring"],
-                &[],
-            ),
-            ElemKind::Continuum => ("a continuum joint", &["height", "radius", "mass", "spring", "damping"], &["height", "radius", "mass"]),
+            ElemKind::Revolute | ElemKind::Prismatic | ElemKind::Fixed => {
+                ("a DH joint", &["a", "alpha", "d", "theta", "mass", "com", "inertia", "damping", "spring"], &[])
+            }
+            ElemKind::Continuum => {
+                ("a continuum joint", &["height", "radius", "mass", "spring", "damping"], &["height", "radius", "mass"])
+            }
             ElemKind::Rigid => ("a rigid link", &["length", "mass", "radius", "com", "inertia"], &["length"]),
         };
         let props = self.props(&e.props, keys, what)?;
@@ -596,7 +659,8 @@ impl<'a> Elab<'a> {
                 Some((v, span)) => el.checked_scalar(v.clone(), *span, key, min),
             }
         };
-        let mass = scalar(self, "mass", if e.kind == ElemKind::Continuum { Bound::Positive } else { Bound::NonNegative })?;
+        let mass =
+            scalar(self, "mass", if e.kind == ElemKind::Continuum { Bound::Positive } else { Bound::NonNegative })?;
         let damping = scalar(self, "damping", Bound::WarnNegative)?;
         let spring = scalar(self, "spring", Bound::WarnNegative)?;
         match e.kind {
@@ -707,7 +771,11 @@ impl<'a> Elab<'a> {
 
     fn checked_scalar(&mut self, v: Value, span: Span, key: &str, min: Bound) -> Option<ExprId> {
         let Some(x) = v.scalar() else {
-            self.error(Diagnostic::error(format!("`{key}` must be a scalar, found {}", v.shape()), span, "not a scalar"));
+            self.error(Diagnostic::error(
+                format!("`{key}` must be a scalar, found {}", v.shape()),
+                span,
+                "not a scalar",
+            ));
             return None;
         };
         let at = self.value_at_defaults(x);
@@ -716,7 +784,10 @@ impl<'a> Elab<'a> {
             Bound::Positive if !(at > 0.0) => Some("must be positive"),
             Bound::NonNegative if !(at >= 0.0) => Some("must not be negative"),
             Bound::WarnNegative if at < 0.0 => {
-                self.error(Diagnostic::warning(format!("`{key}` is negative ({at})"), span, "negative value").with_help("a negative damping or stiffness feeds energy into the system"));
+                self.error(
+                    Diagnostic::warning(format!("`{key}` is negative ({at})"), span, "negative value")
+                        .with_help("a negative damping or stiffness feeds energy into the system"),
+                );
                 None
             }
             _ => None,
@@ -732,7 +803,11 @@ impl<'a> Elab<'a> {
         match v {
             Value::Vector(x) if x.len() == 3 => Some([x[0], x[1], x[2]]),
             other => {
-                self.error(Diagnostic::error(format!("`{key}` must be a vector of length 3, found {}", other.shape()), span, "wrong shape"));
+                self.error(Diagnostic::error(
+                    format!("`{key}` must be a vector of length 3, found {}", other.shape()),
+                    span,
+                    "wrong shape",
+                ));
                 None
             }
         }
@@ -751,15 +826,28 @@ impl<'a> Elab<'a> {
             }
             other => {
                 self.error(
-                    Diagnostic::error(format!("`inertia` must have 3, 6 or 3×3 entries, found {}", other.shape()), span, "wrong shape")
-                        .with_help("[Ixx, Iyy, Izz], [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] or a 3×3 matrix about the centre of mass"),
+                    Diagnostic::error(
+                        format!("`inertia` must have 3, 6 or 3×3 entries, found {}", other.shape()),
+                        span,
+                        "wrong shape",
+                    )
+                    .with_help(
+                        "[Ixx, Iyy, Izz], [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] or a 3×3 matrix about the centre of mass",
+                    ),
                 );
                 return None;
             }
         };
-        let (ixx, iyy, izz) = (self.value_at_defaults(t[0]), self.value_at_defaults(t[4]), self.value_at_defaults(t[8]));
+        let (ixx, iyy, izz) =
+            (self.value_at_defaults(t[0]), self.value_at_defaults(t[4]), self.value_at_defaults(t[8]));
         let tol = 1e-12 * (ixx.abs() + iyy.abs() + izz.abs());
-        if ixx < 0.0 || iyy < 0.0 || izz < 0.0 || ixx + iyy + tol < izz || ixx + izz + tol < iyy || iyy + izz + tol < ixx {
+        if ixx < 0.0
+            || iyy < 0.0
+            || izz < 0.0
+            || ixx + iyy + tol < izz
+            || ixx + izz + tol < iyy
+            || iyy + izz + tol < ixx
+        {
             self.error(
                 Diagnostic::warning(
                     format!("inertia diagonal ({ixx}, {iyy}, {izz}) is not physically consistent"),
@@ -800,7 +888,11 @@ impl<'a> Elab<'a> {
         match a.kind {
             ast::ActuatorKind::Torque => {
                 if !props.items.is_empty() {
-                    self.error(Diagnostic::error("a torque actuator takes no settings", props.span, "unexpected settings"));
+                    self.error(Diagnostic::error(
+                        "a torque actuator takes no settings",
+                        props.span,
+                        "unexpected settings",
+                    ));
                 }
                 if input.size() != dof {
                     size_error(self, dof, "a torque actuator of this chain");
@@ -833,7 +925,11 @@ impl<'a> Elab<'a> {
                         match x {
                             Some(x) if x >= 1.0 && x.fract() == 0.0 => x as usize,
                             _ => {
-                                self.error(Diagnostic::error("`chambers` must be a positive integer constant", *s, "bad count"));
+                                self.error(Diagnostic::error(
+                                    "`chambers` must be a positive integer constant",
+                                    *s,
+                                    "bad count",
+                                ));
                                 return None;
                             }
                         }
@@ -871,7 +967,11 @@ impl<'a> Elab<'a> {
                     Some((v, s)) => match v.numbers(&self.ctx) {
                         Some(n) if n.len() == 2 && n[0] <= n[1] => (n[0], n[1]),
                         _ => {
-                            self.error(Diagnostic::error("`range` must be a constant [lo, hi] with lo ≤ hi", *s, "bad range"));
+                            self.error(Diagnostic::error(
+                                "`range` must be a constant [lo, hi] with lo ≤ hi",
+                                *s,
+                                "bad range",
+                            ));
                             return None;
                         }
                     },
@@ -894,10 +994,15 @@ impl<'a> Elab<'a> {
         match v {
             Value::Scalar(x) => Some(vec![x; n]),
             Value::Vector(x) if x.len() == n => Some(x),
-            Value::Matrix { rows, cols, data } if rows == n && cols == n => Some((0..n).map(|i| data[i * n + i]).collect()),
+            Value::Matrix { rows, cols, data } if rows == n && cols == n => {
+                Some((0..n).map(|i| data[i * n + i]).collect())
+            }
             other => {
                 self.error(Diagnostic::error(
-                    format!("`{key}` must be a scalar, a vector of length {n} or a diagonal {n}×{n} matrix, found {}", other.shape()),
+                    format!(
+                        "`{key}` must be a scalar, a vector of length {n} or a diagonal {n}×{n} matrix, found {}",
+                        other.shape()
+                    ),
                     s,
                     "wrong shape",
                 ));

@@ -7,8 +7,11 @@ use crate::diag::Diagnostic;
 use crate::ir;
 use ocp_cas::ExprId;
 
+/// A solver kind, its groups of positional options, and its settings.
+type SolverTable = (&'static str, &'static [&'static [&'static str]], &'static [(&'static str, Setting)]);
+
 /// Solver kinds, their positional options and their settings (name, minimum value or a word list).
-const SOLVERS: &[(&str, &[&[&str]], &[(&str, Setting)])] = &[
+const SOLVERS: &[SolverTable] = &[
     (
         "qp",
         &[&["sparse", "dense", "partial"], &["clarabel", "box"]],
@@ -53,7 +56,11 @@ const SOLVERS: &[(&str, &[&[&str]], &[(&str, Setting)])] = &[
             ("seed", Setting::Int(0)),
         ],
     ),
-    ("ddp", &[], &[("iterations", Setting::Int(1)), ("tolerance", Setting::Positive), ("regularization", Setting::NonNegative)]),
+    (
+        "ddp",
+        &[],
+        &[("iterations", Setting::Int(1)), ("tolerance", Setting::Positive), ("regularization", Setting::NonNegative)],
+    ),
 ];
 
 #[derive(Clone, Copy)]
@@ -72,7 +79,10 @@ impl<'a> Elab<'a> {
         self.unit_scales = scope.unit_scales.clone();
         let top = self.scopes.last_mut().expect("scope");
         for (name, kind, span, v) in &scope.names {
-            top.insert(name.clone(), Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None });
+            top.insert(
+                name.clone(),
+                Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None },
+            );
         }
     }
 
@@ -100,7 +110,8 @@ impl<'a> Elab<'a> {
         let mut once = |el: &mut Self, what: &'static str, span: Span| -> bool {
             if let Some((_, first)) = single.iter().find(|(w, _)| *w == what) {
                 el.error(
-                    Diagnostic::error(format!("`{what}` is given twice"), span, "second time").with_note(*first, "first time"),
+                    Diagnostic::error(format!("`{what}` is given twice"), span, "second time")
+                        .with_note(*first, "first time"),
                 );
                 return false;
             }
@@ -114,7 +125,12 @@ impl<'a> Elab<'a> {
                         if let Some(u) = &it.unit {
                             self.unit_scales.insert(it.name.name.clone(), super::model::unit_scale(u));
                         }
-                        if self.define_full(&it.name, DefKind::Reference, DefState::Pending(&it.value), Some(DefState::Pending(&it.value))) {
+                        if self.define_full(
+                            &it.name,
+                            DefKind::Reference,
+                            DefState::Pending(&it.value),
+                            Some(DefState::Pending(&it.value)),
+                        ) {
                             refs.push(it);
                         }
                     }
@@ -137,9 +153,12 @@ impl<'a> Elab<'a> {
         for it in &refs {
             let Some(v) = self.resolve_name(&it.name, Mode::Stage, it.name.span) else { continue };
             let id = ast::Ident { name: it.name.name.clone(), span: it.name.span };
-            let defaults = self.resolve_default(&id, it.name.span).and_then(|d| d.numbers(&self.ctx)).unwrap_or_default();
+            let defaults =
+                self.resolve_default(&id, it.name.span).and_then(|d| d.numbers(&self.ctx)).unwrap_or_default();
             let start = references.len();
-            for ((&e, name), x) in v.elems().iter().zip(super::model::element_names(&it.name.name, v.shape())).zip(defaults) {
+            for ((&e, name), x) in
+                v.elems().iter().zip(super::model::element_names(&it.name.name, v.shape())).zip(defaults)
+            {
                 if let Some(sym) = self.ctx.as_sym(e) {
                     references.push(ir::Param {
                         var: ir::Var { name, sym },
@@ -150,7 +169,11 @@ impl<'a> Elab<'a> {
                 }
             }
             if let Some(a) = it.adaptive {
-                self.error(Diagnostic::error("a reference cannot be `adaptive`", a, "only model parameters are adaptive"));
+                self.error(Diagnostic::error(
+                    "a reference cannot be `adaptive`",
+                    a,
+                    "only model parameters are adaptive",
+                ));
             }
             reference_groups.push(ir::Group {
                 name: it.name.name.clone(),
@@ -170,13 +193,19 @@ impl<'a> Elab<'a> {
         let mut constraints = Vec::new();
         for st in &p.stmts {
             match st {
-                ProblemStmt::Horizon(e, s) if once(self, "horizon", *s) => horizon = self.const_count(e, "the horizon", 1),
+                ProblemStmt::Horizon(e, s) if once(self, "horizon", *s) => {
+                    horizon = self.const_count(e, "the horizon", 1)
+                }
                 ProblemStmt::Step(e, s) if once(self, "step", *s) => {
                     step = self.const_f64(e, "the step").and_then(|x| {
                         if x > 0.0 && x.is_finite() {
                             Some(x)
                         } else {
-                            self.error(Diagnostic::error(format!("the step must be positive, found {x}"), e.span, "must be > 0 s"));
+                            self.error(Diagnostic::error(
+                                format!("the step must be positive, found {x}"),
+                                e.span,
+                                "must be > 0 s",
+                            ));
                             None
                         }
                     })
@@ -195,13 +224,30 @@ impl<'a> Elab<'a> {
         }
         let horizon_value = horizon;
         if !single.iter().any(|(w, _)| *w == "horizon") {
-            self.error(Diagnostic::error(format!("problem `{}` has no `horizon`", p.name.name), p.name.span, "missing `horizon`").with_help("add e.g. `horizon 40` (steps)"));
+            self.error(
+                Diagnostic::error(
+                    format!("problem `{}` has no `horizon`", p.name.name),
+                    p.name.span,
+                    "missing `horizon`",
+                )
+                .with_help("add e.g. `horizon 40` (steps)"),
+            );
         }
         if !single.iter().any(|(w, _)| *w == "step") {
-            self.error(Diagnostic::error(format!("problem `{}` has no `step`", p.name.name), p.name.span, "missing `step`").with_help("add e.g. `step 0.02` (seconds)"));
+            self.error(
+                Diagnostic::error(format!("problem `{}` has no `step`", p.name.name), p.name.span, "missing `step`")
+                    .with_help("add e.g. `step 0.02` (seconds)"),
+            );
         }
         if !single.iter().any(|(w, _)| *w == "minimize") {
-            self.error(Diagnostic::error(format!("problem `{}` has no `minimize` (stage cost)", p.name.name), p.name.span, "missing cost").with_help("add e.g. `minimize |q - q_goal|^2`"));
+            self.error(
+                Diagnostic::error(
+                    format!("problem `{}` has no `minimize` (stage cost)", p.name.name),
+                    p.name.span,
+                    "missing cost",
+                )
+                .with_help("add e.g. `minimize |q - q_goal|^2`"),
+            );
         }
         let parameterization = match parameterization {
             None => ir::InputParameterization::Full,
@@ -257,8 +303,12 @@ impl<'a> Elab<'a> {
             Value::Scalar(x) => Some(x),
             other => {
                 self.error(
-                    Diagnostic::error(format!("a cost must be a scalar, found {}", other.shape()), e.span, "not a scalar")
-                        .with_help("use |v|^2 or quad(v, W) for a vector"),
+                    Diagnostic::error(
+                        format!("a cost must be a scalar, found {}", other.shape()),
+                        e.span,
+                        "not a scalar",
+                    )
+                    .with_help("use |v|^2 or quad(v, W) for a vector"),
                 );
                 None
             }
@@ -286,7 +336,10 @@ impl<'a> Elab<'a> {
                         input_bounds[i] = (input_bounds[i].0.max(lo), input_bounds[i].1.min(hi));
                         if input_bounds[i].0 > input_bounds[i].1 {
                             self.error(Diagnostic::error(
-                                format!("bounds of `{}` are empty after combining with the model's", model.inputs.vars[i].name),
+                                format!(
+                                    "bounds of `{}` are empty after combining with the model's",
+                                    model.inputs.vars[i].name
+                                ),
                                 c.span,
                                 "no admissible value",
                             ));
@@ -299,8 +352,12 @@ impl<'a> Elab<'a> {
             None => {
                 let ExprKind::Binary(op, a, b) = &c.expr.kind else {
                     self.error(
-                        Diagnostic::error("a constraint is `expr in [lo, hi]` or a comparison", c.expr.span, "not a constraint")
-                            .with_help("e.g. `q in [-2, 2]` or `q[0] + q[1] <= 1`"),
+                        Diagnostic::error(
+                            "a constraint is `expr in [lo, hi]` or a comparison",
+                            c.expr.span,
+                            "not a constraint",
+                        )
+                        .with_help("e.g. `q in [-2, 2]` or `q[0] + q[1] <= 1`"),
                     );
                     return;
                 };
@@ -310,8 +367,12 @@ impl<'a> Elab<'a> {
                     BinOp::Eq => (true, true),
                     _ => {
                         self.error(
-                            Diagnostic::error("a constraint is `expr in [lo, hi]` or a comparison", c.expr.span, "not a constraint")
-                                .with_help("e.g. `q in [-2, 2]` or `q[0] + q[1] <= 1`"),
+                            Diagnostic::error(
+                                "a constraint is `expr in [lo, hi]` or a comparison",
+                                c.expr.span,
+                                "not a constraint",
+                            )
+                            .with_help("e.g. `q in [-2, 2]` or `q[0] + q[1] <= 1`"),
                         );
                         return;
                     }
@@ -319,7 +380,11 @@ impl<'a> Elab<'a> {
                 let (va, vb) = (self.eval(a, Mode::Stage), self.eval(b, Mode::Stage));
                 let (Some(va), Some(vb)) = (va, vb) else { return };
                 if va.shape() != vb.shape() && vb.shape() != Shape::Scalar {
-                    self.error(Diagnostic::error(format!("cannot compare {} and {}", va.shape(), vb.shape()), c.expr.span, "shape mismatch"));
+                    self.error(Diagnostic::error(
+                        format!("cannot compare {} and {}", va.shape(), vb.shape()),
+                        c.expr.span,
+                        "shape mismatch",
+                    ));
                     return;
                 }
                 for (k, &x) in va.elems().iter().enumerate() {
@@ -338,7 +403,12 @@ impl<'a> Elab<'a> {
         }
     }
 
-    fn parameterization(&mut self, par: &'a Parameterization, span: Span, horizon: Option<usize>) -> Option<ir::InputParameterization> {
+    fn parameterization(
+        &mut self,
+        par: &'a Parameterization,
+        span: Span,
+        horizon: Option<usize>,
+    ) -> Option<ir::InputParameterization> {
         match par {
             Parameterization::Full => Some(ir::InputParameterization::Full),
             Parameterization::Knots { count, interp } => {
@@ -347,9 +417,13 @@ impl<'a> Elab<'a> {
                 if let Some(t) = horizon {
                     if p > t {
                         self.error(
-                            Diagnostic::error(format!("{p} knots do not fit a horizon of {t} steps"), count.span, format!("at most {t}"))
-                                .with_note(span, "in this parameterization")
-                                .with_help("use at most one knot per step; `knots(T)` equals `full`"),
+                            Diagnostic::error(
+                                format!("{p} knots do not fit a horizon of {t} steps"),
+                                count.span,
+                                format!("at most {t}"),
+                            )
+                            .with_note(span, "in this parameterization")
+                            .with_help("use at most one knot per step; `knots(T)` equals `full`"),
                         );
                         return None;
                     }
@@ -358,13 +432,21 @@ impl<'a> Elab<'a> {
                     self.error(Diagnostic::error("a cubic spline needs at least 2 knots", count.span, "too few knots"));
                     return None;
                 }
-                Some(if cubic { ir::InputParameterization::CubicKnots(p) } else { ir::InputParameterization::LinearKnots(p) })
+                Some(if cubic {
+                    ir::InputParameterization::CubicKnots(p)
+                } else {
+                    ir::InputParameterization::LinearKnots(p)
+                })
             }
             Parameterization::Hold(count) => {
                 let p = self.const_count(count, "the number of blocks", 1)?;
                 if let Some(t) = horizon {
                     if p > t {
-                        self.error(Diagnostic::error(format!("{p} blocks do not fit a horizon of {t} steps"), count.span, format!("at most {t}")));
+                        self.error(Diagnostic::error(
+                            format!("{p} blocks do not fit a horizon of {t} steps"),
+                            count.span,
+                            format!("at most {t}"),
+                        ));
                         return None;
                     }
                 }
@@ -387,9 +469,13 @@ impl<'a> Elab<'a> {
                 Some(g) => {
                     if let Some((_, first)) = used.iter().find(|(u, _)| *u == g) {
                         self.error(
-                            Diagnostic::error(format!("conflicting options for solver `{kind}`"), a.span, "second choice of the same kind")
-                                .with_note(*first, "first choice")
-                                .with_help(format!("choose one of {}", positional[g].join(", "))),
+                            Diagnostic::error(
+                                format!("conflicting options for solver `{kind}`"),
+                                a.span,
+                                "second choice of the same kind",
+                            )
+                            .with_note(*first, "first choice")
+                            .with_help(format!("choose one of {}", positional[g].join(", "))),
                         );
                         ok = false;
                     }
@@ -398,7 +484,11 @@ impl<'a> Elab<'a> {
                 }
                 None => {
                     let all: Vec<&str> = positional.iter().flat_map(|g| g.iter().copied()).collect();
-                    let d = Diagnostic::error(format!("unknown option `{}` for solver `{kind}`", a.name), a.span, "unknown option");
+                    let d = Diagnostic::error(
+                        format!("unknown option `{}` for solver `{kind}`", a.name),
+                        a.span,
+                        "unknown option",
+                    );
                     let d = if all.is_empty() {
                         d.with_help(format!("`{kind}` takes no positional options; use `{{ key = value }}` settings"))
                     } else {
@@ -415,7 +505,11 @@ impl<'a> Elab<'a> {
             for item in &props.items {
                 let k = item.key.name.as_str();
                 let Some(&(_, rule)) = settings.iter().find(|s| s.0 == k) else {
-                    let d = Diagnostic::error(format!("unknown setting `{k}` for solver `{kind}`"), item.key.span, "unknown setting");
+                    let d = Diagnostic::error(
+                        format!("unknown setting `{k}` for solver `{kind}`"),
+                        item.key.span,
+                        "unknown setting",
+                    );
                     let d = match closest(k, &keys) {
                         Some(s) => d.with_help(format!("did you mean `{s}`? settings: {}", keys.join(", "))),
                         None => d.with_help(format!("settings: {}", keys.join(", "))),
@@ -434,7 +528,11 @@ impl<'a> Elab<'a> {
                         match w {
                             Some(w) if words.contains(&w.as_str()) => ir::SettingValue::Word(w),
                             _ => {
-                                self.error(Diagnostic::error(format!("`{k}` must be one of {}", words.join(", ")), item.value.span(), "not an option"));
+                                self.error(Diagnostic::error(
+                                    format!("`{k}` must be one of {}", words.join(", ")),
+                                    item.value.span(),
+                                    "not an option",
+                                ));
                                 ok = false;
                                 continue;
                             }
@@ -451,13 +549,19 @@ impl<'a> Elab<'a> {
                             continue;
                         };
                         let bad = match rule {
-                            Setting::Int(min) => (x.fract() != 0.0 || x < *min as f64).then(|| format!("an integer ≥ {min}")),
+                            Setting::Int(min) => {
+                                (x.fract() != 0.0 || x < *min as f64).then(|| format!("an integer ≥ {min}"))
+                            }
                             Setting::Positive => (!(x > 0.0)).then(|| "positive".to_string()),
                             Setting::NonNegative => (!(x >= 0.0)).then(|| "non-negative".to_string()),
                             Setting::Word(_) => None,
                         };
                         if let Some(b) = bad {
-                            self.error(Diagnostic::error(format!("`{k}` must be {b}, found {x}"), e.span, format!("must be {b}")));
+                            self.error(Diagnostic::error(
+                                format!("`{k}` must be {b}, found {x}"),
+                                e.span,
+                                format!("must be {b}"),
+                            ));
                             ok = false;
                             continue;
                         }
@@ -477,8 +581,12 @@ impl<'a> Elab<'a> {
         if let (Some((pop, _)), Some((par, ps))) = (num("population"), num("parents")) {
             if par >= pop {
                 self.error(
-                    Diagnostic::error(format!("{par} parents need a population larger than {pop}"), ps, "parents ≥ population")
-                        .with_help("parents are chosen among the population: use fewer parents"),
+                    Diagnostic::error(
+                        format!("{par} parents need a population larger than {pop}"),
+                        ps,
+                        "parents ≥ population",
+                    )
+                    .with_help("parents are chosen among the population: use fewer parents"),
                 );
                 ok = false;
             }
@@ -488,6 +596,10 @@ impl<'a> Elab<'a> {
             self.error(Diagnostic::error("`block` applies to partial condensing only", s, "needs `qp(partial, …)`"));
             ok = false;
         }
-        ok.then(|| ir::SolverSpec { kind: kind.to_string(), args, settings: out.into_iter().map(|(k, v, _)| (k, v)).collect() })
+        ok.then(|| ir::SolverSpec {
+            kind: kind.to_string(),
+            args,
+            settings: out.into_iter().map(|(k, v, _)| (k, v)).collect(),
+        })
     }
 }

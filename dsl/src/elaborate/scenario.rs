@@ -20,7 +20,10 @@ impl<'a> Elab<'a> {
         {
             let top = self.scopes.last_mut().expect("scope");
             for (name, kind, span, v) in &pscope.names {
-                top.insert(name.clone(), super::Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None });
+                top.insert(
+                    name.clone(),
+                    super::Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None },
+                );
             }
         }
         let t = self.ctx.symbol("t");
@@ -44,7 +47,14 @@ impl<'a> Elab<'a> {
             }
         }
         if !s.stmts.iter().any(|st| matches!(st, ScenarioStmt::Duration(..))) {
-            self.error(Diagnostic::error(format!("scenario `{}` has no `duration`", s.name.name), s.name.span, "missing `duration`").with_help("add e.g. `duration 10` (seconds)"));
+            self.error(
+                Diagnostic::error(
+                    format!("scenario `{}` has no `duration`", s.name.name),
+                    s.name.span,
+                    "missing `duration`",
+                )
+                .with_help("add e.g. `duration 10` (seconds)"),
+            );
         }
         for st in &s.stmts {
             match st {
@@ -62,7 +72,11 @@ impl<'a> Elab<'a> {
                     let Some(tv) = self.const_f64(te, "a time") else { continue };
                     if let Some(d) = duration {
                         if !(0.0..=d).contains(&tv) {
-                            self.error(Diagnostic::error(format!("time {tv} s is outside the scenario's duration [0, {d}] s"), te.span, "outside the run"));
+                            self.error(Diagnostic::error(
+                                format!("time {tv} s is outside the scenario's duration [0, {d}] s"),
+                                te.span,
+                                "outside the run",
+                            ));
                             continue;
                         }
                     }
@@ -78,7 +92,11 @@ impl<'a> Elab<'a> {
                     }
                     if let Some((last, _)) = schedule.last() {
                         if tv < *last {
-                            self.error(Diagnostic::error("goal schedule times must increase", te.span, format!("earlier than {last} s")));
+                            self.error(Diagnostic::error(
+                                "goal schedule times must increase",
+                                te.span,
+                                format!("earlier than {last} s"),
+                            ));
                         }
                     }
                     schedule.push((tv, sets));
@@ -98,13 +116,20 @@ impl<'a> Elab<'a> {
                     for b in bs {
                         let Some(g) = model.inputs.group(&b.name.name).cloned() else {
                             let known: Vec<&str> = model.inputs.groups.iter().map(|g| g.name.as_str()).collect();
-                            self.error(super::unknown("input", &b.name, &known).with_help("a disturbance is added to a model input"));
+                            self.error(
+                                super::unknown("input", &b.name, &known)
+                                    .with_help("a disturbance is added to a model input"),
+                            );
                             continue;
                         };
                         let Some(v) = self.eval(&b.value, Mode::Time) else { continue };
                         let ok = v.shape() == Shape::Scalar || v.shape() == Shape::Vector(g.size());
                         if !ok {
-                            self.error(Diagnostic::error(format!("input `{}` has {} element(s), found {}", g.name, g.size(), v.shape()), b.value.span, "wrong shape"));
+                            self.error(Diagnostic::error(
+                                format!("input `{}` has {} element(s), found {}", g.name, g.size(), v.shape()),
+                                b.value.span,
+                                "wrong shape",
+                            ));
                             continue;
                         }
                         for (k, i) in g.range().enumerate() {
@@ -118,7 +143,11 @@ impl<'a> Elab<'a> {
                         if let Some((range, vals)) = self.group_values(&b.name, &b.value, &model.states, "state") {
                             for (i, x) in range.zip(vals) {
                                 if x < 0.0 {
-                                    self.error(Diagnostic::error(format!("noise standard deviation must not be negative, found {x}"), b.value.span, "negative"));
+                                    self.error(Diagnostic::error(
+                                        format!("noise standard deviation must not be negative, found {x}"),
+                                        b.value.span,
+                                        "negative",
+                                    ));
                                     break;
                                 }
                                 noise.push((i, x));
@@ -136,7 +165,11 @@ impl<'a> Elab<'a> {
                 ScenarioStmt::Seed(e, _) => {
                     if let Some(x) = self.const_f64(e, "the seed") {
                         if x < 0.0 || x.fract() != 0.0 || x > 9.0e15 {
-                            self.error(Diagnostic::error(format!("the seed must be a non-negative integer, found {x}"), e.span, "bad seed"));
+                            self.error(Diagnostic::error(
+                                format!("the seed must be a non-negative integer, found {x}"),
+                                e.span,
+                                "bad seed",
+                            ));
                         } else {
                             seed = x as u64;
                         }
@@ -149,7 +182,9 @@ impl<'a> Elab<'a> {
         let plant_rate = plant_rate.unwrap_or(1000.0);
         if control_rate > plant_rate {
             self.error(Diagnostic::warning(
-                format!("the controller ({control_rate} Hz) runs faster than the plant is integrated ({plant_rate} Hz)"),
+                format!(
+                    "the controller ({control_rate} Hz) runs faster than the plant is integrated ({plant_rate} Hz)"
+                ),
                 s.name.span,
                 "check the rates",
             ));
