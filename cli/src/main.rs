@@ -1,11 +1,24 @@
 //! The `ocp` command-line tool.
 //!
-//! For now it holds one command, `ocp demo`, which exercises the symbolic layer end to end on a
-//! constant-curvature continuum segment; later issues add `check`, `eval`, `build`, `export`,
-//! `simulate`, `experiment` and replace the demo with closed-loop MPC of the orange arm.
+//! Commands:
+//! * `ocp check FILE...`: parse and elaborate `.ocp` files, print diagnostics and a one-line
+//!   summary of every model, problem and scenario;
+//! * `ocp eval FILE --x … [--u …] [--p …] [--json]`: evaluate a model's ẋ = f(x, u, p) and its
+//!   Jacobians A = ∂f/∂x, B = ∂f/∂u at a point, through a compiled Tape;
+//! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
+//!
+//! Later issues add `build`, `export`, `simulate`, `experiment`.
+//!
+//! Exit codes: 0 success, 1 invalid input (a file with errors, bad values, an unknown name),
+//! 2 usage error (from clap). No input makes the tool panic.
+
+mod check;
+mod demo;
+mod eval;
+mod source;
 
 use clap::{Parser, Subcommand};
-use ocp_cas::{Context, ExprId, Tape};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
@@ -17,6 +30,14 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Check .ocp files: print diagnostics and one summary line per model, problem and scenario.
+    Check {
+        /// The files to check.
+        #[arg(required = true, value_name = "FILE")]
+        files: Vec<PathBuf>,
+    },
+    /// Evaluate a model's dynamics ẋ = f(x, u, p) and Jacobians A = ∂f/∂x, B = ∂f/∂u at a point.
+    Eval(eval::EvalArgs),
     /// Derive, differentiate, compile and evaluate the kinematics of a continuum segment.
     Demo {
         /// Spine length h of the segment in metres.
@@ -25,77 +46,47 @@ enum Command {
     },
 }
 
+/// A failure of a command that has not been reported yet: printed as `error: …`, exit code 1.
+/// An empty message means the details (e.g. diagnostics) were already printed.
+#[derive(Debug)]
+pub struct Failure(pub String);
+
+impl Failure {
+    /// A failure with message `msg`.
+    pub fn new(msg: impl Into<String>) -> Failure {
+        Failure(msg.into())
+    }
+}
+
+/// Stack size of the thread doing the work: parsing and elaboration recurse on expression
+/// nesting, and a deeply nested (or malicious) file must not overflow the 8 MiB main stack.
+const WORK_STACK: usize = 512 << 20;
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match cli.command {
-        Command::Demo { height } => demo(height),
+    match std::thread::Builder::new().name("ocp".into()).stack_size(WORK_STACK).spawn(move || execute(cli)) {
+        Ok(handle) => match handle.join() {
+            Ok(code) => code,
+            // The panic message has been printed by the hook; exit as an unjoined panic would.
+            Err(_) => ExitCode::from(101),
+        },
+        Err(_) => execute(Cli::parse()),
     }
 }
 
-/// Tip position of a constant-curvature segment in the coordinates (u, v) of chapter 3:
-/// p = h [u c₂(s), v c₂(s), c₁(s)] with s = u² + v² = φ², written with the smooth arc primitives
-/// so it is exact at the straight configuration.
-fn tip_position(c: &mut Context, u: ExprId, v: ExprId, h: ExprId) -> [ExprId; 3] {
-    let u2 = c.powi(u, 2);
-    let v2 = c.powi(v, 2);
-    let s = c.add2(u2, v2);
-    let c1 = c.arc_sinc(s);
-    let c2 = c.arc_versine(s);
-    let px = c.mul(&[h, u, c2]);
-    let py = c.mul(&[h, v, c2]);
-    let pz = c.mul2(h, c1);
-    [px, py, pz]
-}
-
-fn demo(height: f64) -> ExitCode {
-    if !(height.is_finite() && height > 0.0) {
-        eprintln!("error: --height must be a positive number of metres, got {height}");
-        return ExitCode::from(2);
-    }
-    let mut c = Context::new();
-    let u = c.symbol("u");
-    let v = c.symbol("v");
-    let h = c.float(height);
-    let (us, vs) = (c.as_sym(u).expect("symbol"), c.as_sym(v).expect("symbol"));
-    let p = tip_position(&mut c, u, v, h);
-    let jac = c.jacobian(&p, &[us, vs]);
-    let mut outputs: Vec<ExprId> = p.to_vec();
-    outputs.extend(jac.iter().flatten().copied());
-    let tape = match Tape::compile(&c, &outputs, &[us, vs]) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
-        }
+fn execute(cli: Cli) -> ExitCode {
+    let result = match cli.command {
+        Command::Check { files } => check::run(&files),
+        Command::Eval(args) => eval::run(&args),
+        Command::Demo { height } => return demo::run(height),
     };
-    println!("Continuum segment, h = {height} m: tip position p(u, v) and Jacobian ∂p/∂(u, v)");
-    println!("  p_x = {}", ocp_cas::print::sympy(&c, p[0]));
-    println!("  tape: {}", tape.stats());
-    println!();
-    println!("  {:>10} {:>10}   {:>12} {:>12} {:>12}   {:>12}", "u", "v", "p_x", "p_y", "p_z", "∂p_x/∂u");
-    let mut ws = tape.workspace();
-    let mut out = vec![0.0; tape.n_outputs()];
-    for &(uu, vv) in &[(0.0, 0.0), (1e-9, 0.0), (1e-4, -2e-4), (0.3, 0.4), (1.2, -0.9)] {
-        if let Err(e) = tape.eval(&[uu, vv], &mut out, &mut ws) {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(msg)) => {
+            if !msg.is_empty() {
+                source::eprint(&format!("error: {msg}\n"));
+            }
+            ExitCode::FAILURE
         }
-        println!(
-            "  {:>10.3e} {:>10.3e}   {:>12.9} {:>12.9} {:>12.9}   {:>12.9}",
-            uu, vv, out[0], out[1], out[2], out[3]
-        );
     }
-    // The same quantity written naively has 0/0 at the straight configuration.
-    let naive = |uu: f64, vv: f64| {
-        let phi = (uu * uu + vv * vv).sqrt();
-        height * uu * (1.0 - phi.cos()) / (phi * phi)
-    };
-    println!();
-    println!(
-        "  naive (1 − cos φ)/φ² form of p_x: {:e} at u = 1e-9 (true ≈ {:e}), {} at u = v = 0",
-        naive(1e-9, 0.0),
-        height * 1e-9 / 2.0,
-        naive(0.0, 0.0)
-    );
-    ExitCode::SUCCESS
 }
