@@ -102,6 +102,42 @@ pub struct Expr {
     pub span: Span,
 }
 
+impl Drop for Expr {
+    /// Drops without recursion, so a generated expression with 100,000 terms (a left-deep tree)
+    /// cannot overflow the stack.
+    fn drop(&mut self) {
+        fn take_children(k: &mut ExprKind, out: &mut Vec<Expr>) {
+            match std::mem::replace(k, ExprKind::Num(0.0)) {
+                ExprKind::Num(_) | ExprKind::Bool(_) | ExprKind::Var(_) => {}
+                ExprKind::Call(_, args) => out.extend(args),
+                ExprKind::Index(b, idx) => {
+                    out.push(*b);
+                    out.extend(idx);
+                }
+                ExprKind::Unary(_, a) | ExprKind::Norm(a) => out.push(*a),
+                ExprKind::Binary(_, a, b) => {
+                    out.push(*a);
+                    out.push(*b);
+                }
+                ExprKind::If(c, a, b) => {
+                    out.push(*c);
+                    out.push(*a);
+                    out.push(*b);
+                }
+                ExprKind::Matrix(rows) => out.extend(rows.into_iter().flatten()),
+            }
+        }
+        if matches!(self.kind, ExprKind::Num(_) | ExprKind::Bool(_) | ExprKind::Var(_)) {
+            return;
+        }
+        let mut stack = Vec::new();
+        take_children(&mut self.kind, &mut stack);
+        while let Some(mut e) = stack.pop() {
+            take_children(&mut e.kind, &mut stack);
+        }
+    }
+}
+
 /// Expression kinds.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ExprKind {

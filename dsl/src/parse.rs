@@ -18,10 +18,94 @@ mod grammar {
 }
 use grammar::{Grammar, Rule};
 
+/// Deepest nesting of brackets, and longest chain of operators that nest to the right (`^`,
+/// prefix `-`/`not`), that a file may contain. Deeper input gets a diagnostic instead of
+/// exhausting the parser's stack.
+pub const MAX_NESTING: usize = 256;
+
+/// Finds the first place where nesting exceeds [`MAX_NESTING`], skipping comments.
+fn nesting_violation(source: &str) -> Option<(usize, &'static str)> {
+    let b = source.as_bytes();
+    let (mut depth, mut chain) = (0usize, 0usize);
+    // Whether the previous token ends an operand (so a following `-` is binary).
+    let mut after_operand = false;
+    let mut i = 0;
+    while i < b.len() {
+        let c = b[i];
+        if c == b'/' && b.get(i + 1) == Some(&b'/') {
+            while i < b.len() && b[i] != b'\n' {
+                i += 1;
+            }
+            continue;
+        }
+        if c == b'/' && b.get(i + 1) == Some(&b'*') {
+            i += 2;
+            while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
+                i += 1;
+            }
+            i += 2;
+            continue;
+        }
+        match c {
+            b'(' | b'[' | b'{' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some((i, "brackets are nested"));
+                }
+                after_operand = false;
+            }
+            b')' | b']' | b'}' => {
+                depth = depth.saturating_sub(1);
+                after_operand = true;
+            }
+            b'^' => {
+                chain += 1;
+                after_operand = false;
+            }
+            b'-' if !after_operand => chain += 1,
+            b'+' | b'-' | b'*' | b'/' | b',' | b';' | b'=' | b'<' | b'>' => {
+                chain = 0;
+                after_operand = false;
+            }
+            c if c.is_ascii_whitespace() => {}
+            c if c.is_ascii_alphanumeric() || c == b'_' || c == b'.' => {
+                let start = i;
+                while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.') {
+                    i += 1;
+                }
+                if &b[start..i] == b"not" {
+                    chain += 1;
+                    after_operand = false;
+                } else {
+                    after_operand = true;
+                }
+                if chain > MAX_NESTING {
+                    return Some((start, "operators are chained"));
+                }
+                continue;
+            }
+            _ => after_operand = false,
+        }
+        if chain > MAX_NESTING {
+            return Some((i, "operators are chained"));
+        }
+        i += 1;
+    }
+    None
+}
+
 /// Parses a whole file. Returns the items that parsed and one diagnostic per syntax error.
 pub fn parse_file(source: &str) -> (File, Vec<Diagnostic>) {
     let mut file = File::default();
     let mut diags = Vec::new();
+    if let Some((pos, what)) = nesting_violation(source) {
+        let end = pos + source[pos..].chars().next().map_or(0, char::len_utf8);
+        diags.push(
+            Diagnostic::error(format!("{what} more than {MAX_NESTING} deep"), Span::new(pos, end), "too deep")
+                .with_help("split the expression with `let` definitions"),
+        );
+        return (file, diags);
+    }
     let mut start = 0usize;
     // Bounded: every round either finishes or moves `start` forward.
     while start <= source.len() {
@@ -156,7 +240,9 @@ fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: &str) -> (u
         InputLocation::Span((a, _)) => a + offset,
     };
     let found = source[pos..].chars().next();
-    let end = pos + found.map_or(0, |c| c.len_utf8());
+    let word_len: usize =
+        source[pos..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').map(char::len_utf8).sum();
+    let end = pos + if word_len > 0 { word_len } else { found.map_or(0, |c| c.len_utf8()) };
     let found_text = match found {
         None => "end of file".to_string(),
         Some(c) if c.is_alphanumeric() || c == '_' => {

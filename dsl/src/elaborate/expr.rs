@@ -35,10 +35,34 @@ impl<'a> Elab<'a> {
                     }
                 })
             }
-            ExprKind::Binary(op, a, b) => {
+            ExprKind::Binary(BinOp::Pow, a, b) => {
                 let (va, vb) = (self.eval(a, mode), self.eval(b, mode));
                 let (va, vb) = (va?, vb?);
-                self.binary(*op, va, vb, a.span, b.span, e.span)
+                self.binary(BinOp::Pow, va, vb, a.span, b.span, e.span)
+            }
+            ExprKind::Binary(..) => {
+                // Left-associative chains (`a + b + c + …`) are left-deep trees: walk the spine
+                // iteratively so that long generated sums cannot overflow the stack.
+                let mut spine: Vec<(&'a Expr, BinOp, &'a Expr)> = Vec::new();
+                let mut cur = e;
+                while let ExprKind::Binary(op, l, r) = &cur.kind {
+                    if *op == BinOp::Pow {
+                        break;
+                    }
+                    spine.push((cur, *op, r));
+                    cur = l;
+                }
+                let mut acc = self.eval(cur, mode);
+                let mut acc_span = cur.span;
+                for (node, op, r) in spine.into_iter().rev() {
+                    let vr = self.eval(r, mode);
+                    acc = match (acc, vr) {
+                        (Some(a), Some(b)) => self.binary(op, a, b, acc_span, r.span, node.span),
+                        _ => None,
+                    };
+                    acc_span = node.span;
+                }
+                acc
             }
             ExprKind::If(c, a, b) => {
                 let vc = self.eval(c, mode);

@@ -45,12 +45,12 @@ pub(crate) fn unit_text(u: &ast::Unit) -> String {
 
 struct Decls<'a> {
     params: Vec<&'a ast::ParamItem>,
-    ders: Vec<(&'a ast::Der, Vec<(&'a ast::Ident, f64)>)>,
+    /// Each `der` with the loop variables and iteration-local `let`s in force where it stands.
+    ders: Vec<(&'a ast::Der, Vec<(&'a ast::Ident, f64)>, Vec<&'a ast::Binding>)>,
     chain: Vec<&'a ast::Chain>,
     actuators: Vec<&'a ast::Actuator>,
     gravity: Vec<(&'a ast::Expr, Span)>,
     states: Vec<&'a ast::StateItem>,
-    lets_in_loops: Vec<(&'a ast::Binding, Vec<(&'a ast::Ident, f64)>)>,
 }
 
 impl<'a> Elab<'a> {
@@ -65,7 +65,6 @@ impl<'a> Elab<'a> {
             actuators: Vec::new(),
             gravity: Vec::new(),
             states: Vec::new(),
-            lets_in_loops: Vec::new(),
         };
         let mut states = ir::VarList::default();
         let mut inputs = ir::VarList::default();
@@ -100,7 +99,7 @@ impl<'a> Elab<'a> {
                 }
                 ModelStmt::State(items) => d.states.extend(items.iter()),
                 ModelStmt::Input(_) => {}
-                ModelStmt::Der(der) => d.ders.push((der, Vec::new())),
+                ModelStmt::Der(der) => d.ders.push((der, Vec::new(), Vec::new())),
                 ModelStmt::Gravity(e, s) => d.gravity.push((e, *s)),
                 ModelStmt::Chain(c) => d.chain.push(c),
                 ModelStmt::Actuator(a) => d.actuators.push(a),
@@ -140,7 +139,7 @@ impl<'a> Elab<'a> {
         // Loops (unrolled with the loop variable as a constant).
         for st in &m.stmts {
             if let ModelStmt::For(f) = st {
-                self.unroll_model_for(f, &[], &mut d);
+                self.unroll_model_for(f, &[], &[], &mut d);
             }
         }
         // Parameters in declaration order.
@@ -187,9 +186,6 @@ impl<'a> Elab<'a> {
                 None => ir::Dynamics::FreeForm { rhs: Vec::new() },
             }
         };
-        for (b, loops) in &d.lets_in_loops {
-            let _ = (b, loops);
-        }
         // Check every definition, used or not.
         self.resolve_all_in_scope(Mode::Dynamics);
         let scope = self.snapshot_scope();
@@ -311,38 +307,34 @@ impl<'a> Elab<'a> {
         &mut self,
         f: &'a ast::ForBlock<ModelStmt>,
         outer: &[(&'a ast::Ident, f64)],
+        outer_lets: &[&'a ast::Binding],
         d: &mut Decls<'a>,
     ) {
-        let Some(range) = self.loop_range(f.lo.clone(), f.hi.clone(), f.inclusive, &f.lo, &f.hi) else { return };
+        let Some(range) = self.with_loop_vars(outer, outer_lets, |s| s.loop_range(&f.lo, &f.hi, f.inclusive)) else {
+            return;
+        };
         for i in range {
             let mut loops = outer.to_vec();
             loops.push((&f.var, i as f64));
+            // `let`s in a loop body are local to the iteration and visible to its `der`s.
+            let mut lets = outer_lets.to_vec();
+            for st in &f.body {
+                if let ModelStmt::Let(bs) = st {
+                    lets.extend(bs.iter());
+                }
+            }
             for st in &f.body {
                 match st {
-                    ModelStmt::Der(der) => d.ders.push((der, loops.clone())),
-                    ModelStmt::Let(bs) => d.lets_in_loops.extend(bs.iter().map(|b| (b, loops.clone()))),
-                    ModelStmt::For(inner) => self.unroll_model_for(inner, &loops, d),
+                    ModelStmt::Der(der) => d.ders.push((der, loops.clone(), lets.clone())),
+                    ModelStmt::For(inner) => self.unroll_model_for(inner, &loops, &lets, d),
                     _ => {}
                 }
             }
         }
-        if f.body.iter().any(|s| matches!(s, ModelStmt::Let(_))) {
-            self.error(
-                Diagnostic::error("`let` inside `for` is not supported", f.span, "in this loop")
-                    .with_help("define a vector with `let v = [...]` outside the loop and index it"),
-            );
-        }
     }
 
     /// The integer values of a loop range (at most 10,000).
-    pub(crate) fn loop_range(
-        &mut self,
-        _lo: ast::Expr,
-        _hi: ast::Expr,
-        inclusive: bool,
-        lo: &'a ast::Expr,
-        hi: &'a ast::Expr,
-    ) -> Option<Vec<i64>> {
+    pub(crate) fn loop_range(&mut self, lo: &'a ast::Expr, hi: &'a ast::Expr, inclusive: bool) -> Option<Vec<i64>> {
         let a = self.const_f64(lo, "a loop bound")?;
         let b = self.const_f64(hi, "a loop bound")?;
         if a.fract() != 0.0 || b.fract() != 0.0 {
@@ -361,8 +353,14 @@ impl<'a> Elab<'a> {
         Some((a..b).collect())
     }
 
-    /// Runs `f` with loop variables bound as constants in a fresh scope.
-    pub(crate) fn with_loop_vars<T>(&mut self, loops: &[(&'a ast::Ident, f64)], f: impl FnOnce(&mut Self) -> T) -> T {
+    /// Runs `f` in a fresh scope with loop variables bound as constants and iteration-local
+    /// `let`s defined.
+    pub(crate) fn with_loop_vars<T>(
+        &mut self,
+        loops: &[(&'a ast::Ident, f64)],
+        lets: &[&'a ast::Binding],
+        f: impl FnOnce(&mut Self) -> T,
+    ) -> T {
         self.push_scope();
         for (id, x) in loops {
             let v = Value::Scalar(self.number(*x));
@@ -371,6 +369,9 @@ impl<'a> Elab<'a> {
                 id.name.clone(),
                 super::Def { kind: DefKind::LoopVar, span: id.span, state: DefState::Ready(v), default: None },
             );
+        }
+        for b in lets {
+            self.define(&b.name, DefKind::Let, DefState::Pending(&b.value));
         }
         let r = f(self);
         self.pop_scope();
@@ -382,9 +383,8 @@ impl<'a> Elab<'a> {
         let mut rhs: Vec<Option<(ExprId, Span)>> = vec![None; n];
         // States whose `der` was written but failed: no second "missing" error for them.
         let mut attempted = vec![false; n];
-        for (der, loops) in &d.ders {
-            let loops = loops.clone();
-            self.with_loop_vars(&loops, |el| el.der(der, states, &mut rhs, &mut attempted));
+        for (der, loops, lets) in &d.ders {
+            self.with_loop_vars(loops, lets, |el| el.der(der, states, &mut rhs, &mut attempted));
         }
         let zero = self.ctx.zero();
         for g in &states.groups {
@@ -516,7 +516,7 @@ impl<'a> Elab<'a> {
                     ),
             );
         }
-        for (der, _) in &d.ders {
+        for (der, _, _) in &d.ders {
             self.error(
                 Diagnostic::error("`der` cannot be combined with a `chain`", der.span, "unsupported combination")
                     .with_help("the equations of motion of a chain are derived from its elements"),
@@ -610,14 +610,12 @@ impl<'a> Elab<'a> {
     fn chain_item(&mut self, item: &'a ChainItem, loops: &[(&'a ast::Ident, f64)], out: &mut Vec<ir::Element>) {
         match item {
             ChainItem::Elem(e) => {
-                if let Some(el) = self.with_loop_vars(loops, |s| s.chain_elem(e)) {
+                if let Some(el) = self.with_loop_vars(loops, &[], |s| s.chain_elem(e)) {
                     out.push(el);
                 }
             }
             ChainItem::For(f) => {
-                let Some(range) =
-                    self.with_loop_vars(loops, |s| s.loop_range(f.lo.clone(), f.hi.clone(), f.inclusive, &f.lo, &f.hi))
-                else {
+                let Some(range) = self.with_loop_vars(loops, &[], |s| s.loop_range(&f.lo, &f.hi, f.inclusive)) else {
                     return;
                 };
                 for i in range {

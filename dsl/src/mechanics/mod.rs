@@ -1,0 +1,75 @@
+//! Equations of motion of mechanical chains, as CAS expressions.
+//!
+//! Owns: turning an elaborated [`Mechanism`](crate::ir::Mechanism) into expressions for the
+//! mass matrix, Coriolis/centrifugal, gravity, damping and spring terms of
+//! M(q) q̈ + C(q, q̇) q̇ + g(q) + b q̇ + k q = τ, and the kinematics they need.
+//! Must not: evaluate anything numerically (apart from constant folding in the CAS), read files,
+//! or know about controllers; nothing here panics on user input.
+//!
+//! * [`rigid`]: chains of DH joints (revolute, prismatic, fixed) by recursive algorithms on
+//!   symbolic scalars (Newton–Euler for C q̇ and g, composite rigid bodies for M), so the
+//!   expression DAG grows linearly with the chain (M: with its n² entries).
+//!
+//! Continuum joints and the rigid links between them are not handled here yet:
+//! [`rigid::rigid_dynamics`] reports [`MechanicsError::Unsupported`] for them.
+
+pub mod rigid;
+
+pub use rigid::{
+    coriolis_matrix, forward_kinematics, potential_energy, rigid_dynamics, snapped_cos_sin, Frame, RigidDynamics,
+};
+
+use std::fmt;
+
+/// Why equations of motion could not be built.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum MechanicsError {
+    /// The chain holds an element this builder does not handle.
+    Unsupported {
+        /// Index of the element in [`Mechanism::elements`](crate::ir::Mechanism::elements).
+        element: usize,
+        /// What the element is (e.g. `"continuum joint"`).
+        what: &'static str,
+        /// The element's name, when it has one.
+        name: Option<String>,
+    },
+    /// A slice passed in has the wrong length.
+    Dimension {
+        /// What was passed (`"q"`, `"qd"`, …).
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        got: usize,
+    },
+    /// An argument that must be a bare symbol (to differentiate with respect to it) is not one.
+    NotASymbol {
+        /// Which argument (`"q"`).
+        what: &'static str,
+        /// Its index.
+        index: usize,
+    },
+}
+
+impl fmt::Display for MechanicsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            MechanicsError::Unsupported { element, what, name } => {
+                let name = name.as_ref().map_or(String::new(), |n| format!(" `{n}`"));
+                write!(
+                    f,
+                    "element {element}{name} is a {what}: rigid-chain dynamics handle only DH joints \
+                     (revolute, prismatic, fixed)"
+                )
+            }
+            MechanicsError::Dimension { what, expected, got } => {
+                write!(f, "`{what}` has {got} element(s), expected {expected}")
+            }
+            MechanicsError::NotASymbol { what, index } => {
+                write!(f, "`{what}[{index}]` must be a symbol (it is differentiated with respect to)")
+            }
+        }
+    }
+}
+
+impl std::error::Error for MechanicsError {}
