@@ -29,7 +29,11 @@
 //!
 //! Every step is a constant number of scalar operations per element, and the CAS shares every
 //! repeated sub-expression, so the DAG of `C q̇` and `g` grows linearly with the number of
-//! elements and that of M with its n² entries.
+//! elements and that of M with its n² entries. The CAS flattens nested sums, so a force carried
+//! inward becomes one flat sum per joint; each body's force is built just before it joins that sum
+//! (in the inward pass), so the sums only grow at their end and the Tape's left-to-right lowering
+//! shares their partial sums: the Tape, too, grows linearly (about 37 operations per link for g
+//! and 90 for C q̇ on a planar chain).
 
 use super::MechanicsError;
 use crate::ir::{DhConvention, Element, JointKind, Mechanism};
@@ -680,7 +684,7 @@ impl<'c> Sx<'c> {
             }
             None => zero_m,
         };
-        let mut forces = Vec::with_capacity(chain.links.len());
+        let mut motions = Vec::with_capacity(chain.links.len());
         for link in &chain.links {
             let v_in = self.motion_to_child(link, &vel);
             let mut a = self.motion_to_child(link, &acc);
@@ -697,16 +701,20 @@ impl<'c> Sx<'c> {
                     a = self.motion_add(&a, &aj);
                 }
             }
-            let ia = self.inertia_apply(&link.body, &a);
-            let iv = self.inertia_apply(&link.body, &v);
-            let gyro = self.cross_force(&v, &iv);
-            forces.push(self.force_add(&ia, &gyro));
+            motions.push((v, a));
             vel = v;
             acc = a;
         }
+        // Inward: each body's force is built here, just before it joins the forces carried from
+        // the tip, so that the carried sums only ever grow at their end (the Tape then shares
+        // their partial sums instead of re-adding them for every joint).
         let mut tau = vec![z; chain.dof];
         let mut carried: Option<Force> = None;
-        for (link, f) in chain.links.iter().zip(forces).rev() {
+        for (link, (v, a)) in chain.links.iter().zip(motions).rev() {
+            let ia = self.inertia_apply(&link.body, &a);
+            let iv = self.inertia_apply(&link.body, &v);
+            let gyro = self.cross_force(&v, &iv);
+            let f = self.force_add(&ia, &gyro);
             let f = match carried {
                 Some(c) => self.force_add(&f, &c),
                 None => f,
