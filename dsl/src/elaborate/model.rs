@@ -341,8 +341,8 @@ impl<'a> Elab<'a> {
             self.error(Diagnostic::error("loop bounds must be integers", lo.span.to(hi.span), "not integers"));
             return None;
         }
-        let (a, b) = (a as i64, b as i64 + i64::from(inclusive));
-        if b - a > 10_000 {
+        let end = b + if inclusive { 1.0 } else { 0.0 };
+        if end - a > 10_000.0 || a.abs() > 1e9 || end.abs() > 1e9 {
             self.error(Diagnostic::error(
                 "a loop may run at most 10,000 times",
                 lo.span.to(hi.span),
@@ -350,7 +350,7 @@ impl<'a> Elab<'a> {
             ));
             return None;
         }
-        Some((a..b).collect())
+        Some((a as i64..end as i64).collect())
     }
 
     /// Runs `f` in a fresh scope with loop variables bound as constants and iteration-local
