@@ -10,9 +10,14 @@
 //!   symbolic scalars (Newton–Euler for C q̇ and g, composite rigid bodies for M), so the
 //!   expression DAG grows linearly with the chain (M: with its n² entries).
 //!
-//! Continuum joints and the rigid links between them are not handled here yet:
+//! * [`continuum`]: one constant-curvature continuum joint (chapter 3): M by exact disc integrals
+//!   guarded by a Taylor series near the straight configuration (or Gauss–Legendre quadrature),
+//!   C by Christoffel symbols, g from the centre of mass.
+//!
+//! Chains that mix continuum joints with rigid links are not composed yet:
 //! [`rigid::rigid_dynamics`] reports [`MechanicsError::Unsupported`] for them.
 
+pub mod continuum;
 pub mod rigid;
 
 pub use rigid::{
@@ -42,6 +47,8 @@ pub enum MechanicsError {
         /// Actual length.
         got: usize,
     },
+    /// A symbolic integration or series expansion of the disc integrals failed.
+    Integration(String),
     /// An argument that must be a bare symbol (to differentiate with respect to it) is not one.
     NotASymbol {
         /// Which argument (`"q"`).
@@ -65,6 +72,7 @@ impl fmt::Display for MechanicsError {
             MechanicsError::Dimension { what, expected, got } => {
                 write!(f, "`{what}` has {got} element(s), expected {expected}")
             }
+            MechanicsError::Integration(e) => write!(f, "disc integrals of a continuum joint: {e}"),
             MechanicsError::NotASymbol { what, index } => {
                 write!(f, "`{what}[{index}]` must be a symbol (it is differentiated with respect to)")
             }
