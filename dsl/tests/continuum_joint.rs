@@ -151,6 +151,7 @@ fn closed_form_and_quadrature_agree_everywhere_and_stay_finite_near_straight() {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn mass_matrix_is_positive_definite_and_mdot_minus_2c_is_skew() {
     let mut b = build(DiscIntegration::default());
     let (u, v, ud, vd) = (b.inputs[0], b.inputs[1], b.inputs[2], b.inputs[3]);

@@ -43,10 +43,12 @@ pub(crate) fn unit_text(u: &ast::Unit) -> String {
     out
 }
 
+/// A `der` with the loop variables and iteration-local `let`s in force where it stands.
+type PlacedDer<'a> = (&'a ast::Der, Vec<(&'a ast::Ident, f64)>, Vec<&'a ast::Binding>);
+
 struct Decls<'a> {
     params: Vec<&'a ast::ParamItem>,
-    /// Each `der` with the loop variables and iteration-local `let`s in force where it stands.
-    ders: Vec<(&'a ast::Der, Vec<(&'a ast::Ident, f64)>, Vec<&'a ast::Binding>)>,
+    ders: Vec<PlacedDer<'a>>,
     chain: Vec<&'a ast::Chain>,
     actuators: Vec<&'a ast::Actuator>,
     gravity: Vec<(&'a ast::Expr, Span)>,
