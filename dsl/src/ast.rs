@@ -561,7 +561,7 @@ pub enum ScenarioStmt {
     At(Expr, Vec<Binding>, Span),
     /// `mismatch m *= 1.2, …`.
     Mismatch(Vec<Scale>),
-    /// `disturbance input = value, …` (added to the named input or state derivative).
+    /// `disturbance input = value, …` (added to the named model input; may depend on time `t`).
     Disturbance(Vec<Binding>),
     /// `noise state = std, …` (measurement noise).
     Noise(Vec<Binding>),

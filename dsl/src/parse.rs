@@ -26,7 +26,7 @@ pub const MAX_NESTING: usize = 256;
 /// Finds the first place where nesting exceeds [`MAX_NESTING`], skipping comments.
 fn nesting_violation(source: &str) -> Option<(usize, &'static str)> {
     let b = source.as_bytes();
-    let (mut depth, mut chain) = (0usize, 0usize);
+    let (mut depth, mut chain, mut ifs) = (0usize, 0usize, 0usize);
     // Whether the previous token ends an operand (so a following `-` is binary).
     let mut after_operand = false;
     let mut i = 0;
@@ -39,14 +39,28 @@ fn nesting_violation(source: &str) -> Option<(usize, &'static str)> {
             continue;
         }
         if c == b'/' && b.get(i + 1) == Some(&b'*') {
+            let start = i;
             i += 2;
             while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
                 i += 1;
+            }
+            if i + 1 >= b.len() {
+                return Some((start, "UNCLOSED_COMMENT"));
             }
             i += 2;
             continue;
         }
         match c {
+            // `|a|`: opening when no operand precedes it, closing otherwise.
+            b'|' if !after_operand => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Some((i, "brackets are nested"));
+                }
+            }
+            b'|' => {
+                depth = depth.saturating_sub(1);
+            }
             b'(' | b'[' | b'{' => {
                 depth += 1;
                 if depth > MAX_NESTING {
@@ -73,10 +87,33 @@ fn nesting_violation(source: &str) -> Option<(usize, &'static str)> {
                 while i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_' || b[i] == b'.') {
                     i += 1;
                 }
-                if &b[start..i] == b"not" {
+                let word = &b[start..i];
+                if word == b"not" {
                     chain += 1;
                     after_operand = false;
+                } else if word == b"if" {
+                    // `if` nests until its `else`; `else if` chains nest too.
+                    ifs += 1;
+                    if ifs > MAX_NESTING {
+                        return Some((start, "`if` expressions are nested"));
+                    }
+                    after_operand = false;
+                } else if word == b"else" {
+                    let rest = &b[i..];
+                    let next_word =
+                        rest.iter().skip_while(|c| c.is_ascii_whitespace()).take(3).copied().collect::<Vec<u8>>();
+                    let else_if = next_word.starts_with(b"if")
+                        && !next_word.get(2).is_some_and(|c| c.is_ascii_alphanumeric() || *c == b'_');
+                    if !else_if {
+                        ifs = ifs.saturating_sub(1);
+                    }
+                    after_operand = false;
+                } else if word == b"then" {
+                    after_operand = false;
                 } else {
+                    if matches!(word, b"model" | b"problem" | b"scenario" | b"const") {
+                        ifs = 0;
+                    }
                     after_operand = true;
                 }
                 if chain > MAX_NESTING {
@@ -99,6 +136,13 @@ pub fn parse_file(source: &str) -> (File, Vec<Diagnostic>) {
     let mut file = File::default();
     let mut diags = Vec::new();
     if let Some((pos, what)) = nesting_violation(source) {
+        if what == "UNCLOSED_COMMENT" {
+            diags.push(
+                Diagnostic::error("unclosed block comment", Span::new(pos, pos + 2), "`/*` without `*/`")
+                    .with_help("close the comment with `*/`"),
+            );
+            return (file, diags);
+        }
         let end = pos + source[pos..].chars().next().map_or(0, char::len_utf8);
         diags.push(
             Diagnostic::error(format!("{what} more than {MAX_NESTING} deep"), Span::new(pos, end), "too deep")
@@ -115,7 +159,7 @@ pub fn parse_file(source: &str) -> (File, Vec<Diagnostic>) {
                 let top = pairs.next().expect("file rule");
                 for p in top.into_inner() {
                     if p.as_rule() != Rule::EOI {
-                        file.items.push(build_item(p, start));
+                        file.items.push(build_item(p, start, source));
                     }
                 }
                 break;
@@ -130,7 +174,7 @@ pub fn parse_file(source: &str) -> (File, Vec<Diagnostic>) {
                     if let Ok(mut pairs) = Grammar::parse(Rule::file, &source[start..item_start]) {
                         for p in pairs.next().expect("file rule").into_inner() {
                             if p.as_rule() != Rule::EOI {
-                                file.items.push(build_item(p, start));
+                                file.items.push(build_item(p, start, source));
                             }
                         }
                     }
@@ -227,6 +271,40 @@ fn rule_name(r: &Rule) -> Option<&'static str> {
         Rule::rate_stmt => "`control_rate` or `plant_rate`",
         Rule::seed_stmt => "`seed`",
         Rule::kw_adaptive => "`adaptive`",
+        Rule::kw_model => "`model`",
+        Rule::kw_problem => "`problem`",
+        Rule::kw_scenario => "`scenario`",
+        Rule::kw_const => "`const`",
+        Rule::kw_let => "`let`",
+        Rule::kw_param => "`param`",
+        Rule::kw_state => "`state`",
+        Rule::kw_input => "`input`",
+        Rule::kw_der => "`der`",
+        Rule::kw_gravity => "`gravity`",
+        Rule::kw_chain => "`chain`",
+        Rule::kw_actuator => "`actuator`",
+        Rule::kw_for => "`for`",
+        Rule::kw_in => "`in`",
+        Rule::kw_then => "`then`",
+        Rule::kw_else => "`else`",
+        Rule::kw_knots => "`knots`",
+        Rule::kw_hold => "`hold`",
+        Rule::kw_horizon => "`horizon`",
+        Rule::kw_step => "`step`",
+        Rule::kw_reference => "`reference`",
+        Rule::kw_minimize => "`minimize`",
+        Rule::kw_terminal => "`terminal`",
+        Rule::kw_subject => "`subject to`",
+        Rule::kw_to => "`to`",
+        Rule::kw_inputs => "`inputs`",
+        Rule::kw_solver => "`solver`",
+        Rule::kw_duration => "`duration`",
+        Rule::kw_initial => "`initial`",
+        Rule::kw_at => "`at`",
+        Rule::kw_mismatch => "`mismatch`",
+        Rule::kw_disturbance => "`disturbance`",
+        Rule::kw_noise => "`noise`",
+        Rule::kw_seed => "`seed`",
         Rule::range_op => "`..`",
         Rule::unit_atom | Rule::unit_name => "a unit",
         _ => return None,
@@ -261,23 +339,80 @@ fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: &str) -> (u
     let label =
         if expected.is_empty() { "not expected here".to_string() } else { format!("expected {}", join_or(&expected)) };
     let mut d = Diagnostic::error(msg, Span::new(pos, end.max(pos)), label);
-    if let Some(h) = syntax_help(source, pos) {
+    let unclosed = unclosed_bracket(source, pos);
+    if let Some(h) = syntax_help(source, pos, &expected) {
         d = d.with_help(h);
+    } else if let Some((_, c)) = unclosed {
+        let close = match c {
+            '(' => ')',
+            '[' => ']',
+            _ => '}',
+        };
+        d = d.with_help(format!("is a `{close}` missing?"));
+    }
+    if let Some((at, c)) = unclosed {
+        d = d.with_note(Span::new(at, at + 1), format!("this `{c}` is not closed"));
     }
     (pos, d)
 }
 
-fn syntax_help(source: &str, pos: usize) -> Option<String> {
+/// The innermost bracket still open at `pos` (skipping comments), with its position.
+fn unclosed_bracket(source: &str, pos: usize) -> Option<(usize, char)> {
+    let b = source.as_bytes();
+    let mut stack: Vec<(usize, char)> = Vec::new();
+    let mut i = 0;
+    while i < pos.min(b.len()) {
+        match b[i] {
+            b'/' if b.get(i + 1) == Some(&b'/') => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+                continue;
+            }
+            b'/' if b.get(i + 1) == Some(&b'*') => {
+                i += 2;
+                while i + 1 < b.len() && !(b[i] == b'*' && b[i + 1] == b'/') {
+                    i += 1;
+                }
+                i += 2;
+                continue;
+            }
+            c @ (b'(' | b'[' | b'{') => stack.push((i, c as char)),
+            b')' | b']' | b'}' => {
+                stack.pop();
+            }
+            _ => {}
+        }
+        i += 1;
+    }
+    let (at, c) = stack.last().copied()?;
+    let close = match c {
+        '(' => ')',
+        '[' => ']',
+        _ => '}',
+    };
+    // Only worth a note where the bracket really cannot be closed any more: at the end of the
+    // file, at a closing bracket of another kind, or at the next top-level item.
+    let next = source[pos..].trim_start().chars().next();
+    let missing = match next {
+        None => true,
+        Some(n @ (')' | ']' | '}')) => n != close,
+        _ => is_item_start(source, pos),
+    };
+    missing.then_some((at, c))
+}
+
+fn syntax_help(source: &str, pos: usize, expected: &[&str]) -> Option<String> {
     let rest = &source[pos..];
     let word: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
     let reserved = [
         "model", "problem", "scenario", "param", "state", "input", "der", "let", "const", "for", "in", "if", "then",
         "else", "and", "or", "not", "chain", "actuator", "gravity", "true", "false",
     ];
-    if reserved.contains(&word.as_str()) {
+    if reserved.contains(&word.as_str()) && expected.contains(&"a name") {
         return Some(format!("`{word}` is a reserved word and cannot be used as a name"));
     }
-    if rest.starts_with("**") {
+    if rest.starts_with("**") || (rest.starts_with('*') && source[..pos].ends_with('*')) {
         return Some("powers are written `a^b`".into());
     }
     if rest.starts_with('=') && !rest.starts_with("==") {
@@ -317,14 +452,88 @@ fn pratt() -> &'static PrattParser<Rule> {
     })
 }
 
-struct B {
-    offset: usize,
+/// Keyword tokens carry no information once parsed; the builder skips them.
+fn is_keyword(r: Rule) -> bool {
+    matches!(
+        r,
+        Rule::kw_model
+            | Rule::kw_problem
+            | Rule::kw_scenario
+            | Rule::kw_const
+            | Rule::kw_let
+            | Rule::kw_param
+            | Rule::kw_state
+            | Rule::kw_input
+            | Rule::kw_der
+            | Rule::kw_gravity
+            | Rule::kw_chain
+            | Rule::kw_actuator
+            | Rule::kw_for
+            | Rule::kw_in
+            | Rule::kw_if
+            | Rule::kw_then
+            | Rule::kw_else
+            | Rule::kw_knots
+            | Rule::kw_hold
+            | Rule::kw_horizon
+            | Rule::kw_step
+            | Rule::kw_reference
+            | Rule::kw_minimize
+            | Rule::kw_terminal
+            | Rule::kw_subject
+            | Rule::kw_to
+            | Rule::kw_inputs
+            | Rule::kw_solver
+            | Rule::kw_duration
+            | Rule::kw_initial
+            | Rule::kw_at
+            | Rule::kw_mismatch
+            | Rule::kw_disturbance
+            | Rule::kw_noise
+            | Rule::kw_seed
+    )
 }
 
-impl B {
+/// Children of a pair without keyword tokens.
+type KidPairs<'i> = std::iter::Filter<Pairs<'i, Rule>, fn(&Pair<'i, Rule>) -> bool>;
+
+/// The children of a pair, keywords left out.
+trait Kids<'i> {
+    fn kids(self) -> KidPairs<'i>;
+}
+
+impl<'i> Kids<'i> for Pair<'i, Rule> {
+    fn kids(self) -> KidPairs<'i> {
+        self.into_inner().filter(|p| !is_keyword(p.as_rule()))
+    }
+}
+
+struct B<'s> {
+    offset: usize,
+    /// The whole source, to trim trailing whitespace and comments from spans.
+    source: &'s str,
+}
+
+impl B<'_> {
+    /// The pair's span without the whitespace and comments pest may include at its end.
     fn span(&self, p: &Pair<Rule>) -> Span {
         let s = p.as_span();
-        Span::new(s.start() + self.offset, s.end() + self.offset)
+        let (start, mut end) = (s.start() + self.offset, s.end() + self.offset);
+        loop {
+            let text = &self.source[start..end];
+            let trimmed = text.trim_end();
+            let line_start = trimmed.rfind('\n').map_or(0, |i| i + 1);
+            let cut = match trimmed[line_start..].find("//") {
+                Some(c) => line_start + c,
+                None => trimmed.len(),
+            };
+            let new_end = start + cut;
+            if new_end == end || new_end <= start {
+                break;
+            }
+            end = new_end;
+        }
+        Span::new(start, end)
     }
 
     fn ident(&self, p: Pair<Rule>) -> Ident {
@@ -346,7 +555,7 @@ impl B {
             })
             .map_postfix(|lhs, op| {
                 let span = lhs.span.to(self.span(&op));
-                let idx: Vec<Expr> = op.into_inner().map(|e| self.expr(e)).collect();
+                let idx: Vec<Expr> = op.kids().map(|e| self.expr(e)).collect();
                 Expr { kind: ExprKind::Index(Box::new(lhs), idx), span }
             })
             .map_infix(|lhs, op, rhs| {
@@ -379,16 +588,14 @@ impl B {
             Rule::ident => ExprKind::Var(self.ident(p)),
             Rule::expr => return self.expr(p),
             Rule::call => {
-                let mut it = p.into_inner();
+                let mut it = p.kids();
                 let name = self.ident(it.next().expect("call name"));
                 ExprKind::Call(name, it.map(|e| self.expr(e)).collect())
             }
-            Rule::matrix => {
-                ExprKind::Matrix(p.into_inner().map(|row| row.into_inner().map(|e| self.expr(e)).collect()).collect())
-            }
-            Rule::norm => ExprKind::Norm(Box::new(self.expr(p.into_inner().next().expect("norm body")))),
+            Rule::matrix => ExprKind::Matrix(p.kids().map(|row| row.kids().map(|e| self.expr(e)).collect()).collect()),
+            Rule::norm => ExprKind::Norm(Box::new(self.expr(p.kids().next().expect("norm body")))),
             Rule::if_expr => {
-                let mut it = p.into_inner().map(|e| self.expr(e));
+                let mut it = p.kids().map(|e| self.expr(e));
                 let (c, a, b) = (it.next(), it.next(), it.next());
                 match (c, a, b) {
                     (Some(c), Some(a), Some(b)) => ExprKind::If(Box::new(c), Box::new(a), Box::new(b)),
@@ -402,25 +609,25 @@ impl B {
 
     fn binding(&self, p: Pair<Rule>) -> Binding {
         let span = self.span(&p);
-        let mut it = p.into_inner();
+        let mut it = p.kids();
         let name = self.ident(it.next().expect("binding name"));
         let value = self.expr(it.next().expect("binding value"));
         Binding { name, value, span }
     }
 
     fn bindings(&self, p: Pair<Rule>) -> Vec<Binding> {
-        p.into_inner().filter(|q| q.as_rule() == Rule::binding).map(|q| self.binding(q)).collect()
+        p.kids().filter(|q| q.as_rule() == Rule::binding).map(|q| self.binding(q)).collect()
     }
 
     fn unit(&self, p: Pair<Rule>) -> Unit {
         let span = self.span(&p);
         let mut atoms = Vec::new();
         let mut divide = false;
-        for q in p.into_inner() {
+        for q in p.kids() {
             match q.as_rule() {
                 Rule::unit_op => divide = q.as_str() == "/",
                 Rule::unit_atom => {
-                    let mut it = q.into_inner();
+                    let mut it = q.kids();
                     let name = it.next().map(|n| n.as_str().to_string()).unwrap_or_default();
                     let exp = it.next().and_then(|e| e.as_str().parse().ok()).unwrap_or(1);
                     atoms.push(UnitAtom { divide, name, exp });
@@ -433,7 +640,7 @@ impl B {
 
     fn param_item(&self, p: Pair<Rule>) -> ParamItem {
         let span = self.span(&p);
-        let mut it = p.into_inner();
+        let mut it = p.kids();
         let name = self.ident(it.next().expect("param name"));
         let value = self.expr(it.next().expect("param value"));
         let mut unit = None;
@@ -449,18 +656,18 @@ impl B {
     }
 
     fn shape(&self, p: Pair<Rule>) -> Expr {
-        self.expr(p.into_inner().next().expect("shape expr"))
+        self.expr(p.kids().next().expect("shape expr"))
     }
 
     fn interval(&self, p: Pair<Rule>) -> (Expr, Expr) {
-        let mut it = p.into_inner().map(|e| self.expr(e));
+        let mut it = p.kids().map(|e| self.expr(e));
         let lo = it.next().expect("interval lo");
         let hi = it.next().expect("interval hi");
         (lo, hi)
     }
 
     fn range(&self, p: Pair<Rule>) -> (Expr, Expr, bool) {
-        let mut it = p.into_inner();
+        let mut it = p.kids();
         let lo = self.expr(it.next().expect("range lo"));
         let inclusive = it.next().is_some_and(|o| o.as_str() == "..=");
         let hi = self.expr(it.next().expect("range hi"));
@@ -470,10 +677,10 @@ impl B {
     fn props(&self, p: Pair<Rule>) -> Props {
         let span = self.span(&p);
         let items = p
-            .into_inner()
+            .kids()
             .map(|q| {
                 let span = self.span(&q);
-                let mut it = q.into_inner();
+                let mut it = q.kids();
                 let key = self.ident(it.next().expect("prop key"));
                 let v = it.next().expect("prop value");
                 let value = if v.as_rule() == Rule::word_value {
@@ -490,12 +697,12 @@ impl B {
     fn model_stmt(&self, p: Pair<Rule>) -> ModelStmt {
         let span = self.span(&p);
         match p.as_rule() {
-            Rule::param_decl => ModelStmt::Param(p.into_inner().map(|q| self.param_item(q)).collect()),
+            Rule::param_decl => ModelStmt::Param(p.kids().map(|q| self.param_item(q)).collect()),
             Rule::state_decl => ModelStmt::State(
-                p.into_inner()
+                p.kids()
                     .map(|q| {
                         let span = self.span(&q);
-                        let mut it = q.into_inner();
+                        let mut it = q.kids();
                         let name = self.ident(it.next().expect("state name"));
                         let shape = it.next().map(|s| self.shape(s));
                         StateItem { name, shape, span }
@@ -503,10 +710,10 @@ impl B {
                     .collect(),
             ),
             Rule::input_decl => ModelStmt::Input(
-                p.into_inner()
+                p.kids()
                     .map(|q| {
                         let span = self.span(&q);
-                        let mut it = q.into_inner();
+                        let mut it = q.kids();
                         let name = self.ident(it.next().expect("input name"));
                         let mut shape = None;
                         let mut bounds = None;
@@ -524,11 +731,11 @@ impl B {
             Rule::der_stmt => ModelStmt::Der(self.der(p)),
             Rule::let_stmt => ModelStmt::Let(self.bindings(p)),
             Rule::const_decl => ModelStmt::Const(self.bindings(p)),
-            Rule::gravity_stmt => ModelStmt::Gravity(self.expr(p.into_inner().next().expect("gravity")), span),
+            Rule::gravity_stmt => ModelStmt::Gravity(self.expr(p.kids().next().expect("gravity")), span),
             Rule::chain_block => {
                 let mut convention = None;
                 let mut items = Vec::new();
-                for q in p.into_inner() {
+                for q in p.kids() {
                     match q.as_rule() {
                         Rule::convention => convention = Some((q.as_str().to_string(), self.span(&q))),
                         _ => items.push(self.chain_item(q)),
@@ -537,7 +744,7 @@ impl B {
                 ModelStmt::Chain(Chain { convention, items, span })
             }
             Rule::actuator_decl => {
-                let mut it = p.into_inner();
+                let mut it = p.kids();
                 let kind = match it.next().map(|k| k.as_str().to_string()).as_deref() {
                     Some("impedance") => ActuatorKind::Impedance,
                     Some("pressure") => ActuatorKind::Pressure,
@@ -548,7 +755,7 @@ impl B {
                 ModelStmt::Actuator(Actuator { kind, input, props, span })
             }
             Rule::model_for => {
-                let mut it = p.into_inner();
+                let mut it = p.kids();
                 let var = self.ident(it.next().expect("for var"));
                 let (lo, hi, inclusive) = self.range(it.next().expect("for range"));
                 let body = it.map(|q| self.model_stmt(q)).collect();
@@ -560,10 +767,10 @@ impl B {
 
     fn der(&self, p: Pair<Rule>) -> Der {
         let span = self.span(&p);
-        let mut it = p.into_inner();
-        let mut t = it.next().expect("der target").into_inner();
+        let mut it = p.kids();
+        let mut t = it.next().expect("der target").kids();
         let target = self.ident(t.next().expect("der name"));
-        let index = t.next().and_then(|i| i.into_inner().next()).map(|e| self.expr(e));
+        let index = t.next().and_then(|i| i.kids().next()).map(|e| self.expr(e));
         let value = self.expr(it.next().expect("der value"));
         Der { target, index, value, span }
     }
@@ -572,14 +779,14 @@ impl B {
         let span = self.span(&p);
         match p.as_rule() {
             Rule::chain_for => {
-                let mut it = p.into_inner();
+                let mut it = p.kids();
                 let var = self.ident(it.next().expect("for var"));
                 let (lo, hi, inclusive) = self.range(it.next().expect("for range"));
                 let body = it.map(|q| self.chain_item(q)).collect();
                 ChainItem::For(ForBlock { var, lo, hi, inclusive, body, span })
             }
             _ => {
-                let mut it = p.into_inner();
+                let mut it = p.kids();
                 let kind = match it.next().map(|k| k.as_str().to_string()).as_deref() {
                     Some("prismatic") => ElemKind::Prismatic,
                     Some("fixed") => ElemKind::Fixed,
@@ -604,29 +811,28 @@ impl B {
     fn problem_stmt(&self, p: Pair<Rule>) -> ProblemStmt {
         let span = self.span(&p);
         let rule = p.as_rule();
-        let mut it = p.into_inner();
+        let mut it = p.kids();
         match rule {
-            Rule::horizon_stmt => ProblemStmt::Horizon(self.expr(it.nth(1).expect("horizon")), span),
-            Rule::step_stmt => ProblemStmt::Step(self.expr(it.nth(1).expect("step")), span),
-            Rule::reference_decl => ProblemStmt::Reference(it.skip(1).map(|q| self.param_item(q)).collect()),
-            Rule::minimize_stmt => ProblemStmt::Minimize(self.expr(it.nth(1).expect("minimize")), span),
-            Rule::terminal_stmt => ProblemStmt::Terminal(self.expr(it.nth(1).expect("terminal")), span),
+            Rule::horizon_stmt => ProblemStmt::Horizon(self.expr(it.next().expect("horizon")), span),
+            Rule::step_stmt => ProblemStmt::Step(self.expr(it.next().expect("step")), span),
+            Rule::reference_decl => ProblemStmt::Reference(it.map(|q| self.param_item(q)).collect()),
+            Rule::minimize_stmt => ProblemStmt::Minimize(self.expr(it.next().expect("minimize")), span),
+            Rule::terminal_stmt => ProblemStmt::Terminal(self.expr(it.next().expect("terminal")), span),
             Rule::subject_stmt => ProblemStmt::Subject(
-                it.skip(2)
-                    .map(|c| {
-                        let span = self.span(&c);
-                        let mut ci = c.into_inner();
-                        let expr = self.expr(ci.next().expect("constraint"));
-                        let bounds = ci.next().map(|i| self.interval(i));
-                        Constraint { expr, bounds, span }
-                    })
-                    .collect(),
+                it.map(|c| {
+                    let span = self.span(&c);
+                    let mut ci = c.kids();
+                    let expr = self.expr(ci.next().expect("constraint"));
+                    let bounds = ci.next().map(|i| self.interval(i));
+                    Constraint { expr, bounds, span }
+                })
+                .collect(),
             ),
             Rule::inputs_stmt => {
-                let pz = it.nth(1).expect("parameterization").into_inner().next().expect("kind");
+                let pz = it.next().expect("parameterization").kids().next().expect("kind");
                 let par = match pz.as_rule() {
                     Rule::param_knots => {
-                        let mut k = pz.into_inner();
+                        let mut k = pz.kids();
                         let count = self.expr(k.next().expect("knot count"));
                         let interp = k.next().map(|i| {
                             let s = self.span(&i);
@@ -634,13 +840,13 @@ impl B {
                         });
                         Parameterization::Knots { count, interp }
                     }
-                    Rule::param_hold => Parameterization::Hold(self.expr(pz.into_inner().next().expect("hold"))),
+                    Rule::param_hold => Parameterization::Hold(self.expr(pz.kids().next().expect("hold"))),
                     _ => Parameterization::Full,
                 };
                 ProblemStmt::Inputs(par, span)
             }
             Rule::solver_stmt => {
-                let kind = self.ident(it.nth(1).expect("solver kind"));
+                let kind = self.ident(it.next().expect("solver kind"));
                 let mut args = Vec::new();
                 let mut props = None;
                 for q in it {
@@ -661,55 +867,54 @@ impl B {
     fn scenario_stmt(&self, p: Pair<Rule>) -> ScenarioStmt {
         let span = self.span(&p);
         let rule = p.as_rule();
-        let mut it = p.into_inner();
+        let mut it = p.kids();
         match rule {
-            Rule::duration_stmt => ScenarioStmt::Duration(self.expr(it.nth(1).expect("duration")), span),
-            Rule::initial_stmt => ScenarioStmt::Initial(it.skip(1).map(|q| self.binding(q)).collect()),
+            Rule::duration_stmt => ScenarioStmt::Duration(self.expr(it.next().expect("duration")), span),
+            Rule::initial_stmt => ScenarioStmt::Initial(it.map(|q| self.binding(q)).collect()),
             Rule::at_stmt => {
-                let t = self.expr(it.nth(1).expect("time"));
+                let t = self.expr(it.next().expect("time"));
                 ScenarioStmt::At(t, it.map(|q| self.binding(q)).collect(), span)
             }
             Rule::mismatch_stmt => ScenarioStmt::Mismatch(
-                it.skip(1)
-                    .map(|q| {
-                        let span = self.span(&q);
-                        let mut s = q.into_inner();
-                        let name = self.ident(s.next().expect("scale name"));
-                        let factor = self.expr(s.next().expect("scale factor"));
-                        Scale { name, factor, span }
-                    })
-                    .collect(),
+                it.map(|q| {
+                    let span = self.span(&q);
+                    let mut s = q.kids();
+                    let name = self.ident(s.next().expect("scale name"));
+                    let factor = self.expr(s.next().expect("scale factor"));
+                    Scale { name, factor, span }
+                })
+                .collect(),
             ),
-            Rule::disturbance_stmt => ScenarioStmt::Disturbance(it.skip(1).map(|q| self.binding(q)).collect()),
-            Rule::noise_stmt => ScenarioStmt::Noise(it.skip(1).map(|q| self.binding(q)).collect()),
+            Rule::disturbance_stmt => ScenarioStmt::Disturbance(it.map(|q| self.binding(q)).collect()),
+            Rule::noise_stmt => ScenarioStmt::Noise(it.map(|q| self.binding(q)).collect()),
             Rule::rate_stmt => {
                 let k = it.next().map(|k| k.as_str().to_string()).unwrap_or_default();
                 let kind = if k == "plant_rate" { RateKind::Plant } else { RateKind::Control };
                 ScenarioStmt::Rate(kind, self.expr(it.next().expect("rate")), span)
             }
-            _ => ScenarioStmt::Seed(self.expr(it.nth(1).expect("seed")), span),
+            _ => ScenarioStmt::Seed(self.expr(it.next().expect("seed")), span),
         }
     }
 }
 
-fn build_item(p: Pair<Rule>, offset: usize) -> Item {
-    let b = B { offset };
+fn build_item(p: Pair<Rule>, offset: usize, source: &str) -> Item {
+    let b = B { offset, source };
     let span = b.span(&p);
     match p.as_rule() {
         Rule::const_decl => Item::Const(b.bindings(p)),
         Rule::model => {
-            let mut it = p.into_inner();
+            let mut it = p.kids();
             let name = b.ident(it.next().expect("model name"));
             Item::Model(Model { name, stmts: it.map(|q| b.model_stmt(q)).collect(), span })
         }
         Rule::problem => {
-            let mut it = p.into_inner();
+            let mut it = p.kids();
             let name = b.ident(it.next().expect("problem name"));
             let model = b.ident(it.next().expect("problem model"));
             Item::Problem(Problem { name, model, stmts: it.map(|q| b.problem_stmt(q)).collect(), span })
         }
         _ => {
-            let mut it = p.into_inner();
+            let mut it = p.kids();
             let name = b.ident(it.next().expect("scenario name"));
             let problem = b.ident(it.next().expect("scenario problem"));
             Item::Scenario(Scenario { name, problem, stmts: it.map(|q| b.scenario_stmt(q)).collect(), span })

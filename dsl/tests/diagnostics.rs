@@ -71,7 +71,6 @@ fn syntax_units_without_operator() {
 }
 
 #[test]
-#[ignore = "known bug: reported at `problem` (5:1) with a help about reserved words, not at `{` (5:11)"]
 fn syntax_problem_without_for_model() {
     let src = "model m {\n  state x\n  der x = -x\n}\nproblem p {\n  horizon 10\n  step 0.1\n}\n";
     check("syntax_problem_without_for_model", src, (5, 11));
@@ -90,7 +89,6 @@ fn syntax_number_with_trailing_dot() {
 }
 
 #[test]
-#[ignore = "known bug: statement keywords match without a word boundary, so `states x` is read as `state s` and the error is at `x` (2:10)"]
 fn syntax_misspelled_statement_keyword() {
     let src = "model m {\n  states x\n  der x = -x\n}\n";
     check("syntax_misspelled_statement_keyword", src, (2, 3));
@@ -554,7 +552,6 @@ fn warning_negative_damping() {
 /// `"der"`, `"let"`, `"for"`, …) match the start of a longer word, so misspellings and glued
 /// words are silently read as a keyword and a name.
 #[test]
-#[ignore = "known bug: keyword literals in ocp.pest lack `!ident_char`"]
 fn keyword_glued_to_a_name_is_an_error() {
     for src in [
         "constant = 1\n",
@@ -570,7 +567,6 @@ fn keyword_glued_to_a_name_is_an_error() {
 /// `ms` is listed after `m` in the ordered choice of `unit_name`, so `m` matches first, fails its
 /// word-boundary check, and `ms` is never tried.
 #[test]
-#[ignore = "known bug: `ms` cannot be parsed as a unit (ocp.pest `unit_name` tries `m` first)"]
 fn millisecond_unit_is_accepted() {
     let src = "model m {\n  param tau = 20 ms\n  state x\n  der x = -x/tau\n}\n";
     let checked = check_source(src);
@@ -581,7 +577,6 @@ fn millisecond_unit_is_accepted() {
 /// inputs in the terminal cost) is skipped when the let was first evaluated elsewhere: a model
 /// `let` using an input, or a problem `let` first used by `minimize`, gets into `terminal`.
 #[test]
-#[ignore = "known bug: let values are cached regardless of where they are used"]
 fn terminal_cost_uses_input_through_a_let() {
     for src in [
         "model m {\n  state x\n  input u\n  let power = u*x\n  der x = u\n}\nproblem p for m {\n  horizon 3\n  step 0.1\n  minimize x^2\n  terminal power\n}\n",
@@ -594,7 +589,6 @@ fn terminal_cost_uses_input_through_a_let() {
 
 /// An error inside a `for` body is reported once per iteration.
 #[test]
-#[ignore = "known bug: errors in loop bodies are repeated for every iteration"]
 fn error_in_loop_body_is_reported_once() {
     let src = "model m {\n  state x[3]\n  for i in 0..3 {\n    der x[i] = y\n  }\n}\n";
     let checked = check_source(src);
@@ -605,7 +599,6 @@ fn error_in_loop_body_is_reported_once() {
 /// labels stretch over the following lines (see the `duplicate_der` and
 /// `state_declared_in_mechanical_model` snapshots).
 #[test]
-#[ignore = "known bug: statement spans include trailing whitespace and comments"]
 fn spans_end_at_the_last_token() {
     let src = "model m {\n  state x, v\n  der x = v\n  der v = -x\n  der x = 2*v   // again\n}\n";
     let checked = check_source(src);

@@ -400,7 +400,6 @@ fn seeds_are_the_valid_examples() {
 /// `ocp_dsl::parse::MAX_NESTING`, but not of `|…|`: 5,000 nested norms overflow an 8 MiB stack
 /// (the main thread of `ocp check`). This test aborts the process until that is fixed.
 #[test]
-#[ignore = "known bug: 5,000 nested `|…|` overflow the stack (aborts the test process when run)"]
 fn deep_nesting_is_an_error_not_a_stack_overflow() {
     let inputs: Vec<String> = [("(", ")"), ("[", "]"), ("if 1 then ", " else 0"), ("-", ""), ("2^", ""), ("|", "|")]
         .iter()

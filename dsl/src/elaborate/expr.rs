@@ -256,6 +256,18 @@ impl<'a> Elab<'a> {
                 .with_note(sb, format!("this is {}", b.shape())),
             );
         };
+        let inner_mismatch = |el: &mut Self, a: &Value, b: &Value| {
+            el.error(
+                Diagnostic::error(
+                    format!("cannot multiply {} and {}", a.shape(), b.shape()),
+                    span,
+                    "inner sizes differ",
+                )
+                .with_note(sa, format!("this is {}", a.shape()))
+                .with_note(sb, format!("this is {}", b.shape()))
+                .with_help("a matrix product needs the left operand's columns to equal the right one's rows"),
+            );
+        };
         match op {
             BinOp::Add | BinOp::Sub => {
                 if a.shape() != b.shape() {
@@ -281,7 +293,7 @@ impl<'a> Elab<'a> {
                 }
                 (Matrix { rows, cols, data }, Vector(v)) => {
                     if *cols != v.len() {
-                        mismatch(self, "multiply", &a, &b);
+                        inner_mismatch(self, &a, &b);
                         return None;
                     }
                     let out = (0..*rows).map(|i| self.ctx.dot(&data[i * cols..(i + 1) * cols], v)).collect();
@@ -289,7 +301,7 @@ impl<'a> Elab<'a> {
                 }
                 (Matrix { rows: r1, cols: c1, data: d1 }, Matrix { rows: r2, cols: c2, data: d2 }) => {
                     if c1 != r2 {
-                        mismatch(self, "multiply", &a, &b);
+                        inner_mismatch(self, &a, &b);
                         return None;
                     }
                     let mut out = Vec::with_capacity(r1 * c2);
@@ -408,7 +420,8 @@ impl<'a> Elab<'a> {
         }
         // Size arguments are constants.
         if matches!(name, "zeros" | "ones" | "eye") {
-            let n = self.const_count(&args[0], "a size", 1)?;
+            let max = if name == "eye" { 1000 } else { super::MAX_COUNT };
+            let n = self.const_count_in(&args[0], "a size", 1, max)?;
             let fill = if name == "ones" { self.ctx.one() } else { self.ctx.zero() };
             return Some(if name == "eye" {
                 let (z, o) = (self.ctx.zero(), self.ctx.one());

@@ -116,7 +116,14 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
     // Constants that nothing used are still checked.
     el.resolve_all_in_top_scope();
     let program = ir::Program { ctx: el.ctx, models: out_models, problems: out_problems, scenarios: out_scenarios };
-    (program, el.diags)
+    // An error in a loop body is reported once, not once per iteration.
+    let mut diags: Vec<Diagnostic> = Vec::with_capacity(el.diags.len());
+    for d in el.diags {
+        if !diags.contains(&d) {
+            diags.push(d);
+        }
+    }
+    (program, diags)
 }
 
 /// What kind of thing a name is.
@@ -221,6 +228,8 @@ pub(crate) struct Elab<'a> {
     param_values: FxHashMap<SymId, f64>,
     /// Unit scale factors of the current model's parameters, by name.
     pub(crate) unit_scales: FxHashMap<String, f64>,
+    /// Input symbols (and their `prev`) of the current problem's model.
+    pub(crate) input_syms: rustc_hash::FxHashSet<SymId>,
 }
 
 impl<'a> Elab<'a> {
@@ -233,6 +242,7 @@ impl<'a> Elab<'a> {
             prev: FxHashMap::default(),
             param_values: FxHashMap::default(),
             unit_scales: FxHashMap::default(),
+            input_syms: rustc_hash::FxHashSet::default(),
         }
     }
 
@@ -373,6 +383,39 @@ impl<'a> Elab<'a> {
             return self.resolve_param_symbols(id, kind, use_span);
         }
         let state = def.state.clone();
+        let def_span = def.span;
+        if mode == Mode::Terminal && kind == DefKind::Let {
+            // A `let` may have been evaluated first in a stage cost: check what it depends on.
+            let v = match state {
+                DefState::Ready(v) => Some(v),
+                DefState::Pending(e) => {
+                    self.set_state(&id.name, DefState::Busy);
+                    self.resolving.push((id.name.clone(), use_span));
+                    let v = self.eval(e, Mode::Stage);
+                    self.resolving.pop();
+                    self.set_state(&id.name, v.clone().map_or(DefState::Failed, DefState::Ready));
+                    v
+                }
+                DefState::Busy => {
+                    self.cycle_error(&id.name, use_span);
+                    None
+                }
+                DefState::Failed => None,
+            }?;
+            let uses_input = self.ctx.free_symbols(v.elems()).iter().any(|s| self.input_syms.contains(s));
+            if uses_input {
+                self.error(
+                    Diagnostic::error(
+                        format!("`{}` depends on an input and cannot be used in the terminal cost", id.name),
+                        use_span,
+                        "depends on an input",
+                    )
+                    .with_note(def_span, format!("`{}` is defined here", id.name)),
+                );
+                return None;
+            }
+            return Some(v);
+        }
         match state {
             DefState::Ready(v) => Some(v),
             DefState::Failed => None,
@@ -518,16 +561,29 @@ impl<'a> Elab<'a> {
 
     /// Evaluates a constant non-negative integer.
     pub(crate) fn const_count(&mut self, e: &'a ast::Expr, what: &str, min: i64) -> Option<usize> {
+        self.const_count_in(e, what, min, MAX_COUNT)
+    }
+
+    /// A constant integer in `min..=max`.
+    pub(crate) fn const_count_in(&mut self, e: &'a ast::Expr, what: &str, min: i64, max: usize) -> Option<usize> {
         let x = self.const_f64(e, what)?;
         if x.fract() != 0.0 || !x.is_finite() {
             self.error(Diagnostic::error(format!("{what} must be an integer, found {x}"), e.span, "not an integer"));
             return None;
         }
-        if x < min as f64 || x > 1e7 {
+        if x < min as f64 {
             self.error(Diagnostic::error(
                 format!("{what} must be at least {min}, found {x}"),
                 e.span,
                 format!("must be ≥ {min}"),
+            ));
+            return None;
+        }
+        if x > max as f64 {
+            self.error(Diagnostic::error(
+                format!("{what} must be at most {max}, found {x}"),
+                e.span,
+                format!("must be ≤ {max}"),
             ));
             return None;
         }
@@ -543,6 +599,10 @@ impl<'a> Elab<'a> {
         self.unit_scales.get(name).copied().unwrap_or(1.0)
     }
 }
+
+/// Largest length of a vector, horizon or count (generated models beyond this are a mistake
+/// rather than a model).
+pub(crate) const MAX_COUNT: usize = 100_000;
 
 /// Names of the built-in functions (see [`expr`]).
 pub(crate) const BUILTIN_FUNCTIONS: &[&str] = &[
@@ -587,7 +647,11 @@ pub(crate) fn unknown(what: &str, id: &ast::Ident, known: &[&str]) -> Diagnostic
 
 /// The known name within a small edit distance, if any.
 pub(crate) fn closest<'k>(name: &str, known: &[&'k str]) -> Option<&'k str> {
-    let limit = (name.chars().count() / 3).max(1);
+    // One edit per three characters; names of one or two characters get no guess.
+    let limit = name.chars().count() / 3;
+    if limit == 0 {
+        return None;
+    }
     known
         .iter()
         .map(|k| (edit_distance(name, k), *k))

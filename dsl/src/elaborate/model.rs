@@ -125,7 +125,7 @@ impl<'a> Elab<'a> {
                             continue;
                         };
                         let n = v.elems().len();
-                        let b = self.bounds(it.bounds.as_ref(), n, it.span).unwrap_or(vec![
+                        let b = self.bounds(it.bounds.as_ref(), n, it.span, "for this declaration").unwrap_or(vec![
                             (
                                 f64::NEG_INFINITY,
                                 f64::INFINITY
@@ -236,7 +236,7 @@ impl<'a> Elab<'a> {
         list: &mut ir::VarList,
     ) -> Option<Value> {
         let len = match shape {
-            Some(e) => Some(self.const_count(e, "a length", 1)?),
+            Some(e) => Some(self.const_count_in(e, "a length", 1, 10_000)?),
             None => None,
         };
         let shape = len.map_or(Shape::Scalar, Shape::Vector);
@@ -260,6 +260,7 @@ impl<'a> Elab<'a> {
         b: Option<&'a (ast::Expr, ast::Expr)>,
         n: usize,
         span: Span,
+        note: &str,
     ) -> Option<Vec<(f64, f64)>> {
         let Some((lo, hi)) = b else { return Some(vec![(f64::NEG_INFINITY, f64::INFINITY); n]) };
         let l = self.const_values(lo, n)?;
@@ -274,7 +275,7 @@ impl<'a> Elab<'a> {
                         lo.span.to(hi.span),
                         "empty interval",
                     )
-                    .with_note(span, "for this declaration")
+                    .with_note(span, note.to_string())
                     .with_help("write bounds as [lower, upper]"),
                 );
                 return None;
@@ -995,6 +996,14 @@ impl<'a> Elab<'a> {
             Value::Scalar(x) => Some(vec![x; n]),
             Value::Vector(x) if x.len() == n => Some(x),
             Value::Matrix { rows, cols, data } if rows == n && cols == n => {
+                let off_diagonal = (0..n * n).any(|k| k / n != k % n && !self.ctx.is_zero(data[k]));
+                if off_diagonal {
+                    self.error(
+                        Diagnostic::error(format!("`{key}` must be diagonal"), s, "has off-diagonal entries")
+                            .with_help("joint gains act per coordinate; give a vector of diagonal gains"),
+                    );
+                    return None;
+                }
                 Some((0..n).map(|i| data[i * n + i]).collect())
             }
             other => {

@@ -96,12 +96,15 @@ impl<'a> Elab<'a> {
         self.enter_model_scope(scope);
         // prev(u) symbols.
         self.prev.clear();
+        self.input_syms.clear();
+        self.input_syms.extend(model.inputs.vars.iter().map(|v| v.sym));
         let mut prev_inputs = Vec::new();
         for v in &model.inputs.vars {
             let name = format!("prev({})", v.name);
             let e = self.ctx.symbol(&name);
             if let Some(sym) = self.ctx.as_sym(e) {
                 self.prev.insert(v.sym, e);
+                self.input_syms.insert(sym);
                 prev_inputs.push(ir::Var { name, sym });
             }
         }
@@ -327,7 +330,7 @@ impl<'a> Elab<'a> {
             Some(b) => {
                 let Some(v) = self.eval(&c.expr, Mode::Stage) else { return };
                 let n = v.elems().len();
-                let Some(bs) = self.bounds(Some(b), n, c.span) else { return };
+                let Some(bs) = self.bounds(Some(b), n, c.span, "for this constraint") else { return };
                 for (&e, (lo, hi)) in v.elems().iter().zip(bs) {
                     let sym = self.ctx.as_sym(e);
                     if let Some(i) = sym.and_then(|s| model.states.vars.iter().position(|v| v.sym == s)) {
