@@ -498,3 +498,36 @@ fn demo_still_runs() {
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert!(stdout(&o).contains("Continuum segment"));
 }
+
+/// Every example of `dsl/LANGUAGE.md` through the real `ocp check`: ```ocp blocks pass with one
+/// summary line per item, ```ocp-error blocks fail with a rendered diagnostic.
+#[test]
+fn language_reference_examples_pass_ocp_check() {
+    let text = std::fs::read_to_string(root().join("dsl/LANGUAGE.md")).expect("LANGUAGE.md");
+    let mut blocks: Vec<(bool, String)> = Vec::new();
+    let mut current: Option<(bool, String)> = None;
+    for line in text.lines() {
+        match (&mut current, line.trim_end()) {
+            (None, "```ocp") => current = Some((true, String::new())),
+            (None, "```ocp-error") => current = Some((false, String::new())),
+            (Some(_), "```") => blocks.push(current.take().expect("open block")),
+            (Some((_, body)), l) => {
+                body.push_str(l);
+                body.push('\n');
+            }
+            _ => {}
+        }
+    }
+    assert!(blocks.len() >= 10, "found only {} examples", blocks.len());
+    for (i, (valid, body)) in blocks.iter().enumerate() {
+        let file = temp_file(&format!("language_example_{i}.ocp"), body.as_bytes());
+        let o = ocp(&["check", path_str(&file)]);
+        if *valid {
+            assert_eq!(code(&o), Some(0), "example {i} failed:\n{body}\n{}", stderr(&o));
+            assert!(!stdout(&o).trim().is_empty(), "example {i}: no summary line");
+        } else {
+            assert_eq!(code(&o), Some(1), "error example {i} passed:\n{body}");
+            assert!(stderr(&o).contains("error"), "example {i}: no diagnostic");
+        }
+    }
+}
