@@ -18,7 +18,10 @@
 //! [`rigid::rigid_dynamics`] reports [`MechanicsError::Unsupported`] for them.
 
 pub mod continuum;
+mod model;
 pub mod rigid;
+
+pub use model::{model_dynamics, ModelDynamics};
 
 pub use rigid::{
     coriolis_matrix, forward_kinematics, potential_energy, rigid_dynamics, snapped_cos_sin, Frame, RigidDynamics,
@@ -49,6 +52,8 @@ pub enum MechanicsError {
     },
     /// A symbolic integration or series expansion of the disc integrals failed.
     Integration(String),
+    /// The model is free-form (`der` equations), not a chain.
+    NotMechanical(String),
     /// An argument that must be a bare symbol (to differentiate with respect to it) is not one.
     NotASymbol {
         /// Which argument (`"q"`).
@@ -73,6 +78,7 @@ impl fmt::Display for MechanicsError {
                 write!(f, "`{what}` has {got} element(s), expected {expected}")
             }
             MechanicsError::Integration(e) => write!(f, "disc integrals of a continuum joint: {e}"),
+            MechanicsError::NotMechanical(m) => write!(f, "model `{m}` has no chain (it is given by `der` equations)"),
             MechanicsError::NotASymbol { what, index } => {
                 write!(f, "`{what}[{index}]` must be a symbol (it is differentiated with respect to)")
             }

@@ -1,0 +1,120 @@
+//! Equations of motion of a whole mechanical model: dispatch to the chain builders, damping and
+//! springs, and the generalized force of the model's actuator.
+
+use super::continuum::{continuum_joint, DiscIntegration};
+use super::rigid::{coriolis_matrix, rigid_dynamics};
+use super::MechanicsError;
+use crate::ir::{Actuation, Dynamics, Element, Model};
+use ocp_cas::{Context, ExprId};
+
+/// M(q) q̈ + C(q, q̇) q̇ + g(q) + D q̇ + K q = τ(x, u) for one model, as expressions of the model's
+/// state and input symbols (and its parameters).
+#[derive(Clone, Debug)]
+pub struct ModelDynamics {
+    /// Number of joint coordinates.
+    pub dof: usize,
+    /// Joint coordinates q (the first `dof` states).
+    pub q: Vec<ExprId>,
+    /// Joint velocities q̇ (the next `dof` states).
+    pub qd: Vec<ExprId>,
+    /// M(q), `dof × dof`.
+    pub mass_matrix: Vec<Vec<ExprId>>,
+    /// C(q, q̇) in Christoffel form, `dof × dof`.
+    pub coriolis_matrix: Vec<Vec<ExprId>>,
+    /// C(q, q̇) q̇.
+    pub coriolis: Vec<ExprId>,
+    /// g(q), the torque that holds the robot.
+    pub gravity: Vec<ExprId>,
+    /// Viscous damping torque D q̇.
+    pub damping: Vec<ExprId>,
+    /// Spring torque K q.
+    pub spring: Vec<ExprId>,
+    /// Generalized force τ of the actuator (torque inputs, impedance law or K_prs p).
+    pub actuation: Vec<ExprId>,
+    /// Derivatives of actuator states (ṗ = α (p_ref − p) for pressures; empty otherwise).
+    pub actuator_rates: Vec<ExprId>,
+}
+
+/// Builds the equations of motion of a mechanical model. Supported today: chains of DH joints,
+/// and a single continuum joint; other mixes report [`MechanicsError::Unsupported`].
+pub fn model_dynamics(
+    ctx: &mut Context,
+    model: &Model,
+    method: DiscIntegration,
+) -> Result<ModelDynamics, MechanicsError> {
+    let Dynamics::Mechanical(mech) = &model.dynamics else {
+        return Err(MechanicsError::NotMechanical(model.name.clone()));
+    };
+    let n = mech.dof;
+    let states: Vec<ExprId> = model.states.vars.iter().map(|v| ctx.sym(v.sym)).collect();
+    let inputs: Vec<ExprId> = model.inputs.vars.iter().map(|v| ctx.sym(v.sym)).collect();
+    let (q, qd) = (states[..n].to_vec(), states[n..2 * n].to_vec());
+    let all_dh = mech.elements.iter().all(|e| matches!(e, Element::Dh { .. }));
+    let (mass_matrix, coriolis_matrix, coriolis, gravity, damping, spring) = if all_dh {
+        let d = rigid_dynamics(ctx, mech, &q, &qd, None)?;
+        let c = coriolis_matrix(ctx, &d.mass_matrix, &q, &qd)?;
+        (d.mass_matrix, c, d.coriolis, d.gravity, d.damping, d.spring)
+    } else if let [Element::Continuum { mass, height, radius, spring, damping, .. }] = mech.elements.as_slice() {
+        let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], *mass, *height, *radius, mech.gravity, method)?;
+        let dq: Vec<ExprId> = qd.iter().map(|&x| ctx.mul2(*damping, x)).collect();
+        let kq: Vec<ExprId> = q.iter().map(|&x| ctx.mul2(*spring, x)).collect();
+        (
+            j.mass_matrix.iter().map(|r| r.to_vec()).collect(),
+            j.coriolis_matrix.iter().map(|r| r.to_vec()).collect(),
+            j.coriolis.to_vec(),
+            j.gravity.to_vec(),
+            dq,
+            kq,
+        )
+    } else {
+        let (element, what) = mech
+            .elements
+            .iter()
+            .enumerate()
+            .find(|(_, e)| !matches!(e, Element::Dh { .. }))
+            .map(|(i, e)| (i, if matches!(e, Element::Rigid { .. }) { "rigid link" } else { "continuum joint" }))
+            .unwrap_or((0, "mixed chain"));
+        return Err(MechanicsError::Unsupported { element, what, name: None });
+    };
+    let (actuation, actuator_rates) = match &mech.actuation {
+        Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),
+        Actuation::Impedance { input, kp, kd } => {
+            let cmd = &inputs[input.range()];
+            let tau = (0..n)
+                .map(|i| {
+                    let e = ctx.sub(cmd[i], q[i]);
+                    let p = ctx.mul2(kp[i], e);
+                    let d = ctx.mul2(kd[i], qd[i]);
+                    ctx.sub(p, d)
+                })
+                .collect();
+            (tau, Vec::new())
+        }
+        Actuation::Pressure { input, state, fill_rate, torque_map, .. } => {
+            let p = &states[state.range()];
+            let p_ref = &inputs[input.range()];
+            let m = p.len();
+            let tau = (0..n).map(|i| ctx.dot(&torque_map[i * m..(i + 1) * m], p)).collect();
+            let rates = (0..m)
+                .map(|k| {
+                    let e = ctx.sub(p_ref[k], p[k]);
+                    ctx.mul2(fill_rate[k], e)
+                })
+                .collect();
+            (tau, rates)
+        }
+    };
+    Ok(ModelDynamics {
+        dof: n,
+        q,
+        qd,
+        mass_matrix,
+        coriolis_matrix,
+        coriolis,
+        gravity,
+        damping,
+        spring,
+        actuation,
+        actuator_rates,
+    })
+}
