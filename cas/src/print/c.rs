@@ -33,10 +33,7 @@ pub(super) fn c_like_op(op: CmpOp) -> &'static str {
 
 impl C<'_> {
     fn call1(&mut self, name: &'static str, a: ExprId, out: &mut Out) -> Prec {
-        out.s(name);
-        out.node(a, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call(name, &[a])
     }
 }
 
@@ -98,30 +95,20 @@ impl Style for C<'_> {
     }
 
     fn fn2(&mut self, _ctx: &Context, f: Fn2, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        out.s(match f {
+        let open = match f {
             Fn2::Atan2 => "atan2(",
             Fn2::Min => "fmin(",
             Fn2::Max => "fmax(",
-        });
-        out.node(a, Prec::Lowest, Mode::ARG);
-        out.s(", ");
-        out.node(b, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        };
+        out.call(open, &[a, b])
     }
 
     fn stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        out.t(format!("ocp_stumpff({n}, "));
-        out.node(s, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call_t(format!("ocp_stumpff({n}, "), &[s])
     }
 
     fn relation(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec {
-        out.node(a, Prec::Sum, Mode::ARG);
-        out.s(c_like_op(op));
-        out.node(b, Prec::Sum, Mode::ARG);
-        Prec::Cmp
+        out.infix(a, c_like_op(op), b)
     }
 
     fn cmp_number(&mut self, ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {

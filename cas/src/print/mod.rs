@@ -399,6 +399,33 @@ impl Out {
     fn node(&mut self, id: ExprId, min: Prec, mode: Mode) {
         self.e(Term::Node(id), min, mode);
     }
+    /// A call: `open` (name and parenthesis), the arguments separated by `, `, then `)`.
+    fn call(&mut self, open: &'static str, args: &[ExprId]) -> Prec {
+        self.s(open);
+        self.args(args)
+    }
+    /// Like [`Out::call`] with a computed opening (e.g. one that holds an order).
+    fn call_t(&mut self, open: String, args: &[ExprId]) -> Prec {
+        self.t(open);
+        self.args(args)
+    }
+    fn args(&mut self, args: &[ExprId]) -> Prec {
+        for (i, &a) in args.iter().enumerate() {
+            if i > 0 {
+                self.s(", ");
+            }
+            self.node(a, Prec::Lowest, Mode::ARG);
+        }
+        self.s(")");
+        Prec::Atom
+    }
+    /// `a op b` for a relation, operands at sum precedence.
+    fn infix(&mut self, a: ExprId, op: &'static str, b: ExprId) -> Prec {
+        self.node(a, Prec::Sum, Mode::ARG);
+        self.s(op);
+        self.node(b, Prec::Sum, Mode::ARG);
+        Prec::Cmp
+    }
 }
 
 /// Numerator and denominator factors of a product (all with positive exponents).

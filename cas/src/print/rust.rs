@@ -125,10 +125,7 @@ impl Style for Rust<'_> {
     }
 
     fn stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        out.t(format!("ocp_cas::arc::stumpff({n}, "));
-        out.node(s, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call_t(format!("ocp_cas::arc::stumpff({n}, "), &[s])
     }
 
     fn relation(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec {

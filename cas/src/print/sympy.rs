@@ -44,19 +44,11 @@ pub(crate) fn python_string(s: &str) -> String {
 
 impl Sympy<'_> {
     fn call1(&mut self, name: &'static str, a: ExprId, out: &mut Out) -> Prec {
-        out.s(name);
-        out.node(a, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call(name, &[a])
     }
 
     fn call2(&mut self, name: &'static str, a: ExprId, b: ExprId, out: &mut Out) -> Prec {
-        out.s(name);
-        out.node(a, Prec::Lowest, Mode::ARG);
-        out.s(", ");
-        out.node(b, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call(name, &[a, b])
     }
 }
 
@@ -128,10 +120,7 @@ impl Style for Sympy<'_> {
     }
 
     fn stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        out.t(format!("stumpff({n}, "));
-        out.node(s, Prec::Lowest, Mode::ARG);
-        out.s(")");
-        Prec::Atom
+        out.call_t(format!("stumpff({n}, "), &[s])
     }
 
     fn relation(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec {
