@@ -42,15 +42,8 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
     let mut out_models = Vec::new();
     for item in &file.items {
         if let ast::Item::Model(m) = item {
-            if let Some((_, first, _)) = models.iter().find(|(n, _, _)| *n == m.name.name) {
-                el.error(
-                    Diagnostic::error(
-                        format!("model `{}` is defined twice", m.name.name),
-                        m.name.span,
-                        "second definition",
-                    )
-                    .with_note(*first, "first defined here"),
-                );
+            if let Some(d) = duplicate_item("model", &m.name, models.iter().map(|(n, s, _)| (n.as_str(), *s))) {
+                el.error(d);
                 continue;
             }
             let (model, scope) = el.model(m);
@@ -62,15 +55,8 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
     let mut out_problems = Vec::new();
     for item in &file.items {
         if let ast::Item::Problem(p) = item {
-            if let Some((_, first, _)) = problems.iter().find(|(n, _, _)| *n == p.name.name) {
-                el.error(
-                    Diagnostic::error(
-                        format!("problem `{}` is defined twice", p.name.name),
-                        p.name.span,
-                        "second definition",
-                    )
-                    .with_note(*first, "first defined here"),
-                );
+            if let Some(d) = duplicate_item("problem", &p.name, problems.iter().map(|(n, s, _)| (n.as_str(), *s))) {
+                el.error(d);
                 continue;
             }
             let Some(mi) = models.iter().position(|(n, _, _)| *n == p.model.name) else {
@@ -88,15 +74,9 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
     let mut scenario_names: Vec<(String, Span)> = Vec::new();
     for item in &file.items {
         if let ast::Item::Scenario(s) = item {
-            if let Some((_, first)) = scenario_names.iter().find(|(n, _)| *n == s.name.name) {
-                el.error(
-                    Diagnostic::error(
-                        format!("scenario `{}` is defined twice", s.name.name),
-                        s.name.span,
-                        "second definition",
-                    )
-                    .with_note(*first, "first defined here"),
-                );
+            if let Some(d) = duplicate_item("scenario", &s.name, scenario_names.iter().map(|(n, sp)| (n.as_str(), *sp)))
+            {
+                el.error(d);
                 continue;
             }
             scenario_names.push((s.name.name.clone(), s.name.span));
@@ -124,6 +104,19 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
         }
     }
     (program, diags)
+}
+
+/// "`kind` `name` is defined twice" when `name` is among the earlier items.
+fn duplicate_item<'n>(
+    kind: &str,
+    name: &ast::Ident,
+    earlier: impl Iterator<Item = (&'n str, Span)>,
+) -> Option<Diagnostic> {
+    let first = earlier.filter(|(n, _)| *n == name.name).map(|(_, s)| s).next()?;
+    Some(
+        Diagnostic::error(format!("{kind} `{}` is defined twice", name.name), name.span, "second definition")
+            .with_note(first, "first defined here"),
+    )
 }
 
 /// What kind of thing a name is.
