@@ -14,10 +14,13 @@
 //!   guarded by a Taylor series near the straight configuration (or Gauss–Legendre quadrature),
 //!   C by Christoffel symbols, g from the centre of mass.
 //!
-//! Chains that mix continuum joints with rigid links are not composed yet:
-//! [`rigid::rigid_dynamics`] reports [`MechanicsError::Unsupported`] for them.
+//! * [`mixed`]: any chain of continuum joints, rigid links and DH joints by the energy method
+//!   (poses composed along the chain, symbolic Jacobians, Gauss–Legendre discs). Correct but
+//!   large: a closed-form composition of per-joint mass moments is future work.
+//! * [`model_dynamics`] picks the builder for a model and adds damping, springs and actuation.
 
 pub mod continuum;
+pub mod mixed;
 mod model;
 pub mod rigid;
 

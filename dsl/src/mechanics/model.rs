@@ -2,6 +2,7 @@
 //! springs, and the generalized force of the model's actuator.
 
 use super::continuum::{continuum_joint, DiscIntegration};
+use super::mixed::mixed_chain_dynamics;
 use super::rigid::{coriolis_matrix, rigid_dynamics};
 use super::MechanicsError;
 use crate::ir::{Actuation, Dynamics, Element, Model};
@@ -35,8 +36,13 @@ pub struct ModelDynamics {
     pub actuator_rates: Vec<ExprId>,
 }
 
-/// Builds the equations of motion of a mechanical model. Supported today: chains of DH joints,
-/// and a single continuum joint; other mixes report [`MechanicsError::Unsupported`].
+/// Gauss–Legendre nodes per continuum joint in a mixed chain (matches the closed form of a single
+/// joint to 1e-12 for |φ| ≤ 2).
+pub const MIXED_CHAIN_NODES: usize = 16;
+
+/// Builds the equations of motion of a mechanical model: DH chains by recursive Newton–Euler and
+/// CRBA, a single continuum joint in closed form (or by quadrature), any other mix by the energy
+/// method of [`super::mixed`].
 pub fn model_dynamics(
     ctx: &mut Context,
     model: &Model,
@@ -67,14 +73,13 @@ pub fn model_dynamics(
             kq,
         )
     } else {
-        let (element, what) = mech
-            .elements
-            .iter()
-            .enumerate()
-            .find(|(_, e)| !matches!(e, Element::Dh { .. }))
-            .map(|(i, e)| (i, if matches!(e, Element::Rigid { .. }) { "rigid link" } else { "continuum joint" }))
-            .unwrap_or((0, "mixed chain"));
-        return Err(MechanicsError::Unsupported { element, what, name: None });
+        // Mixed chains: the energy method with Gauss–Legendre discs (no closed form yet).
+        let nodes = match method {
+            DiscIntegration::GaussLegendre(n) => n,
+            DiscIntegration::ClosedForm { .. } => MIXED_CHAIN_NODES,
+        };
+        let d = mixed_chain_dynamics(ctx, mech, &q, &qd, nodes)?;
+        (d.mass_matrix, d.coriolis_matrix, d.coriolis, d.gravity, d.damping, d.spring)
     };
     let (actuation, actuator_rates) = match &mech.actuation {
         Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),

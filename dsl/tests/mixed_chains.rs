@@ -1,0 +1,173 @@
+//! The general energy-method path for mixed chains, checked against the two independent
+//! builders it must agree with (recursive Newton–Euler/CRBA for DH chains, the exact closed form
+//! for one continuum joint) and for structure on a three-joint continuum chain.
+
+use ocp_cas::{Context, ExprId, SymId, Tape};
+use ocp_dsl::ir::{Dynamics, Mechanism, Model};
+use ocp_dsl::mechanics::continuum::{continuum_joint, DiscIntegration};
+use ocp_dsl::mechanics::mixed::mixed_chain_dynamics;
+use ocp_dsl::mechanics::rigid_dynamics;
+
+fn load(src: &str) -> (Context, Model, Mechanism) {
+    let checked = ocp_dsl::check_source(src);
+    let program = checked.program.unwrap_or_else(|| panic!("{:?}", checked.diagnostics));
+    let model = program.models[0].clone();
+    let Dynamics::Mechanical(mech) = &model.dynamics else { panic!("mechanical") };
+    let mech = (**mech).clone();
+    (program.ctx.clone(), model, mech)
+}
+
+fn states(ctx: &mut Context, model: &Model) -> (Vec<ExprId>, Vec<ExprId>, Vec<SymId>) {
+    let n = model.states.len() / 2;
+    let st: Vec<ExprId> = model.states.vars.iter().map(|v| ctx.sym(v.sym)).collect();
+    let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
+    inputs.extend(model.param_syms());
+    (st[..n].to_vec(), st[n..2 * n].to_vec(), inputs)
+}
+
+fn rng(seed: &mut u64) -> f64 {
+    *seed ^= *seed << 13;
+    *seed ^= *seed >> 7;
+    *seed ^= *seed << 17;
+    (*seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
+fn point(seed: &mut u64, n: usize, scale: f64, model: &Model) -> Vec<f64> {
+    let mut x: Vec<f64> = (0..2 * n).map(|_| scale * rng(seed)).collect();
+    x.extend(model.param_defaults());
+    x
+}
+
+#[test]
+fn dh_chains_agree_with_recursive_newton_euler() {
+    for file in ["planar3_gplane.ocp", "puma560.ocp"] {
+        let path = format!("{}/tests/robots/{file}", env!("CARGO_MANIFEST_DIR"));
+        let src = std::fs::read_to_string(&path).expect("robot file");
+        let (mut ctx, model, mech) = load(&src);
+        let (q, qd, inputs) = states(&mut ctx, &model);
+        let a = rigid_dynamics(&mut ctx, &mech, &q, &qd, None).expect("rnea");
+        let b = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 1).expect("mixed");
+        let mut outs = Vec::new();
+        for (x, y) in [
+            (a.mass_matrix_flat(), b.mass_matrix.concat()),
+            (a.coriolis.clone(), b.coriolis.clone()),
+            (a.gravity.clone(), b.gravity.clone()),
+        ] {
+            outs.extend(x);
+            outs.extend(y);
+        }
+        let tape = Tape::compile(&ctx, &outs, &inputs).expect("tape");
+        let n = q.len();
+        let mut seed = 7u64;
+        for _ in 0..50 {
+            let o = tape.eval_vec(&point(&mut seed, n, 2.0, &model)).expect("eval");
+            let mut k = 0;
+            for len in [n * n, n, n] {
+                for i in 0..len {
+                    let (x, y) = (o[k + i], o[k + len + i]);
+                    assert!((x - y).abs() <= 1e-10 * (1.0 + x.abs()), "{file}: {x} vs {y}");
+                }
+                k += 2 * len;
+            }
+        }
+    }
+}
+
+#[test]
+fn single_continuum_joint_agrees_with_the_closed_form() {
+    let path = format!("{}/tests/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(&path).expect("robot file");
+    let (mut ctx, model, mech) = load(&src);
+    let (q, qd, inputs) = states(&mut ctx, &model);
+    let ocp_dsl::ir::Element::Continuum { mass, height, radius, .. } = mech.elements[0].clone() else { panic!() };
+    let exact = continuum_joint(
+        &mut ctx,
+        [q[0], q[1]],
+        [qd[0], qd[1]],
+        mass,
+        height,
+        radius,
+        mech.gravity,
+        DiscIntegration::default(),
+    )
+    .expect("closed form");
+    let mixed = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 16).expect("mixed");
+    let mut outs: Vec<ExprId> = exact.mass_matrix.iter().flatten().copied().collect();
+    outs.extend(exact.coriolis);
+    outs.extend(exact.gravity);
+    outs.extend(mixed.mass_matrix.concat());
+    outs.extend(mixed.coriolis.iter().copied());
+    outs.extend(mixed.gravity.iter().copied());
+    let tape = Tape::compile(&ctx, &outs, &inputs).expect("tape");
+    let mut seed = 11u64;
+    for scale in [0.0, 1e-9, 0.5, 2.0] {
+        for _ in 0..20 {
+            let o = tape.eval_vec(&point(&mut seed, 2, scale, &model)).expect("eval");
+            for i in 0..8 {
+                let (x, y) = (o[i], o[8 + i]);
+                assert!(y.is_finite(), "not finite at scale {scale}");
+                assert!((x - y).abs() <= 1e-12 * (1e-3 + x.abs()), "output {i} at scale {scale}: {x} vs {y}");
+            }
+        }
+    }
+}
+
+#[test]
+fn three_continuum_joints_have_a_positive_definite_mass_matrix_and_skew_mdot_minus_2c() {
+    let path = format!("{}/tests/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(&path).expect("robot file");
+    let (mut ctx, model, mech) = load(&src);
+    let (q, qd, inputs) = states(&mut ctx, &model);
+    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 8).expect("mixed");
+    let n = q.len();
+    // N = Ṁ − 2C must be skew-symmetric.
+    let mut outs = d.mass_matrix.concat();
+    for i in 0..n {
+        for j in 0..n {
+            let mut terms = Vec::new();
+            for (k, &qk) in q.iter().enumerate() {
+                let s = ctx.as_sym(qk).expect("symbol");
+                let dm = ctx.diff(d.mass_matrix[i][j], s);
+                terms.push(ctx.mul2(dm, qd[k]));
+            }
+            let mdot = ctx.add(&terms);
+            let two = ctx.int(2);
+            let c2 = ctx.mul2(two, d.coriolis_matrix[i][j]);
+            outs.push(ctx.sub(mdot, c2));
+        }
+    }
+    outs.extend(d.gravity.iter().copied());
+    let tape = Tape::compile(&ctx, &outs, &inputs).expect("tape");
+    eprintln!("continuum_chain3 M, Mdot-2C, g: {}", tape.stats());
+    let mut seed = 3u64;
+    for scale in [0.0, 1e-7, 0.5, 1.5] {
+        for _ in 0..10 {
+            let o = tape.eval_vec(&point(&mut seed, n, scale, &model)).expect("eval");
+            assert!(o.iter().all(|x| x.is_finite()), "not finite at scale {scale}");
+            // Cholesky of M.
+            let mut l = vec![0.0; n * n];
+            for i in 0..n {
+                for j in 0..=i {
+                    let s: f64 = (0..j).map(|k| l[i * n + k] * l[j * n + k]).sum();
+                    if i == j {
+                        let v = o[i * n + i] - s;
+                        assert!(v > 0.0, "M not positive definite at scale {scale}");
+                        l[i * n + i] = v.sqrt();
+                    } else {
+                        l[i * n + j] = (o[i * n + j] - s) / l[j * n + j];
+                    }
+                }
+            }
+            let nn = &o[n * n..2 * n * n];
+            for i in 0..n {
+                for j in 0..n {
+                    assert!((nn[i * n + j] + nn[j * n + i]).abs() < 1e-10, "Mdot - 2C not skew at scale {scale}");
+                }
+            }
+            if scale == 0.0 {
+                // Straight and upright: no gravity torque.
+                assert!(o[2 * n * n..].iter().all(|g| g.abs() < 1e-12));
+            }
+        }
+    }
+}
