@@ -28,8 +28,13 @@ pub struct Checked {
 
 /// Parses and elaborates `source`. Never panics; every problem is a diagnostic.
 pub fn check_source(source: &str) -> Checked {
+    check_source_with(source, &[])
+}
+
+/// Like [`check_source`], with `const` values overridden (e.g. `n = 13` links).
+pub fn check_source_with(source: &str, const_overrides: &[(String, f64)]) -> Checked {
     let (file, mut diagnostics) = parse::parse_file(source);
-    let (program, semantic) = elaborate::elaborate(&file);
+    let (program, semantic) = elaborate::elaborate_with(&file, const_overrides);
     diagnostics.extend(semantic);
     let failed = diagnostics.iter().any(Diagnostic::is_error);
     Checked { program: if failed { None } else { Some(program) }, diagnostics }

@@ -28,7 +28,15 @@ use value::{Shape, Value};
 /// Elaborates a parsed file into a program and its diagnostics. The program is complete only when
 /// no diagnostic is an error.
 pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
+    elaborate_with(file, &[])
+}
+
+/// Like [`elaborate`], with some `const`s given new values (structural parameters such as the
+/// number of links `n`, set from the command line). Every override must name a constant of the
+/// file; an unused one is reported.
+pub fn elaborate_with(file: &ast::File, const_overrides: &[(String, f64)]) -> (ir::Program, Vec<Diagnostic>) {
     let mut el = Elab::new();
+    el.const_overrides = const_overrides.iter().map(|(k, v)| (k.clone(), (*v, false))).collect();
     el.push_scope();
     // File-level constants first: every later scope sees them.
     for item in &file.items {
@@ -96,6 +104,14 @@ pub fn elaborate(file: &ast::File) -> (ir::Program, Vec<Diagnostic>) {
     // Constants that nothing used are still checked.
     el.resolve_all_in_top_scope();
     let program = ir::Program { ctx: el.ctx, models: out_models, problems: out_problems, scenarios: out_scenarios };
+    let mut unused: Vec<&String> = el.const_overrides.iter().filter(|(_, (_, used))| !used).map(|(k, _)| k).collect();
+    unused.sort();
+    for name in unused {
+        el.diags.push(
+            Diagnostic::error(format!("no constant `{name}` to override"), Span::default(), "override given for an unknown constant")
+                .with_help("overrides set `const` values of the file; parameters are set at run time instead"),
+        );
+    }
     // An error in a loop body is reported once, not once per iteration.
     let mut diags: Vec<Diagnostic> = Vec::with_capacity(el.diags.len());
     for d in el.diags {
@@ -223,6 +239,8 @@ pub(crate) struct Elab<'a> {
     pub(crate) unit_scales: FxHashMap<String, f64>,
     /// Input symbols (and their `prev`) of the current problem's model.
     pub(crate) input_syms: rustc_hash::FxHashSet<SymId>,
+    /// Values that replace `const` definitions, and whether each was used.
+    const_overrides: FxHashMap<String, (f64, bool)>,
 }
 
 impl<'a> Elab<'a> {
@@ -236,6 +254,7 @@ impl<'a> Elab<'a> {
             param_values: FxHashMap::default(),
             unit_scales: FxHashMap::default(),
             input_syms: rustc_hash::FxHashSet::default(),
+            const_overrides: FxHashMap::default(),
         }
     }
 
@@ -283,6 +302,14 @@ impl<'a> Elab<'a> {
             );
             return false;
         }
+        let state = match (kind, self.const_overrides.get_mut(&name.name)) {
+            (DefKind::Const, Some((value, used))) => {
+                *used = true;
+                let v = *value;
+                DefState::Ready(Value::Scalar(self.number(v)))
+            }
+            _ => state,
+        };
         let scope = self.scopes.last_mut().expect("a scope");
         scope.insert(name.name.clone(), Def { kind, span: name.span, state, default });
         true
@@ -748,5 +775,16 @@ mod tests {
         assert_eq!(c.diagnostics.len(), 1);
         assert_eq!(c.diagnostics[0].line_column(&bad), (7, 18));
         let _ = InputParameterization::Full;
+    }
+
+    #[test]
+    fn const_overrides_change_structure_and_unknown_ones_are_reported() {
+        let src = "const n = 3\nmodel arm {\n input tau[n]\n chain { for i in 0..n { revolute { a = 0.25, mass = 1 } } }\n actuator torque(tau)\n}\n";
+        let c = crate::check_source_with(src, &[("n".into(), 5.0)]);
+        let p = c.program.expect("valid");
+        assert_eq!(p.models[0].states.len(), 10);
+        let c = crate::check_source_with(src, &[("links".into(), 5.0)]);
+        assert!(c.program.is_none());
+        assert!(c.diagnostics.iter().any(|d| d.message.contains("no constant `links`")));
     }
 }
