@@ -1,5 +1,6 @@
-//! `ocp eval`: ẋ = f(x, u, p), A = ∂f/∂x and B = ∂f/∂u of a model at one point, computed by one
-//! compiled Tape with inputs ordered `[x, u, p]`.
+//! `ocp eval`: ẋ = f(x, u, p), A = ∂f/∂x and B = ∂f/∂u of a free-form model at one point, computed
+//! by one compiled Tape with inputs ordered `[x, u, p]`. Mechanical models (chains) are evaluated by
+//! [`crate::eval_mech`]: M, C, C q̇, g, D q̇, K q, τ and q̈.
 
 use crate::source::{self, count};
 use crate::Failure;
@@ -7,8 +8,9 @@ use ocp_cas::{ExprId, SymId, Tape};
 use ocp_dsl::ir::{self, Dynamics};
 use std::path::PathBuf;
 
-/// Arguments of `ocp eval`.
+/// Arguments of `ocp eval`. The state is required, as `--x` or (mechanical models) `--q`.
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("state").required(true).multiple(true).args(["x", "q"])))]
 pub struct EvalArgs {
     /// The .ocp file.
     #[arg(value_name = "FILE")]
@@ -16,18 +18,31 @@ pub struct EvalArgs {
     /// The model to evaluate (needed when the file defines several).
     #[arg(long, value_name = "NAME")]
     model: Option<String>,
-    /// State values in model order, comma-separated.
+    /// State values in model order, comma-separated (required for free-form models; for a
+    /// mechanical model the full state [q, qd, actuator states], instead of --q/--qd).
     #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
-    x: String,
-    /// Input values in model order, comma-separated (required when the model has inputs).
+    pub(crate) x: Option<String>,
+    /// Input values in model order, comma-separated (required when a free-form model has inputs;
+    /// for a mechanical model its actuator's inputs, zeros if not given).
     #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
-    u: Option<String>,
+    pub(crate) u: Option<String>,
+    /// Mechanical models: joint coordinates q, comma-separated.
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    pub(crate) q: Option<String>,
+    /// Mechanical models: joint velocities q̇, comma-separated (zeros if not given).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    pub(crate) qd: Option<String>,
+    /// Mechanical models with a torque actuator: the joint torques τ (zeros if not given; the same
+    /// as --u for such models).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    pub(crate) tau: Option<String>,
     /// Parameter overrides `name=value`, comma-separated or repeated (defaults from the file).
     #[arg(long, value_name = "NAME=VALUE,...", allow_hyphen_values = true)]
-    p: Vec<String>,
-    /// Print one JSON object (keys xdot, A, B, states, inputs, …) instead of a table.
+    pub(crate) p: Vec<String>,
+    /// Print one JSON object instead of a table (free-form: keys xdot, A, B, states, inputs, …;
+    /// mechanical: M, C, Cqd, g, damping, spring, tau, qdd, q, qd, states, …).
     #[arg(long)]
-    json: bool,
+    pub(crate) json: bool,
 }
 
 /// The evaluated point and results.
@@ -53,7 +68,12 @@ pub fn run(args: &EvalArgs) -> Result<(), Failure> {
     let Some(program) = loaded.checked.program else {
         return Err(Failure::new(format!("{} has errors; fix them first (see `ocp check`)", loaded.name)));
     };
-    let ev = evaluate(&loaded.name, program, args)?;
+    let ir::Program { ctx, models, .. } = program;
+    let model = pick_model(&loaded.name, models, args.model.as_deref())?;
+    if matches!(model.dynamics, Dynamics::Mechanical(_)) {
+        return crate::eval_mech::run(&loaded.name, ctx, &model, args);
+    }
+    let ev = evaluate(&loaded.name, ctx, model, args)?;
     let non_finite = ev.xdot.iter().chain(ev.a.iter().flatten()).chain(ev.b.iter().flatten()).any(|v| !v.is_finite());
     if non_finite {
         source::eprint("warning: some results are not finite (NaN or ±∞) at this point\n");
@@ -62,11 +82,11 @@ pub fn run(args: &EvalArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn names(vars: &[ir::Var]) -> Vec<String> {
+pub(crate) fn names(vars: &[ir::Var]) -> Vec<String> {
     vars.iter().map(|v| v.name.clone()).collect()
 }
 
-fn pick_model(file: &str, models: Vec<ir::Model>, wanted: Option<&str>) -> Result<ir::Model, Failure> {
+pub(crate) fn pick_model(file: &str, models: Vec<ir::Model>, wanted: Option<&str>) -> Result<ir::Model, Failure> {
     let list = |models: &[ir::Model]| models.iter().map(|m| m.name.as_str()).collect::<Vec<_>>().join(", ");
     match wanted {
         Some(name) => {
@@ -91,7 +111,7 @@ fn pick_model(file: &str, models: Vec<ir::Model>, wanted: Option<&str>) -> Resul
 }
 
 /// Parses a comma-separated list of finite numbers; an empty string is the empty list.
-fn parse_values(flag: &str, text: &str) -> Result<Vec<f64>, Failure> {
+pub(crate) fn parse_values(flag: &str, text: &str) -> Result<Vec<f64>, Failure> {
     if text.trim().is_empty() {
         return Ok(Vec::new());
     }
@@ -136,7 +156,7 @@ fn squash(s: &str) -> String {
 }
 
 /// Default parameter values overridden by `--p`.
-fn parameter_values(model: &ir::Model, overrides: &[String]) -> Result<Vec<f64>, Failure> {
+pub(crate) fn parameter_values(model: &ir::Model, overrides: &[String]) -> Result<Vec<f64>, Failure> {
     let mut values = model.param_defaults();
     let mut given: Vec<Option<String>> = vec![None; values.len()];
     let valid = || {
@@ -172,11 +192,11 @@ fn parameter_values(model: &ir::Model, overrides: &[String]) -> Result<Vec<f64>,
     Ok(values)
 }
 
-fn names_of_params(model: &ir::Model) -> Vec<String> {
+pub(crate) fn names_of_params(model: &ir::Model) -> Vec<String> {
     model.params.iter().map(|p| p.var.name.clone()).collect()
 }
 
-fn dimension_error(flag: &str, got: usize, what: &str, model: &str, vars: &[ir::Var]) -> Failure {
+pub(crate) fn dimension_error(flag: &str, got: usize, what: &str, model: &str, vars: &[ir::Var]) -> Failure {
     let listed = if vars.is_empty() { String::new() } else { format!(" ({})", names(vars).join(", ")) };
     Failure::new(format!(
         "{flag}: got {}, but model {model} has {}{listed}",
@@ -185,17 +205,19 @@ fn dimension_error(flag: &str, got: usize, what: &str, model: &str, vars: &[ir::
     ))
 }
 
-fn evaluate(file: &str, program: ir::Program, args: &EvalArgs) -> Result<Evaluation, Failure> {
-    let ir::Program { mut ctx, models, .. } = program;
-    let model = pick_model(file, models, args.model.as_deref())?;
+fn evaluate(file: &str, mut ctx: ocp_cas::Context, model: ir::Model, args: &EvalArgs) -> Result<Evaluation, Failure> {
+    for (flag, given) in [("--q", &args.q), ("--qd", &args.qd), ("--tau", &args.tau)] {
+        if given.is_some() {
+            return Err(Failure::new(format!(
+                "{flag} is for mechanical models; model {} is given by `der` equations: use --x and --u",
+                model.name
+            )));
+        }
+    }
     let rhs: Vec<ExprId> = match &model.dynamics {
         Dynamics::FreeForm { rhs } => rhs.clone(),
         Dynamics::Mechanical(_) => {
-            return Err(Failure::new(format!(
-                "model {} is a mechanical chain; the equations of motion of mechanical models are not yet \
-                 available (issue #4), so it cannot be evaluated",
-                model.name
-            )))
+            return Err(Failure::new(format!("internal error: model {} is a mechanical chain", model.name)))
         }
     };
     if rhs.len() != model.states.len() {
@@ -207,7 +229,19 @@ fn evaluate(file: &str, program: ir::Program, args: &EvalArgs) -> Result<Evaluat
         )));
     }
 
-    let x = parse_values("--x", &args.x)?;
+    let x_text = match &args.x {
+        Some(t) => t.as_str(),
+        None if model.states.is_empty() => "",
+        None => {
+            return Err(Failure::new(format!(
+                "--x is required: model {} has {} ({})",
+                model.name,
+                count(model.states.len(), "state"),
+                names(&model.states.vars).join(", ")
+            )))
+        }
+    };
+    let x = parse_values("--x", x_text)?;
     if x.len() != model.states.len() {
         return Err(dimension_error("--x", x.len(), "state", &model.name, &model.states.vars));
     }
@@ -285,13 +319,19 @@ fn json(ev: &Evaluation) -> String {
     format!("{value}\n")
 }
 
-/// A number for the table: shortest round-trip form, with −0 shown as 0.
-fn num(v: f64) -> String {
-    format!("{}", v + 0.0)
+/// A number for the table: shortest round-trip form, with −0 shown as 0, in exponent form when
+/// very small or very large (`-6.245004513516506e-17`, not 33 digits of zeros).
+pub(crate) fn num(v: f64) -> String {
+    let v = v + 0.0;
+    if v != 0.0 && v.is_finite() && (v.abs() < 1e-4 || v.abs() >= 1e16) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
 }
 
 /// A labelled matrix with right-aligned columns.
-fn matrix(rows: &[String], cols: &[String], values: &[Vec<f64>]) -> String {
+pub(crate) fn matrix(rows: &[String], cols: &[String], values: &[Vec<f64>]) -> String {
     let cells: Vec<Vec<String>> = values.iter().map(|r| r.iter().map(|&v| num(v)).collect()).collect();
     let label_w = rows.iter().map(|r| r.chars().count()).max().unwrap_or(0);
     let widths: Vec<usize> = (0..cols.len())
@@ -315,7 +355,7 @@ fn matrix(rows: &[String], cols: &[String], values: &[Vec<f64>]) -> String {
     lines.iter().map(|l| format!("{}\n", l.trim_end())).collect()
 }
 
-fn assignments(names: &[String], values: &[f64]) -> String {
+pub(crate) fn assignments(names: &[String], values: &[f64]) -> String {
     if names.is_empty() {
         return "(none)".to_string();
     }

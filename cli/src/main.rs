@@ -3,8 +3,10 @@
 //! Commands:
 //! * `ocp check FILE...`: parse and elaborate `.ocp` files, print diagnostics and a one-line
 //!   summary of every model, problem and scenario;
-//! * `ocp eval FILE --x … [--u …] [--p …] [--json]`: evaluate a model's ẋ = f(x, u, p) and its
-//!   Jacobians A = ∂f/∂x, B = ∂f/∂u at a point, through a compiled Tape;
+//! * `ocp eval FILE --x … [--u …] [--p …] [--json]`: evaluate a free-form model's ẋ = f(x, u, p)
+//!   and its Jacobians A = ∂f/∂x, B = ∂f/∂u at a point, through a compiled Tape;
+//!   `ocp eval FILE --q … [--qd …] [--tau …] [--p …] [--json]` (or `--x`/`--u` as the full state
+//!   and input vectors): a mechanical model's M, C, C q̇, g, D q̇, K q, τ and q̈;
 //! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
 //!
 //! Later issues add `build`, `export`, `simulate`, `experiment`.
@@ -15,6 +17,7 @@
 mod check;
 mod demo;
 mod eval;
+mod eval_mech;
 mod source;
 
 use clap::{Parser, Subcommand};
@@ -36,7 +39,13 @@ enum Command {
         #[arg(required = true, value_name = "FILE")]
         files: Vec<PathBuf>,
     },
-    /// Evaluate a model's dynamics ẋ = f(x, u, p) and Jacobians A = ∂f/∂x, B = ∂f/∂u at a point.
+    /// Evaluate a model at a point: a free-form model's ẋ = f(x, u, p) and Jacobians A = ∂f/∂x,
+    /// B = ∂f/∂u (--x, --u); a mechanical model's M, C, C q̇, g, D q̇, K q, τ and
+    /// q̈ = M⁻¹(τ − C q̇ − g − D q̇ − K q) (--q, --qd, --tau, or --x/--u as full state and inputs).
+    #[command(after_help = "Mechanical models: --q is required unless --x gives the full state [q, qd, actuator \
+states]; --qd, actuator states and inputs default to zeros. --tau is only for torque actuators (the same as --u \
+there); impedance and pressure actuators take their inputs (q_cmd, p_ref) via --u. --json keys: model, \
+states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spring, tau, actuator_rates, qdd, xdot.")]
     Eval(eval::EvalArgs),
     /// Derive, differentiate, compile and evaluate the kinematics of a continuum segment.
     Demo {

@@ -276,7 +276,7 @@ fn eval_vector_model_with_matrix_parameter_override() {
 }
 
 #[test]
-fn eval_of_mechanical_model_is_not_yet_available() {
+fn eval_of_mechanical_model_gives_its_equations_of_motion() {
     let arm = temp_file(
         "arm1.ocp",
         b"model arm1 {
@@ -293,9 +293,14 @@ fn eval_of_mechanical_model_is_not_yet_available() {
     assert!(
         stdout(&o).contains("model arm1: 2 states (q[1], qd[1]), 1 input (tau), 2 parameters (m, l), mechanical chain")
     );
-    let o = ocp(&["eval", path_str(&arm), "--x", "0.1,0.2", "--u", "0.5"]);
-    assert_user_error(&o, &["mechanical", "issue #4"]);
-    assert!(stdout(&o).is_empty(), "no numbers for a mechanical model: {}", stdout(&o));
+    // M q̈ + g = τ for a point mass m at l/2 (no inertia given): M = m l²/4, g = m 9.81 (l/2) cos q
+    // (the details are in tests/mechanical.rs).
+    let v = eval_json(&["eval", path_str(&arm), "--x", "0.1,0.2", "--u", "0.5", "--json"]);
+    let (m, l, q) = (1.0f64, 0.25f64, 0.1f64);
+    assert_close(&numbers(&v["g"]), &[m * 9.81 * l / 2.0 * q.cos()], "g");
+    let mass = m * l * l / 4.0;
+    assert_close(&rows(&v["M"])[0], &[mass], "M");
+    assert_close(&numbers(&v["qdd"]), &[(0.5 - m * 9.81 * l / 2.0 * q.cos()) / mass], "qdd");
 }
 
 #[test]

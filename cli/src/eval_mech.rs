@@ -1,0 +1,355 @@
+//! `ocp eval` of a mechanical model: M(q), C(q, q̇), C q̇, g(q), D q̇, K q and the actuator's
+//! generalized force τ at one point through one compiled Tape with inputs `[x, u, p]` (x = [q, q̇,
+//! actuator states]), and q̈ = M⁻¹(τ − C q̇ − g − D q̇ − K q) by a dense LU factorization.
+
+use crate::eval::{
+    assignments, dimension_error, matrix, names, names_of_params, parameter_values, parse_values, EvalArgs,
+};
+use crate::source::{self, count};
+use crate::Failure;
+use ocp_cas::{Context, ExprId, SymId, Tape};
+use ocp_dsl::ir::{self, Actuation, Dynamics};
+use ocp_dsl::mechanics::continuum::DiscIntegration;
+use ocp_dsl::mechanics::model_dynamics;
+
+/// The evaluated point and results.
+struct MechEvaluation {
+    file: String,
+    model: String,
+    actuator: &'static str,
+    states: Vec<String>,
+    inputs: Vec<String>,
+    params: Vec<String>,
+    dof: usize,
+    x: Vec<f64>,
+    u: Vec<f64>,
+    p: Vec<f64>,
+    m: Vec<Vec<f64>>,
+    c: Vec<Vec<f64>>,
+    cqd: Vec<f64>,
+    g: Vec<f64>,
+    damping: Vec<f64>,
+    spring: Vec<f64>,
+    tau: Vec<f64>,
+    rates: Vec<f64>,
+    qdd: Vec<f64>,
+}
+
+/// Runs `ocp eval` on the mechanical model `model` of `file`.
+pub fn run(file: &str, ctx: Context, model: &ir::Model, args: &EvalArgs) -> Result<(), Failure> {
+    let ev = evaluate(file, ctx, model, args)?;
+    let non_finite =
+        ev.c.iter()
+            .flatten()
+            .chain(&ev.cqd)
+            .chain(&ev.g)
+            .chain(&ev.damping)
+            .chain(&ev.spring)
+            .chain(&ev.tau)
+            .chain(&ev.rates)
+            .chain(&ev.qdd)
+            .any(|v| !v.is_finite());
+    if non_finite {
+        source::eprint("warning: some results are not finite (NaN or ±∞) at this point\n");
+    }
+    source::print(&if args.json { json(&ev) } else { table(&ev) });
+    Ok(())
+}
+
+fn actuator_kind(a: &Actuation) -> &'static str {
+    match a {
+        Actuation::Torque { .. } => "torque",
+        Actuation::Impedance { .. } => "impedance",
+        Actuation::Pressure { .. } => "pressure",
+    }
+}
+
+/// Parses `--flag` if given, checking its length; `None` if the flag is absent.
+fn values_of(
+    flag: &str,
+    text: Option<&String>,
+    want: usize,
+    what: &str,
+    model: &str,
+    vars: &[ir::Var],
+) -> Result<Option<Vec<f64>>, Failure> {
+    let Some(text) = text else { return Ok(None) };
+    let v = parse_values(flag, text)?;
+    if v.len() != want {
+        return Err(dimension_error(flag, v.len(), what, model, vars));
+    }
+    Ok(Some(v))
+}
+
+/// The state vector [q, q̇, actuator states] from `--x` or `--q`/`--qd` (q̇ and actuator states
+/// default to zeros).
+fn state_vector(model: &ir::Model, dof: usize, args: &EvalArgs) -> Result<Vec<f64>, Failure> {
+    let vars = &model.states.vars;
+    let nx = vars.len();
+    if let Some(text) = &args.x {
+        if args.q.is_some() || args.qd.is_some() {
+            return Err(Failure::new("give the state either as --x or as --q/--qd, not both"));
+        }
+        let x = parse_values("--x", text)?;
+        if x.len() != nx {
+            return Err(dimension_error("--x", x.len(), "state", &model.name, vars));
+        }
+        return Ok(x);
+    }
+    let Some(q) = values_of("--q", args.q.as_ref(), dof, "joint coordinate", &model.name, &vars[..dof])? else {
+        return Err(Failure::new(format!(
+            "--q is required: model {} is a mechanical chain with {} ({}); give --q (and --qd) or the full state --x",
+            model.name,
+            count(dof, "joint coordinate"),
+            names(&vars[..dof]).join(", ")
+        )));
+    };
+    let qd = values_of("--qd", args.qd.as_ref(), dof, "joint velocity", &model.name, &vars[dof..2 * dof])?
+        .unwrap_or_else(|| vec![0.0; dof]);
+    let mut x = q;
+    x.extend(qd);
+    x.resize(nx, 0.0);
+    Ok(x)
+}
+
+/// The input vector from `--tau` (torque actuators only) or `--u`; zeros if neither is given.
+fn input_vector(model: &ir::Model, actuator: &'static str, args: &EvalArgs) -> Result<Vec<f64>, Failure> {
+    let vars = &model.inputs.vars;
+    let m = vars.len();
+    if args.tau.is_some() {
+        if actuator != "torque" {
+            return Err(Failure::new(format!(
+                "--tau: model {} has a {actuator} actuator, whose inputs are not joint torques; give them with --u",
+                model.name
+            )));
+        }
+        if args.u.is_some() {
+            return Err(Failure::new("give the torques either as --tau or as --u, not both"));
+        }
+        let tau = values_of("--tau", args.tau.as_ref(), m, "input", &model.name, vars)?;
+        return Ok(tau.unwrap_or_default());
+    }
+    Ok(values_of("--u", args.u.as_ref(), m, "input", &model.name, vars)?.unwrap_or_else(|| vec![0.0; m]))
+}
+
+fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) -> Result<MechEvaluation, Failure> {
+    let Dynamics::Mechanical(mech) = &model.dynamics else {
+        return Err(Failure::new(format!("internal error: model {} is not mechanical", model.name)));
+    };
+    let actuator = actuator_kind(&mech.actuation);
+    let n = mech.dof;
+    if model.states.len() < 2 * n {
+        return Err(Failure::new(format!(
+            "internal error: model {} has {} for {}",
+            model.name,
+            count(model.states.len(), "state"),
+            count(n, "joint coordinate")
+        )));
+    }
+    let x = state_vector(model, n, args)?;
+    let u = input_vector(model, actuator, args)?;
+    let p = parameter_values(model, &args.p)?;
+
+    let d = model_dynamics(&mut ctx, model, DiscIntegration::default())
+        .map_err(|e| Failure::new(format!("cannot build the equations of motion of model {}: {e}", model.name)))?;
+    let vectors: [(&str, &[ExprId]); 5] = [
+        ("C q̇", &d.coriolis),
+        ("g", &d.gravity),
+        ("damping", &d.damping),
+        ("spring", &d.spring),
+        ("actuation", &d.actuation),
+    ];
+    let square = |rows: &[Vec<ExprId>]| rows.len() == n && rows.iter().all(|r| r.len() == n);
+    let extra = model.states.len() - 2 * n;
+    if !square(&d.mass_matrix)
+        || !square(&d.coriolis_matrix)
+        || vectors.iter().any(|(_, v)| v.len() != n)
+        || d.actuator_rates.len() != extra
+    {
+        return Err(Failure::new(format!(
+            "internal error: the equations of motion of model {} have wrong sizes",
+            model.name
+        )));
+    }
+    let mut outputs: Vec<ExprId> = d.mass_matrix.iter().flatten().copied().collect();
+    outputs.extend(d.coriolis_matrix.iter().flatten());
+    for (_, v) in &vectors {
+        outputs.extend(v.iter());
+    }
+    outputs.extend(&d.actuator_rates);
+    let inputs: Vec<SymId> =
+        model.states.syms().iter().chain(&model.inputs.syms()).chain(&model.param_syms()).copied().collect();
+    let tape = Tape::compile(&ctx, &outputs, &inputs)
+        .map_err(|e| Failure::new(format!("cannot compile the dynamics of model {}: {e}", model.name)))?;
+    let values: Vec<f64> = x.iter().chain(&u).chain(&p).copied().collect();
+    let out = tape
+        .eval_vec(&values)
+        .map_err(|e| Failure::new(format!("cannot evaluate the dynamics of model {}: {e}", model.name)))?;
+
+    let mut rest = out.as_slice();
+    let mut take = |k: usize| {
+        let (a, b) = rest.split_at(k.min(rest.len()));
+        rest = b;
+        a.to_vec()
+    };
+    let rows = |v: Vec<f64>| -> Vec<Vec<f64>> { v.chunks(n.max(1)).map(<[f64]>::to_vec).collect() };
+    let m = rows(take(n * n));
+    let c = rows(take(n * n));
+    let cqd = take(n);
+    let g = take(n);
+    let damping = take(n);
+    let spring = take(n);
+    let tau = take(n);
+    let rates = take(extra);
+
+    if m.iter().flatten().any(|v| !v.is_finite()) {
+        return Err(Failure::new(format!(
+            "the mass matrix of model {} is not finite (NaN or ±∞) at this point, so q̈ cannot be computed",
+            model.name
+        )));
+    }
+    let rhs: Vec<f64> = (0..n).map(|i| tau[i] - cqd[i] - g[i] - damping[i] - spring[i]).collect();
+    let qdd = solve(&m, &rhs).ok_or_else(|| {
+        Failure::new(format!(
+            "the mass matrix of model {} is singular at this point, so q̈ cannot be computed",
+            model.name
+        ))
+    })?;
+
+    let (m_rows, c_rows) = if n == 0 { (Vec::new(), Vec::new()) } else { (m, c) };
+    Ok(MechEvaluation {
+        file: file.to_string(),
+        model: model.name.clone(),
+        actuator,
+        states: names(&model.states.vars),
+        inputs: names(&model.inputs.vars),
+        params: names_of_params(model),
+        dof: n,
+        x,
+        u,
+        p,
+        m: m_rows,
+        c: c_rows,
+        cqd,
+        g,
+        damping,
+        spring,
+        tau,
+        rates,
+        qdd,
+    })
+}
+
+/// Solves `a x = b` by LU factorization with partial pivoting; `None` when `a` is singular (a
+/// pivot below `n ε max|a|`) or the result is not finite.
+fn solve(a: &[Vec<f64>], b: &[f64]) -> Option<Vec<f64>> {
+    let n = b.len();
+    let mut lu: Vec<Vec<f64>> = a.to_vec();
+    let mut x = b.to_vec();
+    let scale = lu.iter().flatten().fold(0.0f64, |s, v| s.max(v.abs()));
+    let tiny = (n as f64) * f64::EPSILON * scale;
+    if n > 0 && scale == 0.0 {
+        return None;
+    }
+    for k in 0..n {
+        let pivot = (k..n).max_by(|&i, &j| lu[i][k].abs().total_cmp(&lu[j][k].abs()))?;
+        if lu[pivot][k].abs() <= tiny {
+            return None;
+        }
+        lu.swap(k, pivot);
+        x.swap(k, pivot);
+        let (top, below) = lu.split_at_mut(k + 1);
+        let pivot_row = &top[k];
+        for (offset, row) in below.iter_mut().enumerate() {
+            let f = row[k] / pivot_row[k];
+            if f == 0.0 {
+                continue;
+            }
+            for (r, p) in row[k..].iter_mut().zip(&pivot_row[k..]) {
+                *r -= f * p;
+            }
+            x[k + 1 + offset] -= f * x[k];
+        }
+    }
+    for k in (0..n).rev() {
+        let s: f64 = (k + 1..n).map(|j| lu[k][j] * x[j]).sum();
+        x[k] = (x[k] - s) / lu[k][k];
+    }
+    x.iter().all(|v| v.is_finite()).then_some(x)
+}
+
+fn json(ev: &MechEvaluation) -> String {
+    let parameters: serde_json::Map<String, serde_json::Value> =
+        ev.params.iter().zip(&ev.p).map(|(k, v)| (k.clone(), serde_json::json!(v))).collect();
+    let n = ev.dof;
+    let mut xdot = ev.x[n..2 * n].to_vec();
+    xdot.extend(&ev.qdd);
+    xdot.extend(&ev.rates);
+    let value = serde_json::json!({
+        "model": ev.model,
+        "actuator": ev.actuator,
+        "states": ev.states,
+        "inputs": ev.inputs,
+        "x": ev.x,
+        "u": ev.u,
+        "q": ev.x[..n],
+        "qd": ev.x[n..2 * n],
+        "parameters": parameters,
+        "M": ev.m,
+        "C": ev.c,
+        "Cqd": ev.cqd,
+        "g": ev.g,
+        "damping": ev.damping,
+        "spring": ev.spring,
+        "tau": ev.tau,
+        "actuator_rates": ev.rates,
+        "qdd": ev.qdd,
+        "xdot": xdot,
+    });
+    format!("{value}\n")
+}
+
+fn column(values: &[f64]) -> Vec<Vec<f64>> {
+    values.iter().map(|&v| vec![v]).collect()
+}
+
+fn table(ev: &MechEvaluation) -> String {
+    let n = ev.dof;
+    let q = &ev.states[..n];
+    let mut out = format!("model {} ({}), mechanical chain, {} actuator\n", ev.model, ev.file, ev.actuator);
+    out.push_str(&format!("  states      {}\n", assignments(&ev.states, &ev.x)));
+    out.push_str(&format!("  inputs      {}\n", assignments(&ev.inputs, &ev.u)));
+    out.push_str(&format!("  parameters  {}\n", assignments(&ev.params, &ev.p)));
+    out.push_str("\nM(q) q̈ + C(q, q̇) q̇ + g(q) + D q̇ + K q = τ\n");
+    out.push_str("\nM = mass matrix\n");
+    out.push_str(&matrix(q, q, &ev.m));
+    out.push_str("\nC = Coriolis matrix (Christoffel)\n");
+    out.push_str(&matrix(q, q, &ev.c));
+    let names = ["Cqd", "g", "damping", "spring", "tau", "qdd"];
+    let cols: Vec<String> = names.iter().map(|s| s.to_string()).collect();
+    let body: Vec<Vec<f64>> =
+        (0..n).map(|i| vec![ev.cqd[i], ev.g[i], ev.damping[i], ev.spring[i], ev.tau[i], ev.qdd[i]]).collect();
+    out.push_str("\ngeneralized forces (Cqd = C q̇, damping = D q̇, spring = K q, tau = τ) and qdd = M⁻¹(τ − C q̇ − g − D q̇ − K q)\n");
+    out.push_str(&matrix(q, &cols, &body));
+    if !ev.rates.is_empty() {
+        let der: Vec<String> = ev.states[2 * n..].iter().map(|s| format!("der {s}")).collect();
+        out.push_str("\nactuator state rates\n");
+        out.push_str(&matrix(&der, &[String::new()], &column(&ev.rates)));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::solve;
+
+    #[test]
+    fn lu_solves_and_detects_singular() {
+        let a = vec![vec![0.0, 2.0], vec![3.0, 1.0]];
+        let x = solve(&a, &[4.0, 5.0]).expect("regular");
+        assert!((x[0] - 1.0).abs() < 1e-15 && (x[1] - 2.0).abs() < 1e-15, "{x:?}");
+        assert!(solve(&[vec![1.0, 2.0], vec![2.0, 4.0]], &[1.0, 1.0]).is_none());
+        assert!(solve(&[vec![0.0]], &[1.0]).is_none());
+        assert_eq!(solve(&[], &[]), Some(Vec::new()));
+    }
+}
