@@ -22,6 +22,7 @@
 pub mod continuum;
 pub mod mixed;
 mod model;
+pub mod regressor;
 pub mod rigid;
 
 pub use model::{model_dynamics, ModelDynamics};
