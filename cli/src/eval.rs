@@ -9,7 +9,7 @@ use ocp_dsl::ir::{self, Dynamics};
 use std::path::PathBuf;
 
 /// Arguments of `ocp eval`. The state is required, as `--x` or (mechanical models) `--q`.
-#[derive(clap::Args)]
+#[derive(clap::Args, Clone)]
 #[command(group(clap::ArgGroup::new("state").required(true).multiple(true).args(["x", "q"])))]
 pub struct EvalArgs {
     /// The .ocp file.
@@ -36,7 +36,9 @@ pub struct EvalArgs {
     /// as --u for such models).
     #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
     pub(crate) tau: Option<String>,
-    /// Parameter overrides `name=value`, comma-separated or repeated (defaults from the file).
+    /// Parameter overrides `name=value`, comma-separated or repeated (defaults from the file). A
+    /// name that is a `const` of the file (a structural parameter such as a chain's `n`) changes
+    /// the model itself.
     #[arg(long, value_name = "NAME=VALUE,...", allow_hyphen_values = true)]
     pub(crate) p: Vec<String>,
     /// Print one JSON object instead of a table (free-form: keys xdot, A, B, states, inputs, …;
@@ -64,7 +66,8 @@ struct Evaluation {
 
 /// Runs `ocp eval`.
 pub fn run(args: &EvalArgs) -> Result<(), Failure> {
-    let loaded = source::load(&args.file)?;
+    let (loaded, args) = load_with_structural_overrides(args)?;
+    let args = &args;
     let Some(program) = loaded.checked.program else {
         return Err(Failure::new(format!("{} has errors; fix them first (see `ocp check`)", loaded.name)));
     };
@@ -153,6 +156,50 @@ fn split_top_level(text: &str) -> Vec<&str> {
 
 fn squash(s: &str) -> String {
     s.chars().filter(|c| !c.is_whitespace()).collect()
+}
+
+/// Loads the file; `--p` entries that name no parameter of any model are taken as `const`
+/// overrides and the file is elaborated again with them. Returns the arguments without those.
+fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, EvalArgs), Failure> {
+    let text = source::read(&args.file)?;
+    let first = ocp_dsl::check_source(&text);
+    let params: Vec<String> = first
+        .program
+        .as_ref()
+        .map(|p| p.models.iter().flat_map(|m| m.params.iter().map(|q| squash(&q.var.name))).collect())
+        .unwrap_or_default();
+    let mut consts: Vec<(String, f64)> = Vec::new();
+    let mut rest: Vec<String> = Vec::new();
+    for item in args.p.iter().flat_map(|o| split_top_level(o)) {
+        let item = item.trim();
+        match item.split_once('=') {
+            Some((name, value)) if first.program.is_some() && !params.contains(&squash(name)) => {
+                let v = parse_number(value.trim())
+                    .map_err(|why| Failure::new(format!("--p: value `{}` of {} {why}", value.trim(), name.trim())))?;
+                consts.push((name.trim().to_string(), v));
+            }
+            _ => rest.push(item.to_string()),
+        }
+    }
+    let mut args = args.clone();
+    args.p = rest;
+    if consts.is_empty() {
+        return Ok((source::load(&args.file)?, args));
+    }
+    let name = args.file.display().to_string();
+    let checked = ocp_dsl::check_source_with(&text, &consts);
+    if let Some(d) = checked.diagnostics.iter().find(|d| d.message.starts_with("no constant")) {
+        let known = first.program.as_ref().and_then(|p| p.models.first()).map(names_of_params).unwrap_or_default();
+        let what = d.message.trim_start_matches("no constant ").trim_end_matches(" to override");
+        return Err(Failure::new(format!(
+            "--p: unknown parameter or constant {what}; parameters: {}",
+            if known.is_empty() { "none".to_string() } else { known.join(", ") }
+        )));
+    }
+    if !checked.diagnostics.is_empty() {
+        source::eprint(&ocp_dsl::diag::render(&name, &text, &checked.diagnostics));
+    }
+    Ok((source::Loaded { name, checked }, args))
 }
 
 /// Default parameter values overridden by `--p`.

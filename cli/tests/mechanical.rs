@@ -85,6 +85,11 @@ fn worst_of(got: &[f64], want: &[f64], what: &str, state: usize) -> f64 {
 /// Evaluates `file` at the reference states `picked` of `refs/<name>.json` and checks M, C q̇, g and
 /// q̈ (with the reference τ) to 1e-9 (1 + |ref|) (q̈: 1e-8). Returns the worst errors.
 fn check_against_reference(file: &str, name: &str, picked: &[usize]) -> Worst {
+    check_against_reference_with(file, name, picked, &[])
+}
+
+/// As [`check_against_reference`], with extra arguments (e.g. `--p n=3`).
+fn check_against_reference_with(file: &str, name: &str, picked: &[usize], extra: &[&str]) -> Worst {
     let r = reference(name);
     let states = r["states"].as_array().unwrap_or_else(|| panic!("{name}: no `states` array"));
     let mut worst = Worst::default();
@@ -92,7 +97,9 @@ fn check_against_reference(file: &str, name: &str, picked: &[usize]) -> Worst {
         let s = &states[i];
         let (q, qd, tau) = (numbers(&s["q"]), numbers(&s["qd"]), numbers(&s["tau"]));
         let (q, qd, tau) = (list(&q), list(&qd), list(&tau));
-        let v = eval_json(&["eval", file, "--q", &q, "--qd", &qd, "--tau", &tau, "--json"]);
+        let mut cmd = vec!["eval", file, "--q", &q, "--qd", &qd, "--tau", &tau, "--json"];
+        cmd.extend_from_slice(extra);
+        let v = eval_json(&cmd);
         let m: Vec<f64> = rows(&v["M"]).concat();
         let m_ref: Vec<f64> = rows(&s["M"]).concat();
         let e = Worst {
@@ -131,6 +138,15 @@ fn puma560_matches_reference() {
 #[test]
 fn nlink_planar_matches_planar7_gplane() {
     check_against_reference("models/nlink_planar.ocp", "planar7_gplane", &all(20));
+}
+
+/// `--p n=…` sets the chain's structural constant: the same file gives the 2-, 3- and 6-link
+/// references.
+#[test]
+fn nlink_planar_with_n_overridden_matches_other_references() {
+    for (n, name) in [("n=2", "planar2_gplane"), ("n=3", "planar3_gplane"), ("n=6", "planar6_gplane")] {
+        check_against_reference_with("models/nlink_planar.ocp", name, &all(20), &["--p", n]);
+    }
 }
 
 /// The other planar references and the pendulum, through copies of the robot files under
