@@ -192,7 +192,7 @@ fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, Ev
         let known = first.program.as_ref().and_then(|p| p.models.first()).map(names_of_params).unwrap_or_default();
         let what = d.message.trim_start_matches("no constant ").trim_end_matches(" to override");
         return Err(Failure::new(format!(
-            "--p: unknown parameter or constant {what}; parameters: {}",
+            "--p: unknown parameter {what} (nor a constant of the file); parameters: {}",
             if known.is_empty() { "none".to_string() } else { known.join(", ") }
         )));
     }
