@@ -256,6 +256,9 @@ pub enum Element {
         spring: ExprId,
         /// Viscous damping (on u̇ and v̇).
         damping: ExprId,
+        /// Gauss–Legendre nodes for the disc integrals when the model asks for quadrature
+        /// (`quadrature = n`); `None` uses the exact closed form where one exists.
+        quadrature: Option<usize>,
     },
     /// A rigid link between continuum joints: translation `length` along the local z axis.
     Rigid {

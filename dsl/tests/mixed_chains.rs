@@ -171,3 +171,46 @@ fn three_continuum_joints_have_a_positive_definite_mass_matrix_and_skew_mdot_min
         }
     }
 }
+
+/// `quadrature = n` on a continuum joint switches its disc integrals to Gauss–Legendre; the
+/// result agrees with the closed form, and a bad node count is a diagnostic.
+#[test]
+fn quadrature_option_of_a_continuum_joint_agrees_with_the_closed_form() {
+    let path = format!("{}/tests/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(&path).expect("robot file");
+    let quad_src = src.replace("damping = k_damp }", "damping = k_damp, quadrature = 24 }");
+    assert_ne!(src, quad_src, "the robot file's continuum line changed; update this test");
+    let outs_of = |text: &str| {
+        let checked = ocp_dsl::check_source(text);
+        let program = checked.program.unwrap_or_else(|| panic!("{:?}", checked.diagnostics));
+        let model = program.models[0].clone();
+        let mut ctx = program.ctx.clone();
+        let d = ocp_dsl::mechanics::model_dynamics(&mut ctx, &model, DiscIntegration::default()).expect("dynamics");
+        let mut outs = d.mass_matrix.concat();
+        outs.extend(d.coriolis.iter().copied());
+        let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
+        inputs.extend(model.param_syms());
+        let tape = Tape::compile(&ctx, &outs, &inputs).expect("tape");
+        (tape, model)
+    };
+    let (closed, model) = outs_of(&src);
+    let (quad, _) = outs_of(&quad_src);
+    eprintln!(
+        "M and C q̇ of one continuum joint: closed form {} ops, 24-node quadrature {} ops",
+        closed.stats().ops,
+        quad.stats().ops
+    );
+    let mut seed = 5u64;
+    for scale in [0.0, 1e-6, 0.8, 1.8] {
+        for _ in 0..10 {
+            let x = point(&mut seed, 2, scale, &model);
+            let (a, b) = (closed.eval_vec(&x).expect("eval"), quad.eval_vec(&x).expect("eval"));
+            for (p, q) in a.iter().zip(&b) {
+                assert!((p - q).abs() <= 1e-12 * (1e-3 + p.abs()), "{p} vs {q} at scale {scale}");
+            }
+        }
+    }
+    let bad = src.replace("damping = k_damp }", "damping = k_damp, quadrature = 0 }");
+    let c = ocp_dsl::check_source(&bad);
+    assert!(c.diagnostics.iter().any(|d| d.message.contains("`quadrature` must be")));
+}

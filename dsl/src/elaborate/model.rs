@@ -637,9 +637,11 @@ impl<'a> Elab<'a> {
             ElemKind::Revolute | ElemKind::Prismatic | ElemKind::Fixed => {
                 ("a DH joint", &["a", "alpha", "d", "theta", "mass", "com", "inertia", "damping", "spring"], &[])
             }
-            ElemKind::Continuum => {
-                ("a continuum joint", &["height", "radius", "mass", "spring", "damping"], &["height", "radius", "mass"])
-            }
+            ElemKind::Continuum => (
+                "a continuum joint",
+                &["height", "radius", "mass", "spring", "damping", "quadrature"],
+                &["height", "radius", "mass"],
+            ),
             ElemKind::Rigid => ("a rigid link", &["length", "mass", "radius", "com", "inertia"], &["length"]),
         };
         let props = self.props(&e.props, keys, what)?;
@@ -668,7 +670,26 @@ impl<'a> Elab<'a> {
             ElemKind::Continuum => {
                 let height = scalar(self, "height", Bound::Positive)?;
                 let radius = scalar(self, "radius", Bound::Positive)?;
-                Some(ir::Element::Continuum { name, height, radius, mass, spring, damping })
+                let quadrature = match props.get("quadrature") {
+                    None => None,
+                    Some((v, span)) => match v.numbers(&self.ctx).as_deref() {
+                        Some([n]) if n.fract() == 0.0 && (1.0..=256.0).contains(n) => Some(*n as usize),
+                        _ => {
+                            self.error(
+                                Diagnostic::error(
+                                    "`quadrature` must be a constant integer from 1 to 256",
+                                    *span,
+                                    "bad node count",
+                                )
+                                .with_help(
+                                    "the number of Gauss–Legendre nodes along the spine, e.g. `quadrature = 16`",
+                                ),
+                            );
+                            return None;
+                        }
+                    },
+                };
+                Some(ir::Element::Continuum { name, height, radius, mass, spring, damping, quadrature })
             }
             ElemKind::Rigid => {
                 let length = scalar(self, "length", Bound::NonNegative)?;

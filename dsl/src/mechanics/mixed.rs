@@ -188,7 +188,7 @@ pub fn mixed_chain_dynamics(
                 let t = k.matvec(&r, &zl);
                 p = k.add3(&p, &t);
             }
-            Element::Continuum { height, radius, mass, spring: ks, damping: kd, .. } => {
+            Element::Continuum { height, radius, mass, spring: ks, damping: kd, quadrature, .. } => {
                 let (u, v) = (q[j], q[j + 1]);
                 for a in 0..2 {
                     damping[j + a] = k.c.mul2(*kd, qd[j + a]);
@@ -201,8 +201,17 @@ pub fn mixed_chain_dynamics(
                 let ixy = k.c.mul2(quarter, r2);
                 let izz = k.c.mul2(half, r2);
                 let disc_inertia = [ixy, z, z, z, ixy, z, z, z, izz];
-                // Discs at Gauss–Legendre nodes σ ∈ (0, 1) (σ = l/h), weight w/2 of the mass.
-                for (&t, &w) in gl_t.iter().zip(&gl_w) {
+                // Discs at Gauss–Legendre nodes σ ∈ (0, 1) (σ = l/h), weight w/2 of the mass; a
+                // joint's own `quadrature` setting overrides the chain-wide node count.
+                let own;
+                let (gl_t, gl_w) = match quadrature {
+                    Some(m) if *m != gl_t.len() => {
+                        own = gauss_legendre(*m);
+                        (&own.0, &own.1)
+                    }
+                    _ => (&gl_t, &gl_w),
+                };
+                for (&t, &w) in gl_t.iter().zip(gl_w) {
                     let sigma = k.c.float(0.5 * (t + 1.0));
                     let su = k.c.mul2(sigma, u);
                     let sv = k.c.mul2(sigma, v);

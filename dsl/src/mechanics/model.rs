@@ -60,7 +60,11 @@ pub fn model_dynamics(
         let d = rigid_dynamics(ctx, mech, &q, &qd, None)?;
         let c = coriolis_matrix(ctx, &d.mass_matrix, &q, &qd)?;
         (d.mass_matrix, c, d.coriolis, d.gravity, d.damping, d.spring)
-    } else if let [Element::Continuum { mass, height, radius, spring, damping, .. }] = mech.elements.as_slice() {
+    } else if let [Element::Continuum { mass, height, radius, spring, damping, quadrature, .. }] =
+        mech.elements.as_slice()
+    {
+        // A joint that asks for quadrature gets it; otherwise the caller's choice.
+        let method = quadrature.map_or(method, DiscIntegration::GaussLegendre);
         let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], *mass, *height, *radius, mech.gravity, method)?;
         let dq: Vec<ExprId> = qd.iter().map(|&x| ctx.mul2(*damping, x)).collect();
         let kq: Vec<ExprId> = q.iter().map(|&x| ctx.mul2(*spring, x)).collect();
