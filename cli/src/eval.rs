@@ -45,6 +45,9 @@ pub struct EvalArgs {
     /// mechanical: M, C, Cqd, g, damping, spring, tau, qdd, q, qd, states, …).
     #[arg(long)]
     pub(crate) json: bool,
+    /// Regressor flags (mechanical models with `adaptive` parameters).
+    #[command(flatten)]
+    pub(crate) regressor: Box<crate::eval_mech::RegressorArgs>,
 }
 
 /// The evaluated point and results.
@@ -253,6 +256,12 @@ pub(crate) fn dimension_error(flag: &str, got: usize, what: &str, model: &str, v
 }
 
 fn evaluate(file: &str, mut ctx: ocp_cas::Context, model: ir::Model, args: &EvalArgs) -> Result<Evaluation, Failure> {
+    if args.regressor.regressor {
+        return Err(Failure::new(format!(
+            "--regressor is for mechanical models; model {} is given by `der` equations",
+            model.name
+        )));
+    }
     for (flag, given) in [("--q", &args.q), ("--qd", &args.qd), ("--tau", &args.tau)] {
         if given.is_some() {
             return Err(Failure::new(format!(

@@ -1,6 +1,8 @@
 //! `ocp eval` of a mechanical model: M(q), C(q, q̇), C q̇, g(q), D q̇, K q and the actuator's
 //! generalized force τ at one point through one compiled Tape with inputs `[x, u, p]` (x = [q, q̇,
 //! actuator states]), and q̈ = M⁻¹(τ − C q̇ − g − D q̇ − K q) by a dense LU factorization.
+//! With `--regressor`, also the regressor `f = M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + f₀` of
+//! [`ocp_dsl::mechanics::regressor`] at given q̇_ref, q̈_ref (extra Tape inputs after `p`).
 
 use crate::eval::{
     assignments, dimension_error, matrix, names, names_of_params, parameter_values, parse_values, EvalArgs,
@@ -11,6 +13,49 @@ use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::{self, Actuation, Dynamics};
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
+use ocp_dsl::mechanics::regressor::{regressor_with, RegressorError, RegressorOptions};
+
+/// The flags of `ocp eval --regressor` (flattened into [`EvalArgs`]).
+#[derive(clap::Args, Clone, Default)]
+#[command(next_help_heading = "Regressor (mechanical models with adaptive parameters)")]
+pub struct RegressorArgs {
+    /// Mechanical models with `adaptive` parameters: also evaluate the regressor of
+    /// f = M q̈_ref + C(q, q̇) q̇_ref + g + D q̇ + K q = Y a + f₀, where the columns a are the
+    /// monomials of the adaptive parameters in which f is exactly linear (e.g. m*h^2, m*r^2, m*h
+    /// for a continuum joint). Prints Y (dof × columns) with its column names, the column values
+    /// a, f and the parameter-free part f₀ (JSON keys Y, Y_columns, Y_a, f, Y_known). Needs
+    /// --qd-ref and --qdd-ref.
+    #[arg(long)]
+    pub(crate) regressor: bool,
+    /// With --regressor: the reference joint velocities q̇_ref, comma-separated (length dof).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    pub(crate) qd_ref: Option<String>,
+    /// With --regressor: the reference joint accelerations q̈_ref, comma-separated (length dof).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    pub(crate) qdd_ref: Option<String>,
+    /// With --regressor: adaptive parameters, comma-separated or repeated, treated as known
+    /// constants where they enter the kinematics non-polynomially (Y then depends on their
+    /// values from the defaults/--p).
+    #[arg(long, value_name = "NAME,...")]
+    pub(crate) frozen: Vec<String>,
+}
+
+/// `--qd-ref` and `--qdd-ref` values.
+type ReferenceVectors = (Vec<f64>, Vec<f64>);
+
+/// The evaluated regressor `f = Y a + known`.
+struct RegressorEvaluation {
+    columns: Vec<String>,
+    qd_ref: Vec<f64>,
+    qdd_ref: Vec<f64>,
+    /// Row-major `dof × columns`.
+    y: Vec<Vec<f64>>,
+    /// The monomial values a (at the parameters used).
+    a: Vec<f64>,
+    f: Vec<f64>,
+    known: Vec<f64>,
+    depends_on_frozen: Vec<String>,
+}
 
 /// The evaluated point and results.
 struct MechEvaluation {
@@ -33,6 +78,7 @@ struct MechEvaluation {
     tau: Vec<f64>,
     rates: Vec<f64>,
     qdd: Vec<f64>,
+    regressor: Option<RegressorEvaluation>,
 }
 
 /// Runs `ocp eval` on the mechanical model `model` of `file`.
@@ -48,6 +94,7 @@ pub fn run(file: &str, ctx: Context, model: &ir::Model, args: &EvalArgs) -> Resu
             .chain(&ev.tau)
             .chain(&ev.rates)
             .chain(&ev.qdd)
+            .chain(ev.regressor.iter().flat_map(|r| r.y.iter().flatten().chain(&r.f).chain(&r.known)))
             .any(|v| !v.is_finite());
     if non_finite {
         source::eprint("warning: some results are not finite (NaN or ±∞) at this point\n");
@@ -149,6 +196,7 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
     let x = state_vector(model, n, args)?;
     let u = input_vector(model, actuator, args)?;
     let p = parameter_values(model, &args.p)?;
+    let refs = reference_vectors(model, n, args)?;
 
     let d = model_dynamics(&mut ctx, model, DiscIntegration::default())
         .map_err(|e| Failure::new(format!("cannot build the equations of motion of model {}: {e}", model.name)))?;
@@ -177,11 +225,40 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
         outputs.extend(v.iter());
     }
     outputs.extend(&d.actuator_rates);
-    let inputs: Vec<SymId> =
+    let mut inputs: Vec<SymId> =
         model.states.syms().iter().chain(&model.inputs.syms()).chain(&model.param_syms()).copied().collect();
+    let mut values: Vec<f64> = x.iter().chain(&u).chain(&p).copied().collect();
+    // The regressor's expressions: Y row-major, a, f, known; q̇_ref, q̈_ref are extra inputs.
+    let mut reg_shape = None;
+    if let Some((qd_ref, qdd_ref)) = &refs {
+        let qd_syms = fresh_symbols(&mut ctx, "qd_ref", n);
+        let qdd_syms = fresh_symbols(&mut ctx, "qdd_ref", n);
+        let qd_e: Vec<ExprId> = qd_syms.iter().map(|&s| ctx.sym(s)).collect();
+        let qdd_e: Vec<ExprId> = qdd_syms.iter().map(|&s| ctx.sym(s)).collect();
+        let options = RegressorOptions { frozen: frozen_names(&args.regressor.frozen) };
+        let r = regressor_with(&mut ctx, model, &d, &qd_e, &qdd_e, &options).map_err(|e| {
+            let hint = match &e {
+                RegressorError::NotPolynomial { param, .. } => {
+                    format!(" (on the command line: --frozen {param}, or make `{param}` not adaptive)")
+                }
+                _ => String::new(),
+            };
+            Failure::new(format!("--regressor: {e}{hint}"))
+        })?;
+        let k = r.columns.len();
+        if r.y.len() != n || r.y.iter().any(|row| row.len() != k) || r.f.len() != n || r.known.len() != n {
+            return Err(Failure::new(format!("internal error: the regressor of model {} has wrong sizes", model.name)));
+        }
+        outputs.extend(r.y.iter().flatten());
+        outputs.extend(&r.monomials);
+        outputs.extend(&r.f);
+        outputs.extend(&r.known);
+        inputs.extend(qd_syms.iter().chain(&qdd_syms));
+        values.extend(qd_ref.iter().chain(qdd_ref));
+        reg_shape = Some((r.columns, r.depends_on_frozen, qd_ref.clone(), qdd_ref.clone()));
+    }
     let tape = Tape::compile(&ctx, &outputs, &inputs)
         .map_err(|e| Failure::new(format!("cannot compile the dynamics of model {}: {e}", model.name)))?;
-    let values: Vec<f64> = x.iter().chain(&u).chain(&p).copied().collect();
     let out = tape
         .eval_vec(&values)
         .map_err(|e| Failure::new(format!("cannot evaluate the dynamics of model {}: {e}", model.name)))?;
@@ -201,6 +278,14 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
     let spring = take(n);
     let tau = take(n);
     let rates = take(extra);
+    let regressor = reg_shape.map(|(columns, depends_on_frozen, qd_ref, qdd_ref)| {
+        let k = columns.len();
+        let y = (0..n).map(|_| take(k)).collect();
+        let a = take(k);
+        let f = take(n);
+        let known = take(n);
+        RegressorEvaluation { columns, qd_ref, qdd_ref, y, a, f, known, depends_on_frozen }
+    });
 
     if m.iter().flatten().any(|v| !v.is_finite()) {
         return Err(Failure::new(format!(
@@ -237,7 +322,62 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
         tau,
         rates,
         qdd,
+        regressor,
     })
+}
+
+/// `--qd-ref` and `--qdd-ref` (both required, length dof) when `--regressor` is given; an error
+/// when they (or `--frozen`) are given without it.
+fn reference_vectors(model: &ir::Model, dof: usize, args: &EvalArgs) -> Result<Option<ReferenceVectors>, Failure> {
+    if !args.regressor.regressor {
+        for (flag, given) in [
+            ("--qd-ref", args.regressor.qd_ref.is_some()),
+            ("--qdd-ref", args.regressor.qdd_ref.is_some()),
+            ("--frozen", !args.regressor.frozen.is_empty()),
+        ] {
+            if given {
+                return Err(Failure::new(format!("{flag} is only used with --regressor")));
+            }
+        }
+        return Ok(None);
+    }
+    let mut out = Vec::new();
+    for (flag, text) in [("--qd-ref", &args.regressor.qd_ref), ("--qdd-ref", &args.regressor.qdd_ref)] {
+        let Some(text) = text else {
+            return Err(Failure::new(format!(
+                "{flag} is required with --regressor: model {} has {}",
+                model.name,
+                count(dof, "joint coordinate")
+            )));
+        };
+        let v = parse_values(flag, text)?;
+        if v.len() != dof {
+            return Err(Failure::new(format!(
+                "{flag}: got {}, but model {} has {} (one value per joint coordinate)",
+                count(v.len(), "value"),
+                model.name,
+                count(dof, "joint coordinate")
+            )));
+        }
+        out.push(v);
+    }
+    let qdd = out.pop().unwrap_or_default();
+    let qd = out.pop().unwrap_or_default();
+    Ok(Some((qd, qdd)))
+}
+
+/// `--frozen` names, comma-separated or repeated.
+fn frozen_names(items: &[String]) -> Vec<String> {
+    items.iter().flat_map(|s| s.split(',')).map(str::trim).filter(|s| !s.is_empty()).map(str::to_string).collect()
+}
+
+/// `count` symbols `#base[i]` that do not exist yet in `ctx` (names no `.ocp` file can write).
+fn fresh_symbols(ctx: &mut Context, base: &str, count: usize) -> Vec<SymId> {
+    let mut tag = String::from("#");
+    while (0..count).any(|i| ctx.find_symbol(&format!("{tag}{base}[{i}]")).is_some()) {
+        tag.push('#');
+    }
+    (0..count).map(|i| ctx.symbol_id(&format!("{tag}{base}[{i}]"))).collect()
 }
 
 /// Solves `a x = b` by LU factorization with partial pivoting; `None` when `a` is singular (a
@@ -306,6 +446,17 @@ fn json(ev: &MechEvaluation) -> String {
         "qdd": ev.qdd,
         "xdot": xdot,
     });
+    let mut value = value;
+    if let (Some(r), Some(obj)) = (&ev.regressor, value.as_object_mut()) {
+        obj.insert("qd_ref".into(), serde_json::json!(r.qd_ref));
+        obj.insert("qdd_ref".into(), serde_json::json!(r.qdd_ref));
+        obj.insert("Y".into(), serde_json::json!(r.y));
+        obj.insert("Y_columns".into(), serde_json::json!(r.columns));
+        obj.insert("Y_a".into(), serde_json::json!(r.a));
+        obj.insert("f".into(), serde_json::json!(r.f));
+        obj.insert("Y_known".into(), serde_json::json!(r.known));
+        obj.insert("Y_depends_on_frozen".into(), serde_json::json!(r.depends_on_frozen));
+    }
     format!("{value}\n")
 }
 
@@ -335,6 +486,23 @@ fn table(ev: &MechEvaluation) -> String {
         let der: Vec<String> = ev.states[2 * n..].iter().map(|s| format!("der {s}")).collect();
         out.push_str("\nactuator state rates\n");
         out.push_str(&matrix(&der, &[String::new()], &column(&ev.rates)));
+    }
+    if let Some(r) = &ev.regressor {
+        out.push_str(&format!(
+            "\nregressor: f = M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + known, at qd_ref = [{}], qdd_ref = [{}]\n",
+            r.qd_ref.iter().map(|&v| crate::eval::num(v)).collect::<Vec<_>>().join(", "),
+            r.qdd_ref.iter().map(|&v| crate::eval::num(v)).collect::<Vec<_>>().join(", ")
+        ));
+        out.push_str("\nY (columns: the monomials a of the adaptive parameters)\n");
+        out.push_str(&matrix(q, &r.columns, &r.y));
+        out.push_str("\na (column values at these parameters)\n");
+        out.push_str(&matrix(&[String::from("a")], &r.columns, std::slice::from_ref(&r.a)));
+        let body: Vec<Vec<f64>> = (0..n).map(|i| vec![r.f[i], r.known[i]]).collect();
+        out.push_str("\nf and its parameter-free part\n");
+        out.push_str(&matrix(q, &["f".to_string(), "known".to_string()], &body));
+        if !r.depends_on_frozen.is_empty() {
+            out.push_str(&format!("\nY depends on the frozen parameter(s) {}\n", r.depends_on_frozen.join(", ")));
+        }
     }
     out
 }

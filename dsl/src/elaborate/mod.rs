@@ -108,8 +108,12 @@ pub fn elaborate_with(file: &ast::File, const_overrides: &[(String, f64)]) -> (i
     unused.sort();
     for name in unused {
         el.diags.push(
-            Diagnostic::error(format!("no constant `{name}` to override"), Span::default(), "override given for an unknown constant")
-                .with_help("overrides set `const` values of the file; parameters are set at run time instead"),
+            Diagnostic::error(
+                format!("no constant `{name}` to override"),
+                Span::default(),
+                "override given for an unknown constant",
+            )
+            .with_help("overrides set `const` values of the file; parameters are set at run time instead"),
         );
     }
     // An error in a loop body is reported once, not once per iteration.
