@@ -17,9 +17,9 @@
 //!
 //! Chains of several continuum joints (continuum_chain3, orange_arm) stand upright at q = 0 and,
 //! with their springs removed, fall over within the second; the 1 kHz RK4 error of that fall is
-//! ~1e-7 and shrinks as h^4 (set OCP_H=5e-4 to see it), so for them the energy test runs with
-//! gravity removed (their g is covered by the ∂g/∂q symmetry check). The Panda starts hanging
-//! (see `energy_start_offset`). The energy test runs up to `ENERGY_MAX_DOF` degrees of freedom
+//! ~1e-7 and shrinks as h^4 (set OCP_H=5e-4 to see it). So they run twice: without gravity from a
+//! random start, and with gravity hanging (first joint bent by π, v₁ = π), where the motion stays
+//! bounded. The Panda starts hanging (see `energy_start_offset`). The energy test runs up to `ENERGY_MAX_DOF` degrees of freedom
 //! (all current models). Each model prints its Tape op counts and timings (`--nocapture`).
 
 use std::time::Instant;
@@ -196,10 +196,23 @@ fn check_structure(name: &str, b: &mut Built) {
 
 /// RK4 of M q̈ = −C q̇ − g at 1 kHz for 1 s; returns the relative energy drift.
 fn energy_drift(name: &str, b: &Built, dyn_tape: &Tape, g_tape: &Tape, offset: &[(usize, f64)]) -> f64 {
+    energy_drift_from(name, b, dyn_tape, g_tape, offset, 0.2, 0.5)
+}
+
+/// As [`energy_drift`], starting from |q| ≤ `q_scale`, |q̇| ≤ `qd_scale` (plus `offset`).
+fn energy_drift_from(
+    name: &str,
+    b: &Built,
+    dyn_tape: &Tape,
+    g_tape: &Tape,
+    offset: &[(usize, f64)],
+    q_scale: f64,
+    qd_scale: f64,
+) -> f64 {
     let n = b.dof;
     let (gl_x, gl_w) = gauss_legendre(32);
     let mut seed = 0xe4e7_u64 ^ (name.len() as u64 * 104729);
-    let mut x0 = point(b, &mut seed, 0.2, 0.5);
+    let mut x0 = point(b, &mut seed, q_scale, qd_scale);
     for &(i, v) in offset {
         x0[i] += v;
     }
@@ -366,7 +379,17 @@ fn every_mechanical_model_has_the_structure_of_mechanics() {
                 if drift >= TOL {
                     failures.push(format!("{name} (no gravity): relative energy drift {drift:e}"));
                 }
-                energy = format!("energy drift {drift:.1e} (gravity removed: upright chain without springs)");
+                // With gravity, hanging: the first joint bent by π (v₁ = π) points the rest of the
+                // chain down, so the motion stays bounded and RK4 stays accurate (upright, the
+                // chain is unstable at ~10 /s and 1 kHz RK4 cannot reach 1e-9 whatever the start).
+                let (dyn_g, g_g) = dynamics_tapes(&b);
+                let drift_g = energy_drift_from(&name, &b, &dyn_g, &g_g, &[(1, std::f64::consts::PI)], 0.05, 0.1);
+                if drift_g >= TOL {
+                    failures.push(format!("{name} (gravity, hanging): relative energy drift {drift_g:e}"));
+                }
+                energy = format!(
+                    "energy drift {drift:.1e} (gravity removed, random start), {drift_g:.1e} (gravity, hanging)"
+                );
             } else if n <= ENERGY_MAX_DOF {
                 let (dyn_tape, g_tape) = dynamics_tapes(&b);
                 let drift = energy_drift(&name, &b, &dyn_tape, &g_tape, energy_start_offset(&file));
