@@ -38,6 +38,10 @@ pub struct RegressorArgs {
     /// values from the defaults/--p).
     #[arg(long, value_name = "NAME,...")]
     pub(crate) frozen: Vec<String>,
+    /// With --regressor: append an identity block, one column `offset[i]` per joint coordinate
+    /// for an unknown constant offset torque (section 7.4.2); its column values print as 0.
+    #[arg(long)]
+    pub(crate) offset_torques: bool,
 }
 
 /// `--qd-ref` and `--qdd-ref` values.
@@ -235,7 +239,10 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
         let qdd_syms = fresh_symbols(&mut ctx, "qdd_ref", n);
         let qd_e: Vec<ExprId> = qd_syms.iter().map(|&s| ctx.sym(s)).collect();
         let qdd_e: Vec<ExprId> = qdd_syms.iter().map(|&s| ctx.sym(s)).collect();
-        let options = RegressorOptions { frozen: frozen_names(&args.regressor.frozen) };
+        let options = RegressorOptions {
+            frozen: frozen_names(&args.regressor.frozen),
+            offset_torques: args.regressor.offset_torques,
+        };
         let r = regressor_with(&mut ctx, model, &d, &qd_e, &qdd_e, &options).map_err(|e| {
             let hint = match &e {
                 RegressorError::NotPolynomial { param, .. } => {
@@ -250,7 +257,10 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
             return Err(Failure::new(format!("internal error: the regressor of model {} has wrong sizes", model.name)));
         }
         outputs.extend(r.y.iter().flatten());
-        outputs.extend(&r.monomials);
+        // Offset torques (`--offset-torques`) are unknowns with no value: their columns read 0.
+        let zero = ctx.zero();
+        let offsets: Vec<_> = r.columns.iter().map(|c| c.starts_with("offset[")).collect();
+        outputs.extend(r.monomials.iter().zip(&offsets).map(|(&m, &o)| if o { zero } else { m }));
         outputs.extend(&r.f);
         outputs.extend(&r.known);
         inputs.extend(qd_syms.iter().chain(&qdd_syms));

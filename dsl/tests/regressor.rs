@@ -182,7 +182,7 @@ fn an_angle_offset_inside_the_kinematics_is_reported_and_can_be_frozen() {
         other => panic!("expected NotPolynomial, got {other:?}"),
     }
     // Frozen in the kinematics: link length and mass still form monomials.
-    let b = build(src, &RegressorOptions { frozen: vec!["off".into()] });
+    let b = build(src, &RegressorOptions { frozen: vec!["off".into()], ..Default::default() });
     let r = b.result.as_ref().expect("regressor");
     eprintln!("frozen offset: columns {:?}", r.columns);
     assert!(r.columns.iter().all(|c| c.contains('m')), "{:?}", r.columns);
@@ -191,7 +191,7 @@ fn an_angle_offset_inside_the_kinematics_is_reported_and_can_be_frozen() {
     let worst = check_linear(&b, 20, 3.0, 0.0, 5);
     assert!(worst < 1e-12, "Y a != f: {worst:e}");
     // Other errors.
-    let unknown = build(src, &RegressorOptions { frozen: vec!["nope".into()] });
+    let unknown = build(src, &RegressorOptions { frozen: vec!["nope".into()], ..Default::default() });
     assert_eq!(unknown.result.err(), Some(RegressorError::UnknownFrozen("nope".into())));
 }
 
@@ -207,4 +207,25 @@ fn a_model_without_adaptive_parameters_is_an_error() {
     assert!(matches!(e, Some(RegressorError::NoAdaptiveParameters(_))), "{e:?}");
     let e = regressor(&mut ctx, model, &d, &[z], &[z, z]).err();
     assert!(matches!(e, Some(RegressorError::Dimension { what: "qd_ref", .. })), "{e:?}");
+}
+
+/// `offset_torques` appends an identity block (section 7.4.2) and leaves the other columns alone.
+#[test]
+fn offset_torques_append_an_identity_block() {
+    let src = include_str!("robots/continuum_adaptive.ocp");
+    let plain = build(src, &RegressorOptions::default());
+    let with = build(src, &RegressorOptions { offset_torques: true, ..Default::default() });
+    let (a, b) = (plain.result.expect("regressor"), with.result.expect("regressor"));
+    let (k, n) = (a.columns.len(), a.y.len());
+    assert_eq!(b.columns.len(), k + n);
+    assert_eq!(&b.columns[..k], &a.columns[..]);
+    for i in 0..n {
+        assert_eq!(b.columns[k + i], format!("offset[{i}]"));
+        assert_eq!(&b.y[i][..k], &a.y[i][..], "existing columns change");
+        for j in 0..n {
+            let want = if i == j { 1.0 } else { 0.0 };
+            assert_eq!(with.ctx.as_num(b.y[i][k + j]).map(|x| x.to_f64()), Some(want));
+        }
+    }
+    assert!(b.exponents.iter().all(|e| e.len() == b.params.len()));
 }

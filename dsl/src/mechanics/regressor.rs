@@ -70,6 +70,9 @@ pub struct RegressorOptions {
     /// non-polynomially (e.g. inside the kinematics); their polynomial occurrences still form
     /// monomials.
     pub frozen: Vec<String>,
+    /// Append an identity block: one column per joint coordinate for an unknown constant offset
+    /// torque (section 7.4.2: unmodelled bellows forces), with parameters `offset[i]`.
+    pub offset_torques: bool,
 }
 
 /// `f = Y · a + known`, `a = monomials`.
@@ -242,7 +245,33 @@ pub fn regressor_with(
     let free = ctx.free_symbols(&roots);
     let depends_on_frozen =
         names.iter().zip(&params).filter(|(_, s)| free.contains(s)).map(|(nm, _)| nm.clone()).collect();
-    Ok(Regressor { params, columns, monomials, exponents, y, known, f, depends_on_frozen })
+    let mut r = Regressor { params, columns, monomials, exponents, y, known, f, depends_on_frozen };
+    if options.offset_torques {
+        add_offset_block(ctx, &mut r);
+    }
+    Ok(r)
+}
+
+/// Appends the identity block of constant offset torques: parameters `offset[i]`, columns e_i.
+fn add_offset_block(ctx: &mut Context, r: &mut Regressor) {
+    let dof = r.y.len();
+    let (zero, one) = (ctx.zero(), ctx.one());
+    let base = r.params.len();
+    let offsets: Vec<ExprId> = (0..dof).map(|i| ctx.symbol(&format!("offset[{i}]"))).collect();
+    r.params.extend(offsets.iter().map(|&o| ctx.as_sym(o).expect("symbol")));
+    for e in &mut r.exponents {
+        e.extend(std::iter::repeat_n(Rational::ZERO, dof));
+    }
+    for (i, &o) in offsets.iter().enumerate() {
+        r.columns.push(format!("offset[{i}]"));
+        r.monomials.push(o);
+        let mut e = vec![Rational::ZERO; base + dof];
+        e[base + i] = Rational::ONE;
+        r.exponents.push(e);
+        for (row, y_row) in r.y.iter_mut().enumerate() {
+            y_row.push(if row == i { one } else { zero });
+        }
+    }
 }
 
 fn rat(a: i128, b: i128) -> Num {
