@@ -414,3 +414,64 @@ fn every_mechanical_model_has_the_structure_of_mechanics() {
     assert!(failures.is_empty(), "{failures:#?}");
     assert!(checked >= 8, "only {checked} mechanical models were checked");
 }
+
+/// For every model with `adaptive` parameters: the regressor reproduces f, Y a + f₀ = f, to 1e-10
+/// relative on random states and references (a = the column monomials at the defaults).
+#[test]
+fn every_adaptive_model_has_an_exact_regressor() {
+    use ocp_dsl::mechanics::regressor::{regressor, Regressor};
+    let dir = format!("{}/../models", env!("CARGO_MANIFEST_DIR"));
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .expect("models folder")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "ocp"))
+        .collect();
+    files.sort();
+    let mut checked = 0;
+    for path in &files {
+        let src = std::fs::read_to_string(path).expect("model file");
+        let program = ocp_dsl::check_source(&src).program.expect("valid model file");
+        for model in &program.models {
+            if !matches!(model.dynamics, Dynamics::Mechanical(_)) || !model.params.iter().any(|p| p.adaptive) {
+                continue;
+            }
+            let t0 = Instant::now();
+            let mut ctx = program.ctx.clone();
+            let d = ocp_dsl::mechanics::model_dynamics(&mut ctx, model, DiscIntegration::default()).expect("dynamics");
+            let n = d.dof;
+            let qd_ref: Vec<ExprId> = (0..n).map(|i| ctx.symbol(&format!("qd_ref[{i}]"))).collect();
+            let qdd_ref: Vec<ExprId> = (0..n).map(|i| ctx.symbol(&format!("qdd_ref[{i}]"))).collect();
+            let r: Regressor =
+                regressor(&mut ctx, model, &d, &qd_ref, &qdd_ref).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            // Y a + f₀ − f, row by row.
+            let mut residual = Vec::with_capacity(n);
+            for i in 0..n {
+                let mut terms: Vec<ExprId> = r.y[i].iter().zip(&r.monomials).map(|(&y, &m)| ctx.mul2(y, m)).collect();
+                terms.push(r.known[i]);
+                let lhs = ctx.add(&terms);
+                residual.push(ctx.sub(lhs, r.f[i]));
+            }
+            let mut outs = residual.clone();
+            outs.extend(&r.f);
+            let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
+            inputs.extend(model.inputs.vars.iter().map(|v| v.sym));
+            inputs.extend(qd_ref.iter().chain(&qdd_ref).map(|&e| ctx.as_sym(e).expect("symbol")));
+            inputs.extend(model.param_syms());
+            let tape = compile(&ctx, &outs, &inputs);
+            let mut seed = 99u64;
+            for _ in 0..5 {
+                let mut x: Vec<f64> =
+                    (0..model.states.len() + model.inputs.len() + 2 * n).map(|_| 0.8 * rng(&mut seed)).collect();
+                x.extend(model.param_defaults());
+                let o = tape.eval_vec(&x).expect("eval");
+                let scale = o[n..].iter().fold(1.0f64, |a, b| a.max(b.abs()));
+                for (i, res) in o[..n].iter().enumerate() {
+                    assert!(res.abs() <= 1e-10 * scale, "{}: Y a + f0 - f = {res} in row {i}", path.display());
+                }
+            }
+            eprintln!("{}: regressor columns {:?} ({:.2} s)", path.display(), r.columns, t0.elapsed().as_secs_f64());
+            checked += 1;
+        }
+    }
+    assert!(checked >= 2, "expected adaptive models in models/");
+}
