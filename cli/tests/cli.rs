@@ -1,30 +1,17 @@
 //! End-to-end tests of the `ocp` binary: `check` and `eval` on the model files in `models/` and on
 //! malformed input. Every command runs in the workspace root so paths read as in the README.
 
+mod common;
+
+use common::{ocp, root, stderr, stdout};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// The pendulum's parameters as written in `models/pendulum.ocp`.
 const M: f64 = 1.0;
 const L: f64 = 1.0;
 const B: f64 = 0.1;
 const G: f64 = 9.81;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
-}
-
-fn ocp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ocp")).args(args).current_dir(root()).output().expect("run ocp")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn code(o: &Output) -> Option<i32> {
     o.status.code()

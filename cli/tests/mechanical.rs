@@ -4,42 +4,12 @@
 //!
 //! The reference folder is `<workspace>/../shared/refs`, or `$OCP_REFS_DIR` when set.
 
+mod common;
+
+use common::{ocp, reference, stderr, stdout};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
-}
-
-fn refs_dir() -> PathBuf {
-    std::env::var_os("OCP_REFS_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/refs")))
-}
-
-fn reference(name: &str) -> Value {
-    let path = refs_dir().join(format!("{name}.json"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| {
-        panic!(
-            "reference file {} cannot be read ({e}); set OCP_REFS_DIR to the folder of the reference JSON files",
-            path.display()
-        )
-    });
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("reference file {} is not JSON: {e}", path.display()))
-}
-
-fn ocp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ocp")).args(args).current_dir(root()).output().expect("run ocp")
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+use std::process::Output;
 
 fn temp_file(name: &str, contents: &str) -> PathBuf {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("ocp-mechanical-tests");
