@@ -62,14 +62,7 @@ impl Style for C<'_> {
                 out.s(")");
                 Prec::Atom
             }
-            Exp::Node(e) => {
-                out.s("pow(");
-                out.node(base, Prec::Lowest, Mode::ARG);
-                out.s(", ");
-                out.node(e, Prec::Lowest, Mode::ARG);
-                out.s(")");
-                Prec::Atom
-            }
+            Exp::Node(e) => out.call("pow(", &[base, e]),
         }
     }
 
