@@ -5,4 +5,14 @@
 //! Owns: everything that runs in the control loop. Must not: parse `.ocp` text or manipulate
 //! symbolic expressions beyond evaluating compiled Tapes.
 //!
-//! Status: empty; arrives with issues #5–#8.
+//! Now: [`model`] (the traits [`Kernels`] and [`Model`], and [`CompiledModel`] which turns the one
+//! into the other), [`interpreter`] (Tape-interpreted kernels), [`runtime`] (the scalar functions
+//! generated Rust calls) and [`linalg`] (Cholesky for `M q̈ = b`). Controllers arrive with #6–#8.
+
+pub mod interpreter;
+pub mod linalg;
+pub mod model;
+pub mod runtime;
+
+pub use interpreter::{interpret, TapeKernels};
+pub use model::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};

@@ -150,7 +150,7 @@ impl Rational {
 
     /// The exact `q`-th root when it is rational (e.g. `4/9 -> 2/3` for `q = 2`).
     pub fn exact_root(self, q: u32) -> Option<Rational> {
-        if self.num < 0 && q % 2 == 0 {
+        if self.num < 0 && q.is_multiple_of(2) {
             return None;
         }
         let rn = int_root(self.num.checked_abs()?, q)?;

@@ -15,6 +15,7 @@ pub mod parse;
 pub use diag::{Diagnostic, Severity};
 pub mod elaborate;
 pub mod ir;
+pub mod kernels;
 pub mod mechanics;
 
 /// The result of checking one source text.

@@ -885,7 +885,7 @@ fn random_chains_with_prismatic_and_fixed_elements() {
                 _ => Kind::Revolute,
             };
             let quarter = |rng: &mut Rng| {
-                if rng.next() % 2 == 0 {
+                if rng.next().is_multiple_of(2) {
                     (rng.next() % 4) as f64 * std::f64::consts::FRAC_PI_2 - std::f64::consts::PI
                 } else {
                     rng.uniform(-3.0, 3.0)

@@ -1,0 +1,481 @@
+//! The model traits every controller runs on.
+//!
+//! Two layers: [`Kernels`] is what a compiled model provides — the raw functions of
+//! `ocp_dsl::kernels` (ẋ and its Jacobians for free-form models; M, C q̇, g, the dynamics and
+//! Jacobian terms and the regressor for mechanical ones) — implemented by the Tape interpreter
+//! ([`crate::interpreter::TapeKernels`]) and by every generated model. [`Model`] is what
+//! controllers call (ẋ, A and B, forward dynamics, …); [`CompiledModel`] builds it once from any
+//! [`Kernels`], so the solve of `M q̈ = b` and the assembly of A and B exist once for both paths.
+
+use crate::linalg::{cholesky_in_place, cholesky_solve};
+pub use ocp_dsl::kernels::KernelKind;
+use std::fmt;
+
+/// Names, sizes and defaults of a model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelInfo {
+    /// Model name.
+    pub name: String,
+    /// State names in order.
+    pub states: Vec<String>,
+    /// Input names in order.
+    pub inputs: Vec<String>,
+    /// Parameter names in order.
+    pub params: Vec<String>,
+    /// Default parameter values.
+    pub param_defaults: Vec<f64>,
+    /// Input bounds (±∞ where none).
+    pub input_bounds: Vec<(f64, f64)>,
+    /// Joint coordinates of a mechanical model (its states start with q, then q̇).
+    pub dof: Option<usize>,
+    /// Regressor column names (empty without a regressor).
+    pub regressor_columns: Vec<String>,
+    /// The kernels the model provides.
+    pub kernels: Vec<KernelKind>,
+}
+
+impl ModelInfo {
+    /// Number of states.
+    pub fn nx(&self) -> usize {
+        self.states.len()
+    }
+    /// Number of inputs.
+    pub fn nu(&self) -> usize {
+        self.inputs.len()
+    }
+    /// Number of parameters.
+    pub fn np(&self) -> usize {
+        self.params.len()
+    }
+    /// Whether kernel `k` is provided.
+    pub fn has(&self, k: KernelKind) -> bool {
+        self.kernels.contains(&k)
+    }
+}
+
+/// Why a model function could not be evaluated.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ModelError {
+    /// A slice has the wrong length.
+    Dimension {
+        /// Which argument.
+        what: String,
+        /// Expected length.
+        expected: usize,
+        /// Given length.
+        got: usize,
+    },
+    /// The model does not provide this function (e.g. a mass matrix of a free-form model).
+    Unsupported {
+        /// The model.
+        model: String,
+        /// What was asked for.
+        what: &'static str,
+    },
+    /// The mass matrix is not positive definite at this state (or holds NaN).
+    MassMatrixNotPositiveDefinite {
+        /// The failing Cholesky column.
+        pivot: usize,
+    },
+}
+
+impl fmt::Display for ModelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ModelError::Dimension { what, expected, got } => {
+                write!(f, "wrong length of `{what}`: expected {expected}, got {got}")
+            }
+            ModelError::Unsupported { model, what } => write!(f, "model {model} has no {what}"),
+            ModelError::MassMatrixNotPositiveDefinite { pivot } => write!(
+                f,
+                "the mass matrix is not positive definite at this state (Cholesky pivot {pivot}); \
+                 check the state for NaN and the model's inertias"
+            ),
+        }
+    }
+}
+
+impl std::error::Error for ModelError {}
+
+/// Checks that `s` has length `n`.
+pub fn check_len(what: &str, s: &[f64], n: usize) -> Result<(), ModelError> {
+    if s.len() == n {
+        Ok(())
+    } else {
+        Err(ModelError::Dimension { what: what.to_string(), expected: n, got: s.len() })
+    }
+}
+
+/// The raw compiled functions of a model (see `ocp_dsl::kernels` for each kernel's argument
+/// groups). Implemented by the Tape interpreter and by generated code.
+pub trait Kernels: Send + Sync {
+    /// Scratch memory for one thread.
+    type Workspace: Send;
+    /// Names, sizes and defaults.
+    fn info(&self) -> ModelInfo;
+    /// A fresh workspace (allocates; create one per thread and reuse it).
+    fn workspace(&self) -> Self::Workspace;
+    /// Runs kernel `kind`: `inputs` and `outputs` are its argument groups in order, each of its
+    /// declared length.
+    fn run(
+        &self,
+        kind: KernelKind,
+        inputs: &[&[f64]],
+        outputs: &mut [&mut [f64]],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+}
+
+/// A dynamic model as controllers see it. Matrices are row-major.
+pub trait Model: Send + Sync {
+    /// Scratch memory for one thread.
+    type Workspace: Send;
+    /// Names, sizes and defaults.
+    fn info(&self) -> &ModelInfo;
+    /// A fresh workspace (allocates; create one per thread and reuse it).
+    fn workspace(&self) -> Self::Workspace;
+    /// ẋ = f(x, u, p).
+    fn xdot(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+    /// ẋ, A = ∂f/∂x (`nx × nx`) and B = ∂f/∂u (`nx × nu`).
+    #[allow(clippy::too_many_arguments)]
+    fn jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+    /// M(q), `dof × dof`.
+    fn mass_matrix(&self, q: &[f64], p: &[f64], m: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError>;
+    /// C(q, q̇) q̇.
+    fn coriolis(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        p: &[f64],
+        cqd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+    /// g(q), the torque that holds the robot.
+    fn gravity(&self, q: &[f64], p: &[f64], g: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError>;
+    /// q̈ = M⁻¹ (τ − C q̇ − g − D q̇ − K q) at state x and input u.
+    fn forward_dynamics(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        qdd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+    /// The regressor `Y` (`dof × columns`) and parameter-free part `f₀` of
+    /// `M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + f₀`.
+    #[allow(clippy::too_many_arguments)]
+    fn regressor(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qd_ref: &[f64],
+        qdd_ref: &[f64],
+        p: &[f64],
+        y: &mut [f64],
+        known: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError>;
+}
+
+/// A [`Model`] built from any [`Kernels`]: the interpreted path is `CompiledModel<TapeKernels>`,
+/// a generated model is `CompiledModel<its Kernels type>`.
+#[derive(Clone, Debug)]
+pub struct CompiledModel<K> {
+    kernels: K,
+    info: ModelInfo,
+}
+
+/// Scratch of a [`CompiledModel`]: the kernels' own workspace and the buffers of the forward
+/// dynamics and Jacobian assembly.
+#[derive(Clone, Debug)]
+pub struct CompiledWorkspace<W> {
+    kernel: W,
+    m: Vec<f64>,
+    b: Vec<f64>,
+    rates: Vec<f64>,
+    rx: Vec<f64>,
+    ru: Vec<f64>,
+    sx: Vec<f64>,
+    su: Vec<f64>,
+    col: Vec<f64>,
+    xp: Vec<f64>,
+    fp: Vec<f64>,
+    fm: Vec<f64>,
+}
+
+impl<K: Kernels> CompiledModel<K> {
+    /// Wraps `kernels`.
+    pub fn new(kernels: K) -> Self {
+        let info = kernels.info();
+        CompiledModel { kernels, info }
+    }
+
+    /// The wrapped kernels.
+    pub fn kernels(&self) -> &K {
+        &self.kernels
+    }
+
+    fn unsupported(&self, what: &'static str) -> ModelError {
+        ModelError::Unsupported { model: self.info.name.clone(), what }
+    }
+
+    fn dof(&self, what: &'static str) -> Result<usize, ModelError> {
+        self.info.dof.ok_or_else(|| self.unsupported(what))
+    }
+
+    fn check_xup(&self, x: &[f64], u: &[f64], p: &[f64]) -> Result<(), ModelError> {
+        check_len("x", x, self.info.nx())?;
+        check_len("u", u, self.info.nu())?;
+        check_len("p", p, self.info.np())
+    }
+
+    /// M and b into the workspace, M factored; q̈ left in `ws.b`.
+    fn solve_dynamics(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        ws: &mut CompiledWorkspace<K::Workspace>,
+    ) -> Result<usize, ModelError> {
+        let n = self.dof("forward dynamics")?;
+        let CompiledWorkspace { kernel, m, b, rates, .. } = ws;
+        self.kernels.run(KernelKind::DynamicsTerms, &[x, u, p], &mut [m, b, rates], kernel)?;
+        cholesky_in_place(m, n).map_err(|e| ModelError::MassMatrixNotPositiveDefinite { pivot: e.pivot })?;
+        cholesky_solve(m, n, b);
+        Ok(n)
+    }
+
+    /// Central differences of ẋ, for models whose Jacobian kernel was left out (over budget).
+    #[allow(clippy::too_many_arguments)]
+    fn numeric_jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        ws: &mut CompiledWorkspace<K::Workspace>,
+    ) -> Result<(), ModelError> {
+        let (nx, nu) = (self.info.nx(), self.info.nu());
+        let mut xp = std::mem::take(&mut ws.xp);
+        let mut fp = std::mem::take(&mut ws.fp);
+        let mut fm = std::mem::take(&mut ws.fm);
+        let result = (|| {
+            for j in 0..nx + nu {
+                xp.clear();
+                xp.extend_from_slice(x);
+                xp.extend_from_slice(u);
+                let h = f64::EPSILON.cbrt() * xp[j].abs().max(1.0);
+                let v = xp[j];
+                xp[j] = v + h;
+                self.xdot(&xp[..nx], &xp[nx..], p, &mut fp, ws)?;
+                xp[j] = v - h;
+                self.xdot(&xp[..nx], &xp[nx..], p, &mut fm, ws)?;
+                for i in 0..nx {
+                    let d = (fp[i] - fm[i]) / (2.0 * h);
+                    if j < nx {
+                        a[i * nx + j] = d;
+                    } else {
+                        b[i * nu + (j - nx)] = d;
+                    }
+                }
+            }
+            Ok(())
+        })();
+        ws.xp = xp;
+        ws.fp = fp;
+        ws.fm = fm;
+        result
+    }
+}
+
+impl<K: Kernels> Model for CompiledModel<K> {
+    type Workspace = CompiledWorkspace<K::Workspace>;
+
+    fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    fn workspace(&self) -> Self::Workspace {
+        let (nx, nu) = (self.info.nx(), self.info.nu());
+        let n = self.info.dof.unwrap_or(0);
+        let na = nx.saturating_sub(2 * n);
+        CompiledWorkspace {
+            kernel: self.kernels.workspace(),
+            m: vec![0.0; n * n],
+            b: vec![0.0; n],
+            rates: vec![0.0; na],
+            rx: vec![0.0; n * nx],
+            ru: vec![0.0; n * nu],
+            sx: vec![0.0; na * nx],
+            su: vec![0.0; na * nu],
+            col: vec![0.0; n],
+            xp: Vec::with_capacity(nx + nu),
+            fp: vec![0.0; nx],
+            fm: vec![0.0; nx],
+        }
+    }
+
+    fn xdot(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        self.check_xup(x, u, p)?;
+        check_len("xdot", xdot, self.info.nx())?;
+        if self.info.dof.is_none() {
+            return self.kernels.run(KernelKind::Xdot, &[x, u, p], &mut [xdot], &mut ws.kernel);
+        }
+        let n = self.solve_dynamics(x, u, p, ws)?;
+        xdot[..n].copy_from_slice(&x[n..2 * n]);
+        xdot[n..2 * n].copy_from_slice(&ws.b);
+        xdot[2 * n..].copy_from_slice(&ws.rates);
+        Ok(())
+    }
+
+    fn jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        let (nx, nu) = (self.info.nx(), self.info.nu());
+        self.check_xup(x, u, p)?;
+        check_len("xdot", xdot, nx)?;
+        check_len("a", a, nx * nx)?;
+        check_len("b", b, nx * nu)?;
+        let Some(n) = self.info.dof else {
+            if self.info.has(KernelKind::Jacobians) {
+                return self.kernels.run(KernelKind::Jacobians, &[x, u, p], &mut [xdot, a, b], &mut ws.kernel);
+            }
+            self.xdot(x, u, p, xdot, ws)?;
+            return self.numeric_jacobians(x, u, p, a, b, ws);
+        };
+        self.xdot(x, u, p, xdot, ws)?;
+        if !self.info.has(KernelKind::JacobianTerms) {
+            return self.numeric_jacobians(x, u, p, a, b, ws);
+        }
+        // ws.m holds the Cholesky factor of M and xdot[n..2n] is q̈.
+        let CompiledWorkspace { kernel, m, rx, ru, sx, su, col, .. } = ws;
+        let qdd = &xdot[n..2 * n];
+        self.kernels.run(KernelKind::JacobianTerms, &[x, u, qdd, p], &mut [rx, ru, sx, su], kernel)?;
+        a.fill(0.0);
+        b.fill(0.0);
+        for i in 0..n {
+            a[i * nx + n + i] = 1.0;
+        }
+        // ∂q̈/∂(x, u) = M⁻¹ ∂r/∂(x, u), one column at a time.
+        for (width, src, dst) in [(nx, &*rx, &mut *a), (nu, &*ru, &mut *b)] {
+            for j in 0..width {
+                for i in 0..n {
+                    col[i] = src[i * width + j];
+                }
+                cholesky_solve(m, n, col);
+                for i in 0..n {
+                    dst[(n + i) * width + j] = col[i];
+                }
+            }
+        }
+        let na = nx - 2 * n;
+        for i in 0..na {
+            a[(2 * n + i) * nx..(2 * n + i + 1) * nx].copy_from_slice(&sx[i * nx..(i + 1) * nx]);
+            b[(2 * n + i) * nu..(2 * n + i + 1) * nu].copy_from_slice(&su[i * nu..(i + 1) * nu]);
+        }
+        Ok(())
+    }
+
+    fn mass_matrix(&self, q: &[f64], p: &[f64], m: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
+        let n = self.dof("mass matrix")?;
+        check_len("q", q, n)?;
+        check_len("p", p, self.info.np())?;
+        check_len("m", m, n * n)?;
+        self.kernels.run(KernelKind::MassMatrix, &[q, p], &mut [m], &mut ws.kernel)
+    }
+
+    fn coriolis(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        p: &[f64],
+        cqd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        let n = self.dof("Coriolis vector")?;
+        check_len("q", q, n)?;
+        check_len("qd", qd, n)?;
+        check_len("p", p, self.info.np())?;
+        check_len("cqd", cqd, n)?;
+        self.kernels.run(KernelKind::Coriolis, &[q, qd, p], &mut [cqd], &mut ws.kernel)
+    }
+
+    fn gravity(&self, q: &[f64], p: &[f64], g: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
+        let n = self.dof("gravity vector")?;
+        check_len("q", q, n)?;
+        check_len("p", p, self.info.np())?;
+        check_len("g", g, n)?;
+        self.kernels.run(KernelKind::Gravity, &[q, p], &mut [g], &mut ws.kernel)
+    }
+
+    fn forward_dynamics(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        qdd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        let n = self.dof("forward dynamics")?;
+        self.check_xup(x, u, p)?;
+        check_len("qdd", qdd, n)?;
+        self.solve_dynamics(x, u, p, ws)?;
+        qdd.copy_from_slice(&ws.b);
+        Ok(())
+    }
+
+    fn regressor(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qd_ref: &[f64],
+        qdd_ref: &[f64],
+        p: &[f64],
+        y: &mut [f64],
+        known: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        let n = self.dof("regressor")?;
+        if !self.info.has(KernelKind::Regressor) {
+            return Err(self.unsupported("regressor (no adaptive parameters, or not linear in them)"));
+        }
+        for (what, s) in [("q", q), ("qd", qd), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref)] {
+            check_len(what, s, n)?;
+        }
+        check_len("p", p, self.info.np())?;
+        check_len("y", y, n * self.info.regressor_columns.len())?;
+        check_len("known", known, n)?;
+        self.kernels.run(KernelKind::Regressor, &[q, qd, qd_ref, qdd_ref, p], &mut [y, known], &mut ws.kernel)
+    }
+}

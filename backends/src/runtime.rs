@@ -1,0 +1,372 @@
+//! The scalar runtime that generated Rust calls: a [`Real`] trait over `f64` and `f32` and the
+//! few operations whose semantics the CAS fixes (sign and NaN-propagating min/max, integer and
+//! general powers, Stumpff functions, comparisons and `select`).
+//!
+//! Every function here reproduces `ocp_cas::numeric` exactly for `f64`, so generated code and the
+//! Tape interpreter round identically. The `f32` Stumpff functions evaluate in `f64` and round
+//! once (their series/closed-form switch is tuned for `f64`).
+
+use crate::model::ModelError;
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// A floating-point scalar generated code can run on (`f64` or `f32`).
+pub trait Real:
+    Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+    + Send
+    + Sync
+    + std::fmt::Debug
+    + 'static
+{
+    /// 0.
+    const ZERO: Self;
+    /// 1.
+    const ONE: Self;
+    /// Rounds an `f64` constant to this type.
+    fn lit(x: f64) -> Self;
+    /// Widens to `f64`.
+    fn to_f64(self) -> f64;
+    /// Square root.
+    fn sqrt(self) -> Self;
+    /// Sine.
+    fn sin(self) -> Self;
+    /// Cosine.
+    fn cos(self) -> Self;
+    /// Tangent.
+    fn tan(self) -> Self;
+    /// e^x.
+    fn exp(self) -> Self;
+    /// Natural logarithm.
+    fn ln(self) -> Self;
+    /// |x|.
+    fn abs(self) -> Self;
+    /// atan2(self, x).
+    fn atan2(self, x: Self) -> Self;
+    /// Integer power by the platform's `powi`.
+    fn powi(self, n: i32) -> Self;
+    /// General power.
+    fn powf(self, e: Self) -> Self;
+    /// True for NaN.
+    fn is_nan(self) -> bool;
+    /// The platform's `min` (NaN ignored).
+    fn fmin(self, x: Self) -> Self;
+    /// The platform's `max` (NaN ignored).
+    fn fmax(self, x: Self) -> Self;
+    /// Stumpff function c_n(self).
+    fn stumpff(n: u32, s: Self) -> Self;
+}
+
+impl Real for f64 {
+    const ZERO: f64 = 0.0;
+    const ONE: f64 = 1.0;
+    #[inline(always)]
+    fn lit(x: f64) -> f64 {
+        x
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> f64 {
+        f64::sin(self)
+    }
+    #[inline(always)]
+    fn cos(self) -> f64 {
+        f64::cos(self)
+    }
+    #[inline(always)]
+    fn tan(self) -> f64 {
+        f64::tan(self)
+    }
+    #[inline(always)]
+    fn exp(self) -> f64 {
+        f64::exp(self)
+    }
+    #[inline(always)]
+    fn ln(self) -> f64 {
+        f64::ln(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: f64) -> f64 {
+        f64::atan2(self, x)
+    }
+    #[inline(always)]
+    fn powi(self, n: i32) -> f64 {
+        f64::powi(self, n)
+    }
+    #[inline(always)]
+    fn powf(self, e: f64) -> f64 {
+        f64::powf(self, e)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn fmin(self, x: f64) -> f64 {
+        f64::min(self, x)
+    }
+    #[inline(always)]
+    fn fmax(self, x: f64) -> f64 {
+        f64::max(self, x)
+    }
+    #[inline]
+    fn stumpff(n: u32, s: f64) -> f64 {
+        ocp_cas::arc::stumpff(n, s)
+    }
+}
+
+impl Real for f32 {
+    const ZERO: f32 = 0.0;
+    const ONE: f32 = 1.0;
+    #[inline(always)]
+    fn lit(x: f64) -> f32 {
+        x as f32
+    }
+    #[inline(always)]
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f32 {
+        f32::sqrt(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> f32 {
+        f32::sin(self)
+    }
+    #[inline(always)]
+    fn cos(self) -> f32 {
+        f32::cos(self)
+    }
+    #[inline(always)]
+    fn tan(self) -> f32 {
+        f32::tan(self)
+    }
+    #[inline(always)]
+    fn exp(self) -> f32 {
+        f32::exp(self)
+    }
+    #[inline(always)]
+    fn ln(self) -> f32 {
+        f32::ln(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> f32 {
+        f32::abs(self)
+    }
+    #[inline(always)]
+    fn atan2(self, x: f32) -> f32 {
+        f32::atan2(self, x)
+    }
+    #[inline(always)]
+    fn powi(self, n: i32) -> f32 {
+        f32::powi(self, n)
+    }
+    #[inline(always)]
+    fn powf(self, e: f32) -> f32 {
+        f32::powf(self, e)
+    }
+    #[inline(always)]
+    fn is_nan(self) -> bool {
+        f32::is_nan(self)
+    }
+    #[inline(always)]
+    fn fmin(self, x: f32) -> f32 {
+        f32::min(self, x)
+    }
+    #[inline(always)]
+    fn fmax(self, x: f32) -> f32 {
+        f32::max(self, x)
+    }
+    #[inline]
+    fn stumpff(n: u32, s: f32) -> f32 {
+        ocp_cas::arc::stumpff(n, f64::from(s)) as f32
+    }
+}
+
+/// `a^n` for an integer `n`, as `ocp_cas::numeric::powi`.
+#[inline(always)]
+pub fn powi<R: Real>(b: R, n: i32) -> R {
+    match n {
+        0 => R::ONE,
+        1 => b,
+        2 => b * b,
+        -1 => R::ONE / b,
+        -2 => R::ONE / (b * b),
+        _ => b.powi(n),
+    }
+}
+
+/// `b^e` for a general exponent, as `ocp_cas::numeric::pow`.
+#[inline]
+pub fn pow<R: Real>(b: R, e: R) -> R {
+    let ef = e.to_f64();
+    if ef == ef.trunc() && ef.abs() <= 64.0 {
+        powi(b, ef as i32)
+    } else if ef == 0.5 {
+        b.sqrt()
+    } else if ef == -0.5 {
+        R::ONE / b.sqrt()
+    } else {
+        b.powf(e)
+    }
+}
+
+/// Sign: −1, 0, 1, or NaN for NaN.
+#[inline(always)]
+pub fn sign<R: Real>(x: R) -> R {
+    if x > R::ZERO {
+        R::ONE
+    } else if x < R::ZERO {
+        -R::ONE
+    } else if x == R::ZERO {
+        R::ZERO
+    } else {
+        x
+    }
+}
+
+/// Minimum that propagates NaN.
+#[inline(always)]
+pub fn min<R: Real>(a: R, b: R) -> R {
+    if a.is_nan() || b.is_nan() {
+        a + b
+    } else {
+        a.fmin(b)
+    }
+}
+
+/// Maximum that propagates NaN.
+#[inline(always)]
+pub fn max<R: Real>(a: R, b: R) -> R {
+    if a.is_nan() || b.is_nan() {
+        a + b
+    } else {
+        a.fmax(b)
+    }
+}
+
+/// Stumpff function `c_n(s)` (see `ocp_cas::arc`).
+#[inline(always)]
+pub fn stumpff<R: Real>(n: u32, s: R) -> R {
+    R::stumpff(n, s)
+}
+
+/// 1 if `c`, else 0.
+#[inline(always)]
+fn truth<R: Real>(c: bool) -> R {
+    if c {
+        R::ONE
+    } else {
+        R::ZERO
+    }
+}
+
+/// `a < b` as 1 or 0.
+#[inline(always)]
+pub fn lt<R: Real>(a: R, b: R) -> R {
+    truth(a < b)
+}
+
+/// `a <= b` as 1 or 0.
+#[inline(always)]
+pub fn le<R: Real>(a: R, b: R) -> R {
+    truth(a <= b)
+}
+
+/// `a > b` as 1 or 0.
+#[inline(always)]
+pub fn gt<R: Real>(a: R, b: R) -> R {
+    truth(a > b)
+}
+
+/// `a >= b` as 1 or 0.
+#[inline(always)]
+pub fn ge<R: Real>(a: R, b: R) -> R {
+    truth(a >= b)
+}
+
+/// `a == b` as 1 or 0.
+#[inline(always)]
+pub fn eq<R: Real>(a: R, b: R) -> R {
+    truth(a == b)
+}
+
+/// `a != b` as 1 or 0.
+#[inline(always)]
+pub fn ne<R: Real>(a: R, b: R) -> R {
+    truth(a != b)
+}
+
+/// `a` where `c ≠ 0`, else `b`.
+#[inline(always)]
+pub fn select<R: Real>(c: R, a: R, b: R) -> R {
+    if c != R::ZERO {
+        a
+    } else {
+        b
+    }
+}
+
+/// Owned copies of static names (for `ModelInfo` of generated models).
+pub fn strings(names: &[&str]) -> Vec<String> {
+    names.iter().map(|s| s.to_string()).collect()
+}
+
+/// `s` as a fixed-size array, or a dimension error naming `what`.
+#[inline]
+pub fn array<'a, R: Real, const N: usize>(what: &str, s: &'a [R]) -> Result<&'a [R; N], ModelError> {
+    s.try_into().map_err(|_| ModelError::Dimension { what: what.to_string(), expected: N, got: s.len() })
+}
+
+/// `s` as a fixed-size mutable array, or a dimension error naming `what`.
+#[inline]
+pub fn array_mut<'a, R: Real, const N: usize>(what: &str, s: &'a mut [R]) -> Result<&'a mut [R; N], ModelError> {
+    let got = s.len();
+    s.try_into().map_err(|_| ModelError::Dimension { what: what.to_string(), expected: N, got })
+}
+
+/// The error for a wrong number of argument groups.
+pub fn arity(got: usize, expected: usize) -> ModelError {
+    ModelError::Dimension { what: "argument groups".to_string(), expected, got }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ocp_cas::expr::{Fn1, Fn2};
+    use ocp_cas::numeric;
+
+    #[test]
+    fn matches_the_cas_semantics_bit_for_bit() {
+        let xs = [-2.5, -1.0, -0.0, 0.0, 0.3, 1.0, 7.25, f64::NAN, f64::INFINITY, f64::NEG_INFINITY];
+        for &a in &xs {
+            assert_eq!(sign(a).to_bits(), numeric::fn1(Fn1::Sign, a).to_bits(), "sign {a}");
+            for &b in &xs {
+                let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
+                assert!(same(min(a, b), numeric::fn2(Fn2::Min, a, b)), "min {a} {b}");
+                assert!(same(max(a, b), numeric::fn2(Fn2::Max, a, b)), "max {a} {b}");
+                assert!(same(pow(a, b), numeric::pow(a, b)), "pow {a} {b}");
+            }
+            for n in -5..=5 {
+                let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
+                assert!(same(powi(a, n), numeric::powi(a, n)), "powi {a} {n}");
+            }
+        }
+    }
+}

@@ -1,0 +1,383 @@
+//! The standard set of compiled functions ("kernels") of a model: one [`Tape`] per function with
+//! named, sized argument groups. The Tape interpreter in `ocp-backends` and every code generator
+//! in `ocp-codegen` consume this one list, so the interpreted and the compiled paths evaluate the
+//! same programs.
+//!
+//! Free-form models get `xdot(x, u, p) → ẋ` and `jacobians(x, u, p) → ẋ, A = ∂ẋ/∂x, B = ∂ẋ/∂u`.
+//! Mechanical models get `mass_matrix(q, p)`, `coriolis(q, qd, p) → C q̇`, `gravity(q, p)`,
+//! `dynamics_terms(x, u, p) → M, b, ṙ` with `b = τ − C q̇ − g − D q̇ − K q` and ṙ the actuator-state
+//! rates (the runtime solves `M q̈ = b`, so no symbolic inverse is formed), and
+//! `jacobian_terms(x, u, qdd, p) → ∂r/∂x, ∂r/∂u, ∂ṙ/∂x, ∂ṙ/∂u` of the residual `r = b − M(q) q̈`
+//! with q̈ an input: by the implicit-function theorem `∂q̈/∂(x, u) = M⁻¹ ∂r/∂(x, u)` at the q̈ that
+//! solves `M q̈ = b`. With adaptive parameters they also get `regressor(q, qd, qd_ref, qdd_ref, p) →
+//! Y, f₀` of [`crate::mechanics::regressor`]. Matrices are row-major.
+
+use crate::ir::{Dynamics, Model};
+use crate::mechanics::continuum::DiscIntegration;
+use crate::mechanics::regressor::{regressor, RegressorError};
+use crate::mechanics::{model_dynamics, MechanicsError};
+use ocp_cas::{Context, ExprId, SymId, Tape, TapeError};
+use std::fmt;
+
+/// Which function a [`Kernel`] computes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum KernelKind {
+    /// `xdot(x, u, p) → xdot` (free-form models).
+    Xdot,
+    /// `jacobians(x, u, p) → xdot, a, b` (free-form models).
+    Jacobians,
+    /// `mass_matrix(q, p) → m`.
+    MassMatrix,
+    /// `coriolis(q, qd, p) → cqd`, the vector C(q, q̇) q̇.
+    Coriolis,
+    /// `gravity(q, p) → g`.
+    Gravity,
+    /// `dynamics_terms(x, u, p) → m, b, rates`.
+    DynamicsTerms,
+    /// `jacobian_terms(x, u, qdd, p) → rx, ru, ratesx, ratesu`.
+    JacobianTerms,
+    /// `regressor(q, qd, qd_ref, qdd_ref, p) → y, known`.
+    Regressor,
+}
+
+impl KernelKind {
+    /// Every kind, in a fixed order.
+    pub const ALL: [KernelKind; 8] = [
+        KernelKind::Xdot,
+        KernelKind::Jacobians,
+        KernelKind::MassMatrix,
+        KernelKind::Coriolis,
+        KernelKind::Gravity,
+        KernelKind::DynamicsTerms,
+        KernelKind::JacobianTerms,
+        KernelKind::Regressor,
+    ];
+
+    /// The function's name in generated code.
+    pub fn name(self) -> &'static str {
+        match self {
+            KernelKind::Xdot => "xdot",
+            KernelKind::Jacobians => "jacobians",
+            KernelKind::MassMatrix => "mass_matrix",
+            KernelKind::Coriolis => "coriolis",
+            KernelKind::Gravity => "gravity",
+            KernelKind::DynamicsTerms => "dynamics_terms",
+            KernelKind::JacobianTerms => "jacobian_terms",
+            KernelKind::Regressor => "regressor",
+        }
+    }
+}
+
+/// A named argument group of a kernel (inputs or outputs), `len` scalars.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Arg {
+    /// Name (`x`, `u`, `p`, `q`, `qd`, `m`, …).
+    pub name: &'static str,
+    /// Number of scalars.
+    pub len: usize,
+}
+
+/// One compiled function: its Tape's inputs are the concatenation of `inputs`, its outputs the
+/// concatenation of `outputs`.
+#[derive(Clone, Debug)]
+pub struct Kernel {
+    /// What it computes.
+    pub kind: KernelKind,
+    /// Input groups in order.
+    pub inputs: Vec<Arg>,
+    /// Output groups in order.
+    pub outputs: Vec<Arg>,
+    /// The program.
+    pub tape: Tape,
+}
+
+/// Sizes, names and defaults of a model, and its kernels.
+#[derive(Clone, Debug)]
+pub struct ModelKernels {
+    /// Model name.
+    pub name: String,
+    /// State names in order.
+    pub states: Vec<String>,
+    /// Input names in order.
+    pub inputs: Vec<String>,
+    /// Parameter names in order.
+    pub params: Vec<String>,
+    /// Default parameter values.
+    pub param_defaults: Vec<f64>,
+    /// Input bounds (±∞ where none).
+    pub input_bounds: Vec<(f64, f64)>,
+    /// Joint coordinates, for mechanical models.
+    pub dof: Option<usize>,
+    /// Names of the regressor's columns (empty without a regressor).
+    pub regressor_columns: Vec<String>,
+    /// The kernels.
+    pub kernels: Vec<Kernel>,
+    /// Kernels that were left out, with the reason (e.g. over the size budget).
+    pub omitted: Vec<(KernelKind, String)>,
+}
+
+impl ModelKernels {
+    /// The kernel of kind `k`, if built.
+    pub fn kernel(&self, k: KernelKind) -> Option<&Kernel> {
+        self.kernels.iter().find(|x| x.kind == k)
+    }
+
+    /// Number of states.
+    pub fn nx(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Number of inputs.
+    pub fn nu(&self) -> usize {
+        self.inputs.len()
+    }
+
+    /// Number of parameters.
+    pub fn np(&self) -> usize {
+        self.params.len()
+    }
+}
+
+/// What to build.
+#[derive(Clone, Debug)]
+pub struct KernelOptions {
+    /// Build the Jacobian kernels.
+    pub jacobians: bool,
+    /// Build the regressor when the model has adaptive parameters.
+    pub regressor: bool,
+    /// Leave out a Jacobian kernel whose Tape would exceed this many instructions (its
+    /// derivation time grows with it); the runtime then differentiates numerically.
+    pub jacobian_op_budget: usize,
+    /// How continuum-joint disc integrals are formed.
+    pub disc: DiscIntegration,
+}
+
+impl Default for KernelOptions {
+    fn default() -> Self {
+        KernelOptions {
+            jacobians: true,
+            regressor: true,
+            jacobian_op_budget: 200_000,
+            disc: DiscIntegration::default(),
+        }
+    }
+}
+
+/// Why the kernels of a model could not be built.
+#[derive(Clone, Debug, PartialEq)]
+pub enum KernelError {
+    /// The equations of motion could not be built.
+    Mechanics(MechanicsError),
+    /// A Tape could not be compiled.
+    Tape(KernelKind, TapeError),
+    /// The regressor could not be built.
+    Regressor(RegressorError),
+    /// Internal inconsistency (sizes).
+    Internal(String),
+}
+
+impl fmt::Display for KernelError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            KernelError::Mechanics(e) => write!(f, "{e}"),
+            KernelError::Tape(k, e) => write!(f, "cannot compile `{}`: {e}", k.name()),
+            KernelError::Regressor(e) => write!(f, "regressor: {e}"),
+            KernelError::Internal(s) => write!(f, "internal error: {s}"),
+        }
+    }
+}
+
+impl std::error::Error for KernelError {}
+
+/// Builds the kernels of `model` (whose expressions live in `ctx`).
+pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) -> Result<ModelKernels, KernelError> {
+    let mut out = ModelKernels {
+        name: model.name.clone(),
+        states: model.states.vars.iter().map(|v| v.name.clone()).collect(),
+        inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
+        params: model.params.iter().map(|p| p.var.name.clone()).collect(),
+        param_defaults: model.param_defaults(),
+        input_bounds: model.input_bounds.clone(),
+        dof: None,
+        regressor_columns: Vec::new(),
+        kernels: Vec::new(),
+        omitted: Vec::new(),
+    };
+    let (nx, nu, np) = (out.nx(), out.nu(), out.np());
+    let xs = model.states.syms();
+    let us = model.inputs.syms();
+    let ps = model.param_syms();
+    let cat = |parts: &[&[SymId]]| parts.iter().flat_map(|p| p.iter().copied()).collect::<Vec<SymId>>();
+    let arg = |name: &'static str, len: usize| Arg { name, len };
+    match &model.dynamics {
+        Dynamics::FreeForm { rhs } => {
+            let rhs = rhs.clone();
+            let ins = cat(&[&xs, &us, &ps]);
+            let args = vec![arg("x", nx), arg("u", nu), arg("p", np)];
+            out.kernels.push(compile(ctx, KernelKind::Xdot, &rhs, &ins, args.clone(), vec![arg("xdot", nx)])?);
+            if options.jacobians {
+                let a = ctx.jacobian(&rhs, &xs);
+                let b = ctx.jacobian(&rhs, &us);
+                let mut outs = rhs.clone();
+                outs.extend(a.iter().flatten());
+                outs.extend(b.iter().flatten());
+                let k = compile(
+                    ctx,
+                    KernelKind::Jacobians,
+                    &outs,
+                    &ins,
+                    args,
+                    vec![arg("xdot", nx), arg("a", nx * nx), arg("b", nx * nu)],
+                )?;
+                push_within_budget(&mut out, k, options.jacobian_op_budget);
+            }
+        }
+        Dynamics::Mechanical(_) => {
+            let d = model_dynamics(ctx, model, options.disc).map_err(KernelError::Mechanics)?;
+            let n = d.dof;
+            let na = nx.checked_sub(2 * n).ok_or_else(|| KernelError::Internal("fewer states than 2 dof".into()))?;
+            if d.actuator_rates.len() != na || d.mass_matrix.len() != n || d.coriolis.len() != n {
+                return Err(KernelError::Internal(format!("equations of motion of {} have wrong sizes", model.name)));
+            }
+            out.dof = Some(n);
+            let (q, qd) = (&xs[..n], &xs[n..2 * n]);
+            let m: Vec<ExprId> = d.mass_matrix.iter().flatten().copied().collect();
+            let qp = cat(&[q, &ps]);
+            let (aq, aqd, ap) = (arg("q", n), arg("qd", n), arg("p", np));
+            out.kernels.push(compile(
+                ctx,
+                KernelKind::MassMatrix,
+                &m,
+                &qp,
+                vec![aq.clone(), ap.clone()],
+                vec![arg("m", n * n)],
+            )?);
+            out.kernels.push(compile(
+                ctx,
+                KernelKind::Coriolis,
+                &d.coriolis,
+                &cat(&[q, qd, &ps]),
+                vec![aq.clone(), aqd.clone(), ap.clone()],
+                vec![arg("cqd", n)],
+            )?);
+            out.kernels.push(compile(
+                ctx,
+                KernelKind::Gravity,
+                &d.gravity,
+                &qp,
+                vec![aq.clone(), ap.clone()],
+                vec![arg("g", n)],
+            )?);
+            // b = τ − C q̇ − g − D q̇ − K q
+            let b: Vec<ExprId> = (0..n)
+                .map(|i| {
+                    let loss = ctx.add(&[d.coriolis[i], d.gravity[i], d.damping[i], d.spring[i]]);
+                    ctx.sub(d.actuation[i], loss)
+                })
+                .collect();
+            let mut outs = m.clone();
+            outs.extend(&b);
+            outs.extend(&d.actuator_rates);
+            let xup = cat(&[&xs, &us, &ps]);
+            let xup_args = vec![arg("x", nx), arg("u", nu), ap.clone()];
+            out.kernels.push(compile(
+                ctx,
+                KernelKind::DynamicsTerms,
+                &outs,
+                &xup,
+                xup_args,
+                vec![arg("m", n * n), arg("b", n), arg("rates", na)],
+            )?);
+            if options.jacobians {
+                let qdd = fresh_symbols(ctx, "qdd", n);
+                let qdd_e: Vec<ExprId> = qdd.iter().map(|&s| ctx.sym(s)).collect();
+                let r: Vec<ExprId> = (0..n)
+                    .map(|i| {
+                        let mq = ctx.dot(&d.mass_matrix[i], &qdd_e);
+                        ctx.sub(b[i], mq)
+                    })
+                    .collect();
+                let rx = ctx.jacobian(&r, &xs);
+                let ru = ctx.jacobian(&r, &us);
+                let sx = ctx.jacobian(&d.actuator_rates, &xs);
+                let su = ctx.jacobian(&d.actuator_rates, &us);
+                let mut outs: Vec<ExprId> = rx.iter().flatten().copied().collect();
+                outs.extend(ru.iter().flatten());
+                outs.extend(sx.iter().flatten());
+                outs.extend(su.iter().flatten());
+                let k = compile(
+                    ctx,
+                    KernelKind::JacobianTerms,
+                    &outs,
+                    &cat(&[&xs, &us, &qdd, &ps]),
+                    vec![arg("x", nx), arg("u", nu), arg("qdd", n), ap.clone()],
+                    vec![arg("rx", n * nx), arg("ru", n * nu), arg("ratesx", na * nx), arg("ratesu", na * nu)],
+                )?;
+                push_within_budget(&mut out, k, options.jacobian_op_budget);
+            }
+            if options.regressor && model.params.iter().any(|p| p.adaptive) {
+                let qd_ref = fresh_symbols(ctx, "qd_ref", n);
+                let qdd_ref = fresh_symbols(ctx, "qdd_ref", n);
+                let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();
+                let qdd_e: Vec<ExprId> = qdd_ref.iter().map(|&s| ctx.sym(s)).collect();
+                match regressor(ctx, model, &d, &qd_e, &qdd_e) {
+                    Ok(reg) => {
+                        let k = reg.columns.len();
+                        let mut outs: Vec<ExprId> = reg.y.iter().flatten().copied().collect();
+                        outs.extend(&reg.known);
+                        out.kernels.push(compile(
+                            ctx,
+                            KernelKind::Regressor,
+                            &outs,
+                            &cat(&[q, qd, &qd_ref, &qdd_ref, &ps]),
+                            vec![aq, aqd, arg("qd_ref", n), arg("qdd_ref", n), ap],
+                            vec![arg("y", n * k), arg("known", n)],
+                        )?);
+                        out.regressor_columns = reg.columns;
+                    }
+                    Err(e @ RegressorError::NotPolynomial { .. }) => {
+                        out.omitted.push((KernelKind::Regressor, e.to_string()))
+                    }
+                    Err(e) => return Err(KernelError::Regressor(e)),
+                }
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn push_within_budget(out: &mut ModelKernels, k: Kernel, budget: usize) {
+    let ops = k.tape.ops().len();
+    if ops > budget {
+        out.omitted.push((k.kind, format!("{ops} instructions exceed the budget of {budget}")));
+    } else {
+        out.kernels.push(k);
+    }
+}
+
+fn compile(
+    ctx: &Context,
+    kind: KernelKind,
+    outputs: &[ExprId],
+    inputs: &[SymId],
+    input_args: Vec<Arg>,
+    output_args: Vec<Arg>,
+) -> Result<Kernel, KernelError> {
+    let sizes_ok = input_args.iter().map(|a| a.len).sum::<usize>() == inputs.len()
+        && output_args.iter().map(|a| a.len).sum::<usize>() == outputs.len();
+    if !sizes_ok {
+        return Err(KernelError::Internal(format!("argument sizes of `{}` do not add up", kind.name())));
+    }
+    let tape = Tape::compile(ctx, outputs, inputs).map_err(|e| KernelError::Tape(kind, e))?;
+    Ok(Kernel { kind, inputs: input_args, outputs: output_args, tape })
+}
+
+/// `count` new symbols `base[i]` whose names clash with nothing in `ctx` (a `#` prefix is added
+/// until they are unused, and `#` cannot appear in an `.ocp` name).
+pub fn fresh_symbols(ctx: &mut Context, base: &str, count: usize) -> Vec<SymId> {
+    let mut tag = String::from("#");
+    while (0..count).any(|i| ctx.find_symbol(&format!("{tag}{base}[{i}]")).is_some()) {
+        tag.push('#');
+    }
+    (0..count).map(|i| ctx.symbol_id(&format!("{tag}{base}[{i}]"))).collect()
+}
