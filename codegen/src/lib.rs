@@ -1,7 +1,19 @@
-//! Code generation from `ocp_cas::Tape`s: Rust tokens (build.rs helper and controller-crate
-//! generator), WGSL rollout shaders, C, LaTeX and SymPy exports.
+//! Code generation from the kernels of a model (`ocp_dsl::kernels`): Rust (for build.rs, the
+//! proc-macro and generated controller crates), WGSL (f32 functions for the GPU rollouts), C (a
+//! header and a source file), and symbolic exports (LaTeX, SymPy, JSON).
 //!
-//! Owns: turning Tapes into source text for other compilers. Must not: parse `.ocp` text itself
-//! (it takes the IR from `ocp-dsl`) or run controllers.
-//!
-//! Status: empty; arrives with issue #5. Expression-level printers already live in `ocp_cas::print`.
+//! Owns: turning Tapes into source text for other compilers, and caching that text by a hash of
+//! the model. Must not: parse `.ocp` text itself beyond calling `ocp_dsl::check_source`, or run
+//! controllers (generated Rust calls into `ocp-backends` at run time; this crate does not).
+
+pub mod builder;
+pub mod c;
+pub mod controller_crate;
+pub mod export;
+pub mod generate;
+pub mod rust;
+pub mod wgsl;
+
+pub use builder::{Builder, Built};
+pub use generate::{generate, generate_cached, GenerateError, GeneratedModel, Request};
+pub use rust::{emit_model, RustOptions};

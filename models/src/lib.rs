@@ -1,4 +1,4 @@
-//! The benchmark robots' `.ocp` files (in `models/`), compiled at build time into Rust used by
-//! tests and benches.
-//!
-//! Status: empty; arrives with issue #5.
+//! The benchmark robots' `.ocp` files (in `models/`), compiled at build time by
+//! `ocp_codegen::Builder` (see `build.rs`) into one module per model.
+
+include!(concat!(env!("OUT_DIR"), "/ocp_models.rs"));

@@ -1,0 +1,88 @@
+//! `ocp build FILE [--model NAME] [--problem NAME] [--const NAME=VALUE]… --out DIR`: writes a
+//! standalone controller crate (see `ocp_codegen::controller_crate`) that builds offline against
+//! this workspace's `ocp-backends` by path.
+
+use crate::source;
+use crate::Failure;
+use ocp_codegen::controller_crate::{write_controller_crate, CrateSpec};
+use ocp_codegen::GenerateError;
+use std::path::PathBuf;
+
+/// The flags of `ocp build`.
+#[derive(clap::Args, Clone)]
+pub struct BuildArgs {
+    /// The .ocp file.
+    #[arg(value_name = "FILE")]
+    file: PathBuf,
+    /// The model (default: the problem's model, or the file's only model).
+    #[arg(long)]
+    model: Option<String>,
+    /// The problem to wire in (default: the model's first problem, if any).
+    #[arg(long)]
+    problem: Option<String>,
+    /// Override a `const` of the file, e.g. `--const n=7` (repeatable).
+    #[arg(long = "const", value_name = "NAME=VALUE")]
+    consts: Vec<String>,
+    /// The folder to write the crate into (created if missing).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// The `ocp-backends` crate the generated crate depends on (default: this workspace's).
+    #[arg(long, value_name = "DIR")]
+    backends: Option<PathBuf>,
+}
+
+/// This workspace's `ocp-backends`, as known when the tool was compiled.
+fn default_backends() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../backends"))
+}
+
+/// Runs `ocp build`.
+pub fn run(args: &BuildArgs) -> Result<(), Failure> {
+    let mut consts = Vec::new();
+    for c in &args.consts {
+        let Some((name, value)) = c.split_once('=') else {
+            return Err(Failure::new(format!("--const {c}: expected NAME=VALUE")));
+        };
+        let v: f64 = value
+            .trim()
+            .parse()
+            .map_err(|_| Failure::new(format!("--const {c}: `{}` is not a number", value.trim())))?;
+        consts.push((name.trim().to_string(), v));
+    }
+    let backends = args.backends.clone().unwrap_or_else(default_backends);
+    let backends = backends.canonicalize().map_err(|e| {
+        Failure::new(format!("cannot find the ocp-backends crate at {} ({e}); pass --backends DIR", backends.display()))
+    })?;
+    let spec = CrateSpec {
+        file: args.file.clone(),
+        model: args.model.clone(),
+        problem: args.problem.clone(),
+        consts,
+        out: args.out.clone(),
+        backends,
+        kernels: Default::default(),
+    };
+    let started = std::time::Instant::now();
+    let report = write_controller_crate(&spec).map_err(|e| match e {
+        GenerateError::Diagnostics { path, source, diagnostics } => {
+            source::eprint(&ocp_dsl::diag::render(&path, &source, &diagnostics));
+            Failure::new(format!("{path} has errors; no crate written"))
+        }
+        other => Failure::new(other.to_string()),
+    })?;
+    let problem = report.problem.as_deref().map(|p| format!(", problem {p}")).unwrap_or_default();
+    source::print(&format!(
+        "wrote crate {} (model {}{problem}) to {} in {:.2} s: {}\n  build and test it: cargo test --manifest-path {}\n",
+        report.package,
+        report.model,
+        args.out.display(),
+        started.elapsed().as_secs_f64(),
+        if report.regenerated {
+            format!("{} files written", report.written.len())
+        } else {
+            format!("model unchanged (cached), {} files written", report.written.len())
+        },
+        args.out.join("Cargo.toml").display()
+    ));
+    Ok(())
+}

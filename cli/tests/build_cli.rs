@@ -1,0 +1,84 @@
+//! `ocp build` end to end: generate controller crates for two models into a temporary folder,
+//! then build and test each with cargo, offline, against this workspace's `ocp-backends`.
+//! Slow (it compiles the runtime once for both crates); part of CI on purpose.
+
+mod common;
+use common::{ocp, root, stderr, stdout};
+use std::path::PathBuf;
+use std::process::Command;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = root().join("target").join("ocp-build-test").join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn cargo() -> Command {
+    Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()))
+}
+
+#[test]
+fn generated_crates_build_and_pass_their_tests() {
+    let target = root().join("target").join("ocp-build-test").join("target");
+    for (file, extra, package) in [
+        ("models/pendulum.ocp", vec![], "pendulum-controller"),
+        ("models/nlink_planar.ocp", vec!["--const", "n=4"], "nlink-planar-controller"),
+    ] {
+        let out = scratch(package);
+        let out_s = out.display().to_string();
+        let mut args = vec!["build", file, "--out", &out_s];
+        args.extend(extra.iter().copied());
+        let o = ocp(&args);
+        assert!(o.status.success(), "ocp build {file}: {}", stderr(&o));
+        assert!(stdout(&o).contains(package), "{}", stdout(&o));
+        for f in ["Cargo.toml", "src/lib.rs", "src/model.rs", "examples/simulate.rs", "tests/model.rs"] {
+            assert!(out.join(f).is_file(), "{file}: {f} missing");
+        }
+        // Unchanged model: nothing is rewritten.
+        let again = ocp(&args);
+        assert!(stdout(&again).contains("0 files written"), "{}", stdout(&again));
+
+        let test = cargo()
+            .args(["test", "--offline", "--quiet", "--manifest-path"])
+            .arg(out.join("Cargo.toml"))
+            .env("CARGO_TARGET_DIR", &target)
+            .output()
+            .expect("run cargo");
+        assert!(
+            test.status.success(),
+            "cargo test of the crate generated from {file} failed:\n{}\n{}",
+            String::from_utf8_lossy(&test.stdout),
+            String::from_utf8_lossy(&test.stderr)
+        );
+        let run = cargo()
+            .args(["run", "--offline", "--quiet", "--example", "simulate", "--manifest-path"])
+            .arg(out.join("Cargo.toml"))
+            .env("CARGO_TARGET_DIR", &target)
+            .output()
+            .expect("run cargo");
+        assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+        assert!(String::from_utf8_lossy(&run.stdout).contains(" = "), "{}", String::from_utf8_lossy(&run.stdout));
+        // The generated sources are rustfmt-clean (when rustfmt is installed).
+        if let Ok(fmt) = cargo().args(["fmt", "--check", "--manifest-path"]).arg(out.join("Cargo.toml")).output() {
+            if fmt.status.success() || !String::from_utf8_lossy(&fmt.stderr).contains("not installed") {
+                assert!(fmt.status.success(), "cargo fmt --check: {}", String::from_utf8_lossy(&fmt.stdout));
+            }
+        }
+    }
+}
+
+#[test]
+fn build_reports_bad_input_clearly() {
+    let out = scratch("never-written");
+    let out_s = out.display().to_string();
+    let o = ocp(&["build", "cli/tests/robots/../../../models/no_such.ocp", "--out", &out_s]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no_such.ocp"), "{}", stderr(&o));
+    let o = ocp(&["build", "models/nlink_planar.ocp", "--const", "n", "--out", &out_s]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("NAME=VALUE"), "{}", stderr(&o));
+    let o = ocp(&["build", "models/pendulum.ocp", "--problem", "nope", "--out", &out_s]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("nope"), "{}", stderr(&o));
+    assert!(!out.join("src").join("model.rs").exists());
+}

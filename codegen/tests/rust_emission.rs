@@ -1,0 +1,51 @@
+//! The Rust emitter's layout: generated files pass `rustfmt --check` with rustfmt's defaults,
+//! split and unsplit. (Numerical agreement with the interpreter is tested in `ocp-models`, which
+//! compiles every model.)
+
+use ocp_codegen::rust::{emit_model, RustOptions};
+use ocp_dsl::kernels::{model_kernels, KernelOptions};
+
+fn emit(file: &str, consts: &[(&str, f64)], chunk_ops: usize) -> String {
+    let path = format!("{}/../models/{file}", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    let mut program = ocp_dsl::check_source_with(&src, &consts).program.unwrap();
+    let model = program.models[0].clone();
+    let k = model_kernels(&mut program.ctx, &model, &KernelOptions::default()).unwrap();
+    emit_model(&k, &RustOptions { chunk_ops, ..Default::default() })
+}
+
+#[test]
+fn generated_rust_is_rustfmt_clean() {
+    type Case<'a> = (&'a str, &'a [(&'a str, f64)], usize);
+    let cases: [Case; 7] = [
+        ("pendulum.ocp", &[], 2000),
+        ("nlink_planar.ocp", &[("n", 4.0)], 2000),
+        ("nlink_planar.ocp", &[("n", 13.0)], 2000),
+        ("puma560.ocp", &[], 2000),
+        ("puma560.ocp", &[], 37),
+        ("continuum_joint.ocp", &[], 500),
+        ("arm7_impedance.ocp", &[], 2000),
+    ];
+    let dir = std::env::temp_dir().join(format!("ocp_rustfmt_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // Defaults, whatever rustfmt.toml encloses the temporary folder.
+    std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
+    for (i, (file, consts, chunk)) in cases.iter().enumerate() {
+        let code = emit(file, consts, *chunk);
+        if *chunk < 100 {
+            assert!(code.contains("_part1<R: Real>("), "{file}: expected split kernels");
+        }
+        let path = dir.join(format!("case{i}.rs"));
+        std::fs::write(&path, &code).unwrap();
+        match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
+            Ok(o) => assert!(
+                o.status.success(),
+                "{file} (chunk {chunk}) is not rustfmt-clean:\n{}",
+                String::from_utf8_lossy(&o.stdout).lines().take(40).collect::<Vec<_>>().join("\n")
+            ),
+            Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,0 +1,28 @@
+//! Compiles every `.ocp` file of this folder into Rust (see `ocp_codegen::Builder`), plus the
+//! n-link planar chain at 7 and 13 links for the benches.
+fn main() {
+    ocp_codegen::Builder::new()
+        .file("pendulum.ocp")
+        .file("pendulum_nogravity.ocp")
+        .file("nlink_planar.ocp")
+        .file_with("nlink_planar.ocp", "planar7", &[("n", 7.0)])
+        .file_with("nlink_planar.ocp", "planar13", &[("n", 13.0)])
+        .file("nlink_planar_gperp.ocp")
+        .file("swingup3.ocp")
+        .file("puma560.ocp")
+        .file("panda.ocp")
+        .file("arm7_impedance.ocp")
+        .file("continuum_joint.ocp")
+        .file("grub.ocp")
+        .file("continuum_chain3.ocp")
+        // The orange arm's mixed chain is large (≈ 290k instructions without the regressor, whose
+        // symbolic export is tested in ocp-codegen); its Jacobian is over the default budget.
+        .request(
+            "orange_arm.ocp",
+            ocp_codegen::Request {
+                kernels: ocp_dsl::kernels::KernelOptions { regressor: false, ..Default::default() },
+                ..Default::default()
+            },
+        )
+        .compile_or_exit();
+}
