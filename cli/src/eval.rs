@@ -164,7 +164,16 @@ fn squash(s: &str) -> String {
 /// Loads the file; `--p` entries that name no parameter of any model are taken as `const`
 /// overrides and the file is elaborated again with them. Returns the arguments without those.
 fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, EvalArgs), Failure> {
-    let text = source::read(&args.file)?;
+    let (loaded, rest) = load_with_consts(&args.file, &args.p)?;
+    let mut args = args.clone();
+    args.p = rest;
+    Ok((loaded, args))
+}
+
+/// [`load_with_structural_overrides`] for any command: loads `file` with the `const` overrides
+/// among `p` applied and returns the remaining (parameter) overrides.
+pub(crate) fn load_with_consts(file: &std::path::Path, p: &[String]) -> Result<(source::Loaded, Vec<String>), Failure> {
+    let text = source::read(file)?;
     let first = ocp_dsl::check_source(&text);
     let params: Vec<String> = first
         .program
@@ -173,7 +182,7 @@ fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, Ev
         .unwrap_or_default();
     let mut consts: Vec<(String, f64)> = Vec::new();
     let mut rest: Vec<String> = Vec::new();
-    for item in args.p.iter().flat_map(|o| split_top_level(o)) {
+    for item in p.iter().flat_map(|o| split_top_level(o)) {
         let item = item.trim();
         match item.split_once('=') {
             Some((name, value)) if first.program.is_some() && !params.contains(&squash(name)) => {
@@ -184,12 +193,10 @@ fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, Ev
             _ => rest.push(item.to_string()),
         }
     }
-    let mut args = args.clone();
-    args.p = rest;
     if consts.is_empty() {
-        return Ok((source::load(&args.file)?, args));
+        return Ok((source::load(file)?, rest));
     }
-    let name = args.file.display().to_string();
+    let name = file.display().to_string();
     let checked = ocp_dsl::check_source_with(&text, &consts);
     if let Some(d) = checked.diagnostics.iter().find(|d| d.message.starts_with("no constant")) {
         let known = first.program.as_ref().and_then(|p| p.models.first()).map(names_of_params).unwrap_or_default();
@@ -202,7 +209,7 @@ fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, Ev
     if !checked.diagnostics.is_empty() {
         source::eprint(&ocp_dsl::diag::render(&name, &text, &checked.diagnostics));
     }
-    Ok((source::Loaded { name, checked }, args))
+    Ok((source::Loaded { name, checked }, rest))
 }
 
 /// Default parameter values overridden by `--p`.

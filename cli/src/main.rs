@@ -7,17 +7,22 @@
 //!   and its Jacobians A = ∂f/∂x, B = ∂f/∂u at a point, through a compiled Tape;
 //!   `ocp eval FILE --q … [--qd …] [--tau …] [--p …] [--json]` (or `--x`/`--u` as the full state
 //!   and input vectors): a mechanical model's M, C, C q̇, g, D q̇, K q, τ and q̈;
+//! * `ocp export FILE --what dynamics|mass|coriolis|gravity|regressor --format
+//!   rust|c|latex|sympy|json`: one quantity of a model as source text;
+//! * `ocp build FILE --out DIR`: a standalone controller crate with the model compiled to Rust;
 //! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
 //!
-//! Later issues add `build`, `export`, `simulate`, `experiment`.
+//! Later issues add `plan`, `simulate`, `experiment`.
 //!
 //! Exit codes: 0 success, 1 invalid input (a file with errors, bad values, an unknown name),
 //! 2 usage error (from clap). No input makes the tool panic.
 
+mod build;
 mod check;
 mod demo;
 mod eval;
 mod eval_mech;
+mod export;
 mod source;
 
 use clap::{Parser, Subcommand};
@@ -47,6 +52,12 @@ states]; --qd, actuator states and inputs default to zeros. --tau is only for to
 there); impedance and pressure actuators take their inputs (q_cmd, p_ref) via --u. --json keys: model, \
 states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spring, tau, actuator_rates, qdd, xdot.")]
     Eval(eval::EvalArgs),
+    /// Export a quantity of a model (dynamics, mass, coriolis, gravity, regressor) as Rust, C,
+    /// LaTeX, SymPy or JSON.
+    Export(export::ExportArgs),
+    /// Write a standalone controller crate for a model (and its problem): generated Rust
+    /// kernels, the model wired to ocp-backends, an example and a test.
+    Build(build::BuildArgs),
     /// Derive, differentiate, compile and evaluate the kinematics of a continuum segment.
     Demo {
         /// Spine length h of the segment in metres.
@@ -87,6 +98,8 @@ fn execute(cli: Cli) -> ExitCode {
     let result = match cli.command {
         Command::Check { files } => check::run(&files),
         Command::Eval(args) => eval::run(&args),
+        Command::Export(args) => export::run(&args),
+        Command::Build(args) => build::run(&args),
         Command::Demo { height } => return demo::run(height),
     };
     match result {
