@@ -1,11 +1,14 @@
 //! Small dense linear algebra for the control loop: Cholesky factorization of a symmetric
 //! positive-definite matrix (the mass matrix) and solves with its factor. Row-major, in place,
-//! allocation-free; shared by the interpreted and the generated paths so both round alike.
+//! allocation-free, generic over [`Real`]; shared by the interpreted and the generated paths so
+//! both round alike.
+
+use crate::runtime::Real;
 
 /// Factors the row-major `n × n` SPD matrix `a` in place into its lower Cholesky factor `L`
 /// (`a = L Lᵀ`; the strict upper triangle is left as it was). Fails when a pivot is not positive
 /// and finite (the matrix is not positive definite, or holds NaN).
-pub fn cholesky_in_place(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
+pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositiveDefinite> {
     if a.len() != n * n {
         return Err(NotPositiveDefinite { pivot: 0 });
     }
@@ -14,7 +17,7 @@ pub fn cholesky_in_place(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefin
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        if !(d > R::ZERO) || !d.is_finite() {
             return Err(NotPositiveDefinite { pivot: j });
         }
         let d = d.sqrt();
@@ -31,7 +34,7 @@ pub fn cholesky_in_place(a: &mut [f64], n: usize) -> Result<(), NotPositiveDefin
 }
 
 /// Solves `L Lᵀ x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`].
-pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
+pub fn cholesky_solve<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
@@ -81,6 +84,7 @@ mod tests {
         let mut bad = vec![1.0, 2.0, 2.0, 1.0];
         assert_eq!(cholesky_in_place(&mut bad, 2), Err(NotPositiveDefinite { pivot: 1 }));
         let mut nan = vec![f64::NAN];
+        assert!(cholesky_in_place(&mut [f32::INFINITY], 1).is_err());
         assert!(cholesky_in_place(&mut nan, 1).is_err());
     }
 }

@@ -115,6 +115,18 @@ pub trait Kernels: Send + Sync {
     fn info(&self) -> ModelInfo;
     /// A fresh workspace (allocates; create one per thread and reuse it).
     fn workspace(&self) -> Self::Workspace;
+    /// ẋ computed by the kernels themselves, when they can (generated mechanical models solve
+    /// `M q̈ = b` with fixed-size loops); `None` leaves the assembly to [`CompiledModel`].
+    fn xdot(
+        &self,
+        _x: &[f64],
+        _u: &[f64],
+        _p: &[f64],
+        _xdot: &mut [f64],
+        _ws: &mut Self::Workspace,
+    ) -> Option<Result<(), ModelError>> {
+        None
+    }
     /// Runs kernel `kind`: `inputs` and `outputs` are its argument groups in order, each of its
     /// declared length.
     fn run(
@@ -345,6 +357,9 @@ impl<K: Kernels> Model for CompiledModel<K> {
         if self.info.dof.is_none() {
             return self.kernels.run(KernelKind::Xdot, &[x, u, p], &mut [xdot], &mut ws.kernel);
         }
+        if let Some(done) = self.kernels.xdot(x, u, p, xdot, &mut ws.kernel) {
+            return done;
+        }
         let n = self.solve_dynamics(x, u, p, ws)?;
         xdot[..n].copy_from_slice(&x[n..2 * n]);
         xdot[n..2 * n].copy_from_slice(&ws.b);
@@ -367,17 +382,22 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("xdot", xdot, nx)?;
         check_len("a", a, nx * nx)?;
         check_len("b", b, nx * nu)?;
-        let Some(n) = self.info.dof else {
+        if self.info.dof.is_none() {
             if self.info.has(KernelKind::Jacobians) {
                 return self.kernels.run(KernelKind::Jacobians, &[x, u, p], &mut [xdot, a, b], &mut ws.kernel);
             }
             self.xdot(x, u, p, xdot, ws)?;
             return self.numeric_jacobians(x, u, p, a, b, ws);
-        };
-        self.xdot(x, u, p, xdot, ws)?;
+        }
         if !self.info.has(KernelKind::JacobianTerms) {
+            self.xdot(x, u, p, xdot, ws)?;
             return self.numeric_jacobians(x, u, p, a, b, ws);
         }
+        // The Cholesky factor of M is needed below: assemble ẋ here, not in the kernels.
+        let n = self.solve_dynamics(x, u, p, ws)?;
+        xdot[..n].copy_from_slice(&x[n..2 * n]);
+        xdot[n..2 * n].copy_from_slice(&ws.b);
+        xdot[2 * n..].copy_from_slice(&ws.rates);
         // ws.m holds the Cholesky factor of M and xdot[n..2n] is q̈.
         let CompiledWorkspace { kernel, m, rx, ru, sx, su, col, .. } = ws;
         let qdd = &xdot[n..2 * n];
@@ -450,9 +470,14 @@ impl<K: Kernels> Model for CompiledModel<K> {
         let n = self.dof("forward dynamics")?;
         self.check_xup(x, u, p)?;
         check_len("qdd", qdd, n)?;
-        self.solve_dynamics(x, u, p, ws)?;
-        qdd.copy_from_slice(&ws.b);
-        Ok(())
+        let mut full = std::mem::take(&mut ws.fp);
+        full.resize(self.info.nx(), 0.0);
+        let done = match self.kernels.xdot(x, u, p, &mut full, &mut ws.kernel) {
+            Some(r) => r.map(|()| qdd.copy_from_slice(&full[n..2 * n])),
+            None => self.solve_dynamics(x, u, p, ws).map(|_| qdd.copy_from_slice(&ws.b)),
+        };
+        ws.fp = full;
+        done
     }
 
     fn regressor(

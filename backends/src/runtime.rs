@@ -7,7 +7,7 @@
 //! once (their series/closed-form switch is tuned for `f64`).
 
 use crate::model::ModelError;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// A floating-point scalar generated code can run on (`f64` or `f32`).
 pub trait Real:
@@ -18,6 +18,9 @@ pub trait Real:
     + Mul<Output = Self>
     + Div<Output = Self>
     + Neg<Output = Self>
+    + AddAssign
+    + SubAssign
+    + MulAssign
     + Send
     + Sync
     + std::fmt::Debug
@@ -53,6 +56,8 @@ pub trait Real:
     fn powf(self, e: Self) -> Self;
     /// True for NaN.
     fn is_nan(self) -> bool;
+    /// True unless NaN or ±∞.
+    fn is_finite(self) -> bool;
     /// The platform's `min` (NaN ignored).
     fn fmin(self, x: Self) -> Self;
     /// The platform's `max` (NaN ignored).
@@ -115,6 +120,10 @@ impl Real for f64 {
     #[inline(always)]
     fn is_nan(self) -> bool {
         f64::is_nan(self)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f64::is_finite(self)
     }
     #[inline(always)]
     fn fmin(self, x: f64) -> f64 {
@@ -184,6 +193,10 @@ impl Real for f32 {
     #[inline(always)]
     fn is_nan(self) -> bool {
         f32::is_nan(self)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> bool {
+        f32::is_finite(self)
     }
     #[inline(always)]
     fn fmin(self, x: f32) -> f32 {
@@ -321,6 +334,31 @@ pub fn select<R: Real>(c: R, a: R, b: R) -> R {
     } else {
         b
     }
+}
+
+/// `ẋ = [q̇, M⁻¹ b, ṙ]` from the outputs of a `dynamics_terms` kernel (M is overwritten by its
+/// Cholesky factor, b by q̈): the assembly generated mechanical models use, with the one Cholesky
+/// of [`crate::linalg`].
+#[inline]
+pub fn assemble_xdot<R: Real>(
+    x: &[R],
+    m: &mut [R],
+    b: &mut [R],
+    rates: &[R],
+    xdot: &mut [R],
+) -> Result<(), ModelError> {
+    let n = b.len();
+    crate::linalg::cholesky_in_place(m, n).map_err(|e| ModelError::MassMatrixNotPositiveDefinite { pivot: e.pivot })?;
+    crate::linalg::cholesky_solve(m, n, b);
+    if x.len() != xdot.len() || xdot.len() != 2 * n + rates.len() {
+        return Err(ModelError::Dimension { what: "xdot".into(), expected: 2 * n + rates.len(), got: xdot.len() });
+    }
+    let (qd, rest) = xdot.split_at_mut(n);
+    let (qdd, rdot) = rest.split_at_mut(n);
+    qd.copy_from_slice(&x[n..2 * n]);
+    qdd.copy_from_slice(b);
+    rdot.copy_from_slice(rates);
+    Ok(())
 }
 
 /// Owned copies of static names (for `ModelInfo` of generated models).

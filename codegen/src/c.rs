@@ -18,8 +18,9 @@
 //! `ocp_pow`, `ocp_sign`, `ocp_fmin`, `ocp_fmax`, `ocp_stumpff`) emitted only when used. Compile
 //! without `-ffast-math`; the result then matches the Tape interpreter to about 1e-15.
 
+use crate::split::SplitPlan;
 use ocp_cas::tape::{Op, Reg};
-use ocp_cas::{CmpOp, Fn1, Fn2, Tape};
+use ocp_cas::{Fn1, Fn2, Tape};
 use ocp_dsl::kernels::{Kernel, ModelKernels};
 use std::fmt::Write as _;
 
@@ -386,57 +387,15 @@ static inline double ocp_stumpff(int n, double s) {
     );
 }
 
-/// Length of the work array of a split Tape: the most slots live at once.
+/// Length of the work array of a split Tape (see [`crate::split`]).
 fn work_len(tape: &Tape, chunk: usize) -> usize {
-    crossing(tape, chunk).iter().flatten().map(|s| s + 1).max().unwrap_or(0)
-}
-
-/// For each instruction that a later part reads, its slot in the work array. A slot is reused
-/// once the last part reading its value has run.
-fn crossing(tape: &Tape, chunk: usize) -> Vec<Option<usize>> {
-    let base = tape.first_op_register() as usize;
-    let n = tape.ops().len();
-    // The last part (other than its own) that reads each instruction's value.
-    let mut last_use: Vec<Option<usize>> = vec![None; n];
-    for (i, op) in tape.ops().iter().enumerate() {
-        op.for_each_operand(|r| {
-            let r = r as usize;
-            if r >= base && (r - base) / chunk != i / chunk {
-                let l = &mut last_use[r - base];
-                *l = Some(l.map_or(i / chunk, |p| p.max(i / chunk)));
-            }
-        });
-    }
-    let n_parts = n.div_ceil(chunk);
-    let mut expiring: Vec<Vec<usize>> = vec![Vec::new(); n_parts];
-    let mut free: Vec<usize> = Vec::new();
-    let mut next = 0;
-    let mut slots = vec![None; n];
-    for part in 0..n_parts {
-        for i in part * chunk..((part + 1) * chunk).min(n) {
-            if let Some(last) = last_use[i] {
-                let slot = free.pop().unwrap_or_else(|| {
-                    next += 1;
-                    next - 1
-                });
-                slots[i] = Some(slot);
-                expiring[last].push(slot);
-            }
-        }
-        let done = std::mem::take(&mut expiring[part]);
-        free.extend(done);
-    }
-    slots
+    SplitPlan::new(tape, chunk).slots
 }
 
 struct Names<'a> {
     tape: &'a Tape,
     /// (group name, start register) of the inputs.
     groups: Vec<(String, usize)>,
-    slots: Vec<Option<usize>>,
-    /// The part whose code is being written (registers of other parts are read from `w`).
-    part: usize,
-    chunk: usize,
 }
 
 impl Names<'_> {
@@ -450,11 +409,8 @@ impl Names<'_> {
         } else if r < base {
             literal_operand(self.tape.constants()[r - ni])
         } else {
-            let i = r - base;
-            match self.slots.get(i).copied().flatten() {
-                Some(slot) if i / self.chunk != self.part => format!("w[{slot}]"),
-                _ => format!("t{i}"),
-            }
+            // Values of earlier parts are loaded into `t<i>` at the top of each part.
+            format!("t{}", r - base)
         }
     }
 }
@@ -490,9 +446,9 @@ fn emit_kernel(
     let base = tape.first_op_register() as usize;
     let n_ops = tape.ops().len();
     let chunk = if split { chunk } else { n_ops.max(1) };
-    let slots = if split { crossing(tape, chunk) } else { vec![None; n_ops] };
-    let mut names = Names { tape, groups, slots, part: 0, chunk };
-    let n_parts = n_ops.div_ceil(chunk);
+    let plan = SplitPlan::new(tape, chunk);
+    let mut names = Names { tape, groups };
+    let n_parts = plan.parts();
     // Output writes belong to the part defining the register (inputs and constants: the last part).
     let part_of = |r: Reg| {
         let r = r as usize;
@@ -503,12 +459,14 @@ fn emit_kernel(
         }
     };
     let mut write_part = |out: &mut String, names: &mut Names, part: usize, indent: &str| {
-        names.part = part;
-        let lo = part * chunk;
-        let hi = ((part + 1) * chunk).min(n_ops);
-        for i in lo..hi {
+        for i in plan.loads(tape, part) {
+            if let Some(slot) = plan.slot[i] {
+                let _ = writeln!(out, "{indent}const double t{i} = w[{slot}];");
+            }
+        }
+        for i in plan.range(part) {
             let rhs = op_text(&tape.ops()[i], names, helpers);
-            match names.slots[i] {
+            match plan.slot[i] {
                 Some(slot) => {
                     let _ = writeln!(out, "{indent}const double t{i} = {rhs};\n{indent}w[{slot}] = t{i};");
                 }
@@ -603,14 +561,7 @@ fn op_text(op: &Op, names: &Names, helpers: &mut Helpers) -> String {
             format!("ocp_stumpff({n}, {})", g(a))
         }
         Op::Cmp(c, a, b) => {
-            let sym = match c {
-                CmpOp::Lt => "<",
-                CmpOp::Le => "<=",
-                CmpOp::Gt => ">",
-                CmpOp::Ge => ">=",
-                CmpOp::Eq => "==",
-                CmpOp::Ne => "!=",
-            };
+            let sym = c.symbol();
             format!("({} {sym} {}) ? 1.0 : 0.0", g(a), g(b))
         }
         Op::Select(c, a, b) => format!("({} != 0.0) ? {} : {}", g(c), g(a), g(b)),

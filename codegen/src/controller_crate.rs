@@ -161,23 +161,6 @@ opt-level = 1
     )
 }
 
-fn rust_f64(x: f64) -> String {
-    if x.is_nan() {
-        "f64::NAN".into()
-    } else if x == f64::INFINITY {
-        "f64::INFINITY".into()
-    } else if x == f64::NEG_INFINITY {
-        "f64::NEG_INFINITY".into()
-    } else {
-        let t = format!("{x:?}");
-        if t.contains(['.', 'e', 'E']) {
-            t
-        } else {
-            format!("{t}.0")
-        }
-    }
-}
-
 /// One line if it fits rustfmt's width, else one item per line.
 fn array_const(s: &mut String, doc: &str, head: &str, items: &[String]) {
     let _ = writeln!(s, "    /// {doc}");
@@ -199,7 +182,7 @@ fn problem_module(p: &Problem) -> String {
     let _ = writeln!(s, "pub mod problem {{");
     let _ = writeln!(s, "    /// Problem name.\n    pub const NAME: &str = {:?};", p.name);
     let _ = writeln!(s, "    /// Horizon T (steps).\n    pub const HORIZON: usize = {};", p.horizon);
-    let _ = writeln!(s, "    /// Step length (s).\n    pub const STEP: f64 = {};", rust_f64(p.step));
+    let _ = writeln!(s, "    /// Step length (s).\n    pub const STEP: f64 = {};", crate::rust::f64_expr(p.step));
     let (kind, count) = match p.parameterization {
         InputParameterization::Full => ("full", p.horizon),
         InputParameterization::LinearKnots(n) => ("knots(linear)", n),
@@ -212,7 +195,7 @@ fn problem_module(p: &Problem) -> String {
         "    /// Free input vectors (knots or blocks; T for `full`).\n    pub const KNOTS: usize = {count};"
     );
     let bounds = |b: &[(f64, f64)]| -> Vec<String> {
-        b.iter().map(|&(lo, hi)| format!("({}, {})", rust_f64(lo), rust_f64(hi))).collect()
+        b.iter().map(|&(lo, hi)| format!("({}, {})", crate::rust::f64_expr(lo), crate::rust::f64_expr(hi))).collect()
     };
     array_const(
         &mut s,

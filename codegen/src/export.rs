@@ -46,7 +46,7 @@
 use crate::c::{emit_c_with, COptions};
 use ocp_cas::print::{identifier, latex_symbol, latex_with, sympy_with, Lang};
 use ocp_cas::tape::Op;
-use ocp_cas::{CmpOp, Context, ExprId, Node, SymId, Tape};
+use ocp_cas::{Context, ExprId, Node, SymId, Tape};
 use ocp_dsl::ir::{Dynamics, Model, Program};
 use ocp_dsl::kernels::{fresh_symbols, Arg, Kernel, KernelKind, ModelKernels};
 use ocp_dsl::mechanics::continuum::DiscIntegration;
@@ -652,14 +652,7 @@ fn op_json(op: &Op) -> Value {
         Op::Fn2(f, a, b) => json!([f.name(), a, b]),
         Op::Stumpff(n, a) => json!(["stumpff", n, a]),
         Op::Cmp(c, a, b) => {
-            let s = match c {
-                CmpOp::Lt => "<",
-                CmpOp::Le => "<=",
-                CmpOp::Gt => ">",
-                CmpOp::Ge => ">=",
-                CmpOp::Eq => "==",
-                CmpOp::Ne => "!=",
-            };
+            let s = c.symbol();
             json!(["cmp", s, a, b])
         }
         Op::Select(c, a, b) => json!(["select", c, a, b]),

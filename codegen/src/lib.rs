@@ -12,6 +12,7 @@ pub mod controller_crate;
 pub mod export;
 pub mod generate;
 pub mod rust;
+pub mod split;
 pub mod wgsl;
 
 pub use builder::{Builder, Built};

@@ -16,6 +16,7 @@
 //! The text is laid out as rustfmt lays it out (checked by a test), so generated files pass
 //! `rustfmt --check`.
 
+use crate::split::SplitPlan;
 use ocp_cas::tape::{Op, Reg};
 use ocp_cas::{CmpOp, Fn1, Fn2, Tape};
 use ocp_dsl::kernels::{Kernel, KernelKind, ModelKernels};
@@ -47,7 +48,8 @@ const ARRAY_WIDTH: usize = 60;
 /// The Rust items of `model` (to be placed in a module of their own).
 pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
     let rt = options.runtime.as_str();
-    let mut plans: Vec<Plan> = model.kernels.iter().map(|k| Plan::new(&k.tape, options.chunk_ops.max(1))).collect();
+    let mut plans: Vec<SplitPlan> =
+        model.kernels.iter().map(|k| SplitPlan::new(&k.tape, options.chunk_ops.max(1))).collect();
     let workspace_len = plans.iter().map(|p| p.slots).max().unwrap_or(0);
     let mut s = String::new();
     let origin = if options.origin.is_empty() { String::new() } else { format!(" from {}", options.origin) };
@@ -64,9 +66,49 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
         s.push('\n');
         kernel_fn(&mut s, k, plan);
     }
+    let assembled = model.dof.is_some() && model.kernel(KernelKind::DynamicsTerms).is_some();
+    if assembled {
+        s.push('\n');
+        assembled_xdot(&mut s);
+    }
     s.push('\n');
-    kernels_impl(&mut s, model, rt);
+    kernels_impl(&mut s, model, rt, assembled);
     s
+}
+
+/// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_backends`.
+fn assembled_xdot(s: &mut String) {
+    s.push_str(
+        "/// `ẋ = [q̇, M⁻¹ b, ṙ]`: `dynamics_terms`, then `M q̈ = b` solved by Cholesky in fixed-size
+/// arrays. Fails only when M is not positive definite at this state (or holds NaN).
+pub fn xdot<R: Real>(
+    x: &[R; NX],
+    u: &[R; NU],
+    p: &[R; NP],
+    xdot: &mut [R; NX],
+    w: &mut [R; WORKSPACE_LEN],
+) -> Result<(), ModelError> {
+    let mut m = [R::ZERO; DOF * DOF];
+    let mut b = [R::ZERO; DOF];
+    let mut rates = [R::ZERO; NX - 2 * DOF];
+    dynamics_terms(x, u, p, &mut m, &mut b, &mut rates, w);
+    rt::assemble_xdot(x, &mut m, &mut b, &rates, xdot)
+}
+
+/// [`xdot`] on slices (checked against the model's sizes).
+pub fn xdot_checked(
+    x: &[f64],
+    u: &[f64],
+    p: &[f64],
+    out: &mut [f64],
+    w: &mut [f64],
+) -> Result<(), ModelError> {
+    let w = rt::array_mut::<f64, WORKSPACE_LEN>(\"workspace\", w)?;
+    let (x, u, p) = (rt::array(\"x\", x)?, rt::array(\"u\", u)?, rt::array(\"p\", p)?);
+    self::xdot(x, u, p, rt::array_mut(\"xdot\", out)?, w)
+}
+",
+    );
 }
 
 fn summary(model: &ModelKernels) -> String {
@@ -164,7 +206,7 @@ fn string_lit(x: &str) -> String {
 }
 
 /// An `f64` constant as a Rust expression that reads back bit for bit.
-fn f64_expr(x: f64) -> String {
+pub(crate) fn f64_expr(x: f64) -> String {
     if x.is_nan() {
         "f64::NAN".into()
     } else if x == f64::INFINITY {
@@ -182,60 +224,6 @@ fn f64_expr(x: f64) -> String {
 }
 
 // ---------------------------------------------------------------- kernels
-
-/// Where each register's value lives, and how a kernel is split.
-struct Plan {
-    /// Op index ranges of the parts (one part when not split).
-    parts: Vec<std::ops::Range<usize>>,
-    /// Workspace slot of each op's value, when it crosses parts.
-    slot: Vec<Option<usize>>,
-    /// Slots needed.
-    slots: usize,
-}
-
-impl Plan {
-    fn new(tape: &Tape, chunk: usize) -> Plan {
-        let n_ops = tape.ops().len();
-        if n_ops <= chunk {
-            return Plan { parts: std::iter::once(0..n_ops).collect(), slot: vec![None; n_ops], slots: 0 };
-        }
-        let parts: Vec<_> = (0..n_ops).step_by(chunk).map(|a| a..(a + chunk).min(n_ops)).collect();
-        let part_of = |op: usize| op / chunk;
-        let base = tape.first_op_register() as usize;
-        // Last part that reads each op's value (outputs are written in their defining part).
-        let mut last_use: Vec<Option<usize>> = vec![None; n_ops];
-        for (i, op) in tape.ops().iter().enumerate() {
-            op.for_each_operand(|r| {
-                let r = r as usize;
-                if r >= base && part_of(r - base) != part_of(i) {
-                    let u = &mut last_use[r - base];
-                    *u = Some(u.map_or(part_of(i), |p: usize| p.max(part_of(i))));
-                }
-            });
-        }
-        // Assign slots part by part, reusing slots whose values are dead.
-        let mut slot = vec![None; n_ops];
-        let mut free: Vec<usize> = Vec::new();
-        let mut slots = 0;
-        let mut expiring: Vec<Vec<usize>> = vec![Vec::new(); parts.len()];
-        for (p, range) in parts.iter().enumerate() {
-            if p > 0 {
-                free.append(&mut expiring[p - 1]);
-            }
-            for i in range.clone() {
-                if let Some(last) = last_use[i] {
-                    let s = free.pop().unwrap_or_else(|| {
-                        slots += 1;
-                        slots - 1
-                    });
-                    slot[i] = Some(s);
-                    expiring[last].push(s);
-                }
-            }
-        }
-        Plan { parts, slot, slots }
-    }
-}
 
 /// Names of a kernel's input groups and where each input register belongs.
 struct Operands<'k> {
@@ -266,8 +254,9 @@ impl<'k> Operands<'k> {
         r >= self.n_inputs && r < self.base
     }
 
-    /// The operand text of register `r` inside part `part`.
-    fn name(&self, r: Reg, part: usize, plan: &Plan) -> String {
+    /// The operand text of register `r` (values of earlier parts are loaded into locals of the
+    /// same name at the top of each part).
+    fn name(&self, r: Reg) -> String {
         let r = r as usize;
         if r < self.n_inputs {
             let (g, i) = self.input_names[r];
@@ -275,12 +264,7 @@ impl<'k> Operands<'k> {
         } else if r < self.base {
             format!("k{}", r - self.n_inputs)
         } else {
-            let i = r - self.base;
-            let defined_here = plan.parts[part].contains(&i);
-            match plan.slot[i] {
-                Some(s) if !defined_here => format!("w[{s}]"),
-                _ => format!("t{i}"),
-            }
+            format!("t{}", r - self.base)
         }
     }
 }
@@ -357,13 +341,13 @@ fn call(s: &mut String, indent: &str, name: &str, args: &[String]) {
     let _ = writeln!(s, "{indent});");
 }
 
-fn kernel_fn(s: &mut String, k: &Kernel, plan: &Plan) {
+fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan) {
     let name = k.kind.name();
     let tape = &k.tape;
     let ops = Operands::new(k);
-    let split = plan.parts.len() > 1;
+    let split = plan.is_split();
     // Which input groups and which constants each part reads.
-    let n_parts = plan.parts.len();
+    let n_parts = plan.parts();
     let mut group_used = vec![vec![false; k.inputs.len()]; n_parts + 1];
     let mut const_used = vec![vec![false; tape.constants().len()]; n_parts + 1];
     let group_of = |r: usize| {
@@ -386,8 +370,7 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &Plan) {
                 let ru = r as usize;
                 if ru >= ops.base {
                     let i = ru - ops.base;
-                    let p = plan.parts.iter().position(|x| x.contains(&i)).unwrap_or(0);
-                    op_outputs[p].push((g, j));
+                    op_outputs[plan.part_of(i)].push((g, j));
                 } else {
                     tail_outputs.push((g, j, r));
                 }
@@ -395,8 +378,8 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &Plan) {
             at += a.len;
         }
     }
-    for (p, range) in plan.parts.iter().enumerate() {
-        for op in &tape.ops()[range.clone()] {
+    for p in 0..n_parts {
+        for op in &tape.ops()[plan.range(p)] {
             op.for_each_operand(|r| {
                 let ru = r as usize;
                 if ru < ops.n_inputs {
@@ -472,22 +455,12 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &Plan) {
             args.push("w".into());
             call(s, "    ", &format!("{name}_part{p}"), &args);
         }
-        tail(s, &ops, plan, &tail_outputs, &const_used[n_parts], tape, k);
+        tail(s, &ops, &tail_outputs, &const_used[n_parts], tape, k);
         let _ = writeln!(s, "}}");
-        for (p, range) in plan.parts.iter().enumerate() {
+        for p in 0..n_parts {
             s.push('\n');
             let _ = writeln!(s, "#[inline(never)]");
-            let w_used = range.clone().any(|i| plan.slot[i].is_some())
-                || tape.ops()[range.clone()].iter().any(|op| {
-                    let mut reads = false;
-                    op.for_each_operand(|r| {
-                        let ru = r as usize;
-                        if ru >= ops.base && !range.contains(&(ru - ops.base)) {
-                            reads = true;
-                        }
-                    });
-                    reads
-                });
+            let w_used = plan.range(p).any(|i| plan.slot[i].is_some()) || !plan.loads(tape, p).is_empty();
             signature(
                 s,
                 "",
@@ -513,7 +486,7 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &Plan) {
         }
         signature(s, "", &format!("pub fn {name}<R: Real>"), &params(&in_used, &out_used, false), "");
         body(s, &ops, plan, 0, &consts, tape, k, &op_outputs[0]);
-        tail(s, &ops, plan, &tail_outputs, &[], tape, k);
+        tail(s, &ops, &tail_outputs, &[], tape, k);
         let _ = writeln!(s, "}}");
     }
 }
@@ -543,18 +516,22 @@ fn const_lets(s: &mut String, used: &[bool], tape: &Tape) {
 fn body(
     s: &mut String,
     ops: &Operands,
-    plan: &Plan,
+    plan: &SplitPlan,
     part: usize,
     consts: &[bool],
     tape: &Tape,
     k: &Kernel,
     outputs: &[(usize, usize)],
 ) {
+    for i in plan.loads(tape, part) {
+        if let Some(slot) = plan.slot[i] {
+            let _ = writeln!(s, "    let t{i} = w[{slot}];");
+        }
+    }
     const_lets(s, consts, tape);
-    let range = plan.parts[part].clone();
     let base = ops.base;
-    for i in range {
-        let e = expr_of(&tape.ops()[i], &|r| ops.name(r, part, plan));
+    for i in plan.range(part) {
+        let e = expr_of(&tape.ops()[i], &|r| ops.name(r));
         let _ = writeln!(s, "    let t{i} = {e};");
         if let Some(slot) = plan.slot[i] {
             let _ = writeln!(s, "    w[{slot}] = t{i};");
@@ -574,27 +551,35 @@ fn body(
     }
 }
 
-fn tail(
-    s: &mut String,
-    ops: &Operands,
-    plan: &Plan,
-    outs: &[(usize, usize, Reg)],
-    consts: &[bool],
-    tape: &Tape,
-    k: &Kernel,
-) {
+fn tail(s: &mut String, ops: &Operands, outs: &[(usize, usize, Reg)], consts: &[bool], tape: &Tape, k: &Kernel) {
     if !consts.is_empty() {
         const_lets(s, consts, tape);
     }
     for &(g, j, r) in outs {
-        let _ = writeln!(s, "    {}[{j}] = {};", k.outputs[g].name, ops.name(r, 0, plan));
+        let _ = writeln!(s, "    {}[{j}] = {};", k.outputs[g].name, ops.name(r));
     }
 }
 
 // ---------------------------------------------------------------- trait impl
 
-fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str) {
+fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool) {
     let dof = if model.dof.is_some() { "Some(DOF)" } else { "None" };
+    let fast = if assembled {
+        "
+    fn xdot(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        ws: &mut Vec<f64>,
+    ) -> Option<Result<(), ModelError>> {
+        Some(xdot_checked(x, u, p, xdot, ws))
+    }
+"
+    } else {
+        ""
+    };
     let _ = write!(
         s,
         "/// Names, sizes and defaults of the model.
@@ -631,7 +616,7 @@ impl {rt}::Kernels for Kernels {{
     fn workspace(&self) -> Vec<f64> {{
         vec![0.0; WORKSPACE_LEN]
     }}
-
+{fast}
     fn run(
         &self,
         kind: KernelKind,

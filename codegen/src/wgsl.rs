@@ -71,7 +71,8 @@
 //! [`emit_wgsl_test_shader`] wraps one kernel in a compute entry point that evaluates it at many
 //! points of a storage buffer (one invocation per point).
 
-use ocp_cas::{CmpOp, Fn1, Fn2, Op, Reg, Tape};
+use crate::split::SplitPlan;
+use ocp_cas::{Fn1, Fn2, Op, Reg, Tape};
 use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
 use std::collections::BTreeSet;
 use std::fmt::{self, Write as _};
@@ -702,45 +703,10 @@ impl Emitter<'_> {
         let tape = &kernel.tape;
         let first = tape.first_op_register() as usize;
         let n_ops = tape.ops().len();
-        let n_parts = n_ops.div_ceil(max_ops);
-        let part_of = |op_index: usize| op_index / max_ops;
-        // Last part that reads each op register (usize::MAX: never read in a later part).
-        let mut last_use = vec![None::<usize>; n_ops];
-        for (i, op) in tape.ops().iter().enumerate() {
-            let p = part_of(i);
-            op.for_each_operand(|r| {
-                let r = r as usize;
-                if r >= first {
-                    let d = r - first;
-                    if part_of(d) < p {
-                        let e = &mut last_use[d];
-                        *e = Some(e.map_or(p, |q: usize| q.max(p)));
-                    }
-                }
-            });
-        }
-        // Slots: values defined in part k and read later get a slot; a slot whose value's last
-        // reader is part k can be reused by values defined in part k (the reads come first).
-        let mut slot = vec![usize::MAX; n_ops];
-        let mut free: Vec<usize> = Vec::new();
-        let mut n_slots = 0usize;
-        let mut release_at: Vec<Vec<usize>> = vec![Vec::new(); n_parts];
-        for k in 0..n_parts {
-            let released = std::mem::take(&mut release_at[k]);
-            free.extend(released);
-            let lo = k * max_ops;
-            let hi = ((k + 1) * max_ops).min(n_ops);
-            for d in lo..hi {
-                if let Some(q) = last_use[d] {
-                    let s = free.pop().unwrap_or_else(|| {
-                        n_slots += 1;
-                        n_slots - 1
-                    });
-                    slot[d] = s;
-                    release_at[q].push(s);
-                }
-            }
-        }
+        let plan = SplitPlan::new(tape, max_ops);
+        let n_parts = plan.parts();
+        let n_slots = plan.slots;
+        let slot: Vec<usize> = plan.slot.iter().map(|s| s.unwrap_or(usize::MAX)).collect();
         let work = n_slots.max(1);
         // Output slots by defining op.
         let mut outputs_of: Vec<Vec<usize>> = vec![Vec::new(); n_ops];
@@ -758,16 +724,7 @@ impl Emitter<'_> {
             let lo = k * max_ops;
             let hi = ((k + 1) * max_ops).min(n_ops);
             let _ = writeln!(self.body, "fn {name}_part{k}({part_params}) {{");
-            // Loads of earlier parts' values used here.
-            let mut loads = BTreeSet::new();
-            for op in &tape.ops()[lo..hi] {
-                op.for_each_operand(|r| {
-                    let r = r as usize;
-                    if r >= first && r - first < lo {
-                        loads.insert(r - first);
-                    }
-                });
-            }
+            let loads = plan.loads(tape, k);
             for d in loads {
                 let _ = writeln!(self.body, "    let t{}: f32 = (*ocp_w)[{}];", d + first, slot[d]);
             }
@@ -869,14 +826,7 @@ impl Emitter<'_> {
                 format!("ocp_stumpff({n}u, {})", g(a))
             }
             Op::Cmp(c, a, b) => {
-                let sym = match c {
-                    CmpOp::Lt => "<",
-                    CmpOp::Le => "<=",
-                    CmpOp::Gt => ">",
-                    CmpOp::Ge => ">=",
-                    CmpOp::Eq => "==",
-                    CmpOp::Ne => "!=",
-                };
+                let sym = c.symbol();
                 format!("select(0.0f, 1.0f, {} {sym} {})", g(a), g(b))
             }
             Op::Select(c, a, b) => format!("select({}, {}, {} != 0.0f)", g(b), g(a), g(c)),

@@ -1,0 +1,80 @@
+//! Generated Rust vs the Tape interpreter for M, C q̇, g and forward dynamics q̈ of the 7- and
+//! 13-link planar chains, the Puma 560 and the orange arm (`cargo bench -p ocp-models`).
+//! Compare with the CasADi/Pinocchio figures of `shared/refs/ANCHORS.md`.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use ocp_backends::interpreter::TapeKernels;
+use ocp_backends::{CompiledModel, KernelKind, Kernels, Model};
+use ocp_dsl::kernels::KernelOptions;
+use std::hint::black_box;
+
+fn interpreted(file: &str, consts: &[(&str, f64)], regressor: bool) -> CompiledModel<TapeKernels> {
+    let src = std::fs::read_to_string(format!("{}/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
+    let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    let mut program = ocp_dsl::check_source_with(&src, &consts).program.unwrap();
+    let model = program.models[0].clone();
+    let options = KernelOptions { regressor, ..KernelOptions::default() };
+    ocp_backends::interpret(&mut program, &model, &options).unwrap()
+}
+
+macro_rules! bench_model {
+    ($c:expr, $label:literal, $m:ident, $file:literal, [$($k:literal = $v:literal),*], $regressor:expr) => {{
+        use ocp_models::$m as g;
+        const N: usize = g::DOF;
+        let interp = interpreted($file, &[$(($k, $v)),*], $regressor);
+        let p = g::PARAM_DEFAULTS;
+        let mut x = [0.0; g::NX];
+        for (i, xi) in x.iter_mut().enumerate() {
+            *xi = 0.3 * ((i as f64) * 0.7 + 0.2).sin();
+        }
+        let u = [0.1; g::NU];
+        let q: [f64; N] = x[..N].try_into().unwrap();
+        let qd: [f64; N] = x[N..2 * N].try_into().unwrap();
+        let mut w = vec![0.0; g::WORKSPACE_LEN];
+        let w: &mut [f64; g::WORKSPACE_LEN] = w.as_mut_slice().try_into().unwrap();
+        let mut group = $c.benchmark_group($label);
+        let mut m = [0.0; N * N];
+        let mut v = [0.0; N];
+        group.bench_function("M generated", |b| b.iter(|| g::mass_matrix(black_box(&q), &p, &mut m, w)));
+        group.bench_function("Cqd generated", |b| b.iter(|| g::coriolis(black_box(&q), &qd, &p, &mut v, w)));
+        group.bench_function("g generated", |b| b.iter(|| g::gravity(black_box(&q), &p, &mut v, w)));
+        let gen = g::model();
+        let mut gws = gen.workspace();
+        group.bench_function("qdd generated", |b| {
+            b.iter(|| gen.forward_dynamics(black_box(&x), &u, &p, &mut v, &mut gws).unwrap())
+        });
+        let k = interp.kernels();
+        let mut kws = k.workspace();
+        let mut mv = vec![0.0; N * N];
+        let mut vv = vec![0.0; N];
+        group.bench_function("M interpreted", |b| {
+            b.iter(|| k.run(KernelKind::MassMatrix, &[black_box(&q), &p], &mut [&mut mv], &mut kws).unwrap())
+        });
+        group.bench_function("Cqd interpreted", |b| {
+            b.iter(|| k.run(KernelKind::Coriolis, &[black_box(&q), &qd, &p], &mut [&mut vv], &mut kws).unwrap())
+        });
+        group.bench_function("g interpreted", |b| {
+            b.iter(|| k.run(KernelKind::Gravity, &[black_box(&q), &p], &mut [&mut vv], &mut kws).unwrap())
+        });
+        let mut iws = interp.workspace();
+        group.bench_function("qdd interpreted", |b| {
+            b.iter(|| interp.forward_dynamics(black_box(&x), &u, &p, &mut vv, &mut iws).unwrap())
+        });
+        group.finish();
+    }};
+}
+
+fn dynamics(c: &mut Criterion) {
+    bench_model!(c, "planar7", planar7, "nlink_planar.ocp", ["n" = 7.0], true);
+    bench_model!(c, "planar13", planar13, "nlink_planar.ocp", ["n" = 13.0], true);
+    bench_model!(c, "puma560", puma560, "puma560.ocp", [], true);
+    bench_model!(c, "orange_arm", orange_arm, "orange_arm.ocp", [], false);
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).warm_up_time(std::time::Duration::from_millis(500))
+        .measurement_time(std::time::Duration::from_secs(2));
+    targets = dynamics
+}
+criterion_main!(benches);
