@@ -9,6 +9,7 @@
 //! into the other), [`interpreter`] (Tape-interpreted kernels), [`runtime`] (the scalar functions
 //! generated Rust calls) and [`linalg`] (Cholesky for `M q̈ = b`). Controllers arrive with #6–#8.
 
+pub mod discretize;
 pub mod interpreter;
 pub mod linalg;
 pub mod model;

@@ -22,12 +22,14 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositi
         }
         let d = d.sqrt();
         a[j * n + j] = d;
+        // One division per column: the column below the pivot is scaled by 1/d.
+        let inv = R::ONE / d;
         for i in j + 1..n {
             let mut s = a[i * n + j];
             for k in 0..j {
                 s -= a[i * n + k] * a[j * n + k];
             }
-            a[i * n + j] = s / d;
+            a[i * n + j] = s * inv;
         }
     }
     Ok(())

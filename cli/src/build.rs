@@ -6,6 +6,7 @@ use crate::source;
 use crate::Failure;
 use ocp_codegen::controller_crate::{write_controller_crate, CrateSpec};
 use ocp_codegen::GenerateError;
+use ocp_dsl::kernels::{KernelKind, KernelOptions};
 use std::path::PathBuf;
 
 /// The flags of `ocp build`.
@@ -26,6 +27,12 @@ pub struct BuildArgs {
     /// The folder to write the crate into (created if missing).
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
+    /// Which kernels to compile: `dynamics` (ẋ and its Jacobians, what the controllers need; the
+    /// default), `all`, or a comma-separated list of xdot, jacobians, mass_matrix, coriolis,
+    /// gravity, dynamics_terms, jacobian_terms, regressor. Large models compile much faster with
+    /// fewer kernels.
+    #[arg(long, default_value = "dynamics", value_name = "WHICH")]
+    kernels: String,
     /// The `ocp-backends` crate the generated crate depends on (default: this workspace's).
     #[arg(long, value_name = "DIR")]
     backends: Option<PathBuf>,
@@ -49,6 +56,26 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
             .map_err(|_| Failure::new(format!("--const {c}: `{}` is not a number", value.trim())))?;
         consts.push((name.trim().to_string(), v));
     }
+    let only = match args.kernels.trim() {
+        "all" => None,
+        "dynamics" => {
+            Some(vec![KernelKind::Xdot, KernelKind::Jacobians, KernelKind::DynamicsTerms, KernelKind::JacobianTerms])
+        }
+        list => Some(
+            list.split(',')
+                .map(|name| {
+                    let name = name.trim();
+                    KernelKind::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+                        let known: Vec<&str> = KernelKind::ALL.iter().map(|k| k.name()).collect();
+                        Failure::new(format!(
+                            "--kernels: unknown kernel `{name}` (known: all, dynamics, {})",
+                            known.join(", ")
+                        ))
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?,
+        ),
+    };
     let backends = args.backends.clone().unwrap_or_else(default_backends);
     let backends = backends.canonicalize().map_err(|e| {
         Failure::new(format!("cannot find the ocp-backends crate at {} ({e}); pass --backends DIR", backends.display()))
@@ -60,7 +87,7 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
         consts,
         out: args.out.clone(),
         backends,
-        kernels: Default::default(),
+        kernels: KernelOptions { only, ..KernelOptions::default() },
     };
     let started = std::time::Instant::now();
     let report = write_controller_crate(&spec).map_err(|e| match e {

@@ -257,6 +257,7 @@ fn lib_rs(model: &str, file: &str, problem: Option<&Problem>) -> String {
 {problem_doc}
 pub mod model;
 
+use ocp_backends::discretize::{{Integrator, Scheme}};
 use ocp_backends::{{CompiledModel, Model, ModelError}};
 
 /// The model, ready for controllers.
@@ -264,8 +265,9 @@ pub fn compiled() -> CompiledModel<model::Kernels> {{
     model::model()
 }}
 
-/// One classical Runge–Kutta step of length `dt` from `x` with the input `u` held:
-/// `x_next = x + dt/6 (k1 + 2 k2 + 2 k3 + k4)`.
+/// One classical Runge–Kutta step of length `dt` from `x` with the input `u` held (the RK4 of
+/// `ocp_backends::discretize`; this convenience allocates its scratch, so keep an `Integrator`
+/// in loops).
 pub fn rk4_step<M: Model>(
     m: &M,
     x: &[f64],
@@ -275,23 +277,7 @@ pub fn rk4_step<M: Model>(
     x_next: &mut [f64],
     ws: &mut M::Workspace,
 ) -> Result<(), ModelError> {{
-    let n = x.len();
-    let mut k = [vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]];
-    let mut y = vec![0.0; n];
-    m.xdot(x, u, p, &mut k[0], ws)?;
-    for stage in 1..4 {{
-        let h = if stage == 3 {{ dt }} else {{ dt / 2.0 }};
-        for i in 0..n {{
-            y[i] = x[i] + h * k[stage - 1][i];
-        }}
-        let (done, rest) = k.split_at_mut(stage);
-        let _ = done;
-        m.xdot(&y, u, p, &mut rest[0], ws)?;
-    }}
-    for i in 0..n {{
-        x_next[i] = x[i] + dt / 6.0 * (k[0][i] + 2.0 * k[1][i] + 2.0 * k[2][i] + k[3][i]);
-    }}
-    Ok(())
+    Integrator::new(Scheme::Rk4, x.len()).step(m, x, u, p, dt, x_next, ws)
 }}
 {problem_mod}"#
     )

@@ -11,7 +11,7 @@
 //!   model as an `ocp_backends::CompiledModel`, ready for every controller).
 //!
 //! Large kernels are split into private `#[inline(never)]` parts of at most
-//! [`RustOptions::chunk_ops`] instructions each; values that cross parts live in the caller's
+//! [`RustOptions::chunk_ops`] (1000) instructions each; values that cross parts live in the caller's
 //! scratch array `w` (slots reused once dead), so compile time grows linearly with the model.
 //! The text is laid out as rustfmt lays it out (checked by a test), so generated files pass
 //! `rustfmt --check`.
@@ -25,7 +25,10 @@ use std::fmt::Write;
 /// Options of the Rust emitter.
 #[derive(Clone, Debug)]
 pub struct RustOptions {
-    /// Kernels above this many instructions are split into parts of at most this size.
+    /// Kernels above this many instructions are split into parts of at most this size. Every
+    /// `let` opens a lexical scope nested in the previous one, and with debug info LLVM walks
+    /// that nesting recursively: parts of a few thousand instructions overflow rustc's stack
+    /// (compile generated code without debug info, as the generated crates' profiles do).
     pub chunk_ops: usize,
     /// Path of the runtime crate in the generated code.
     pub runtime: String,
@@ -35,7 +38,7 @@ pub struct RustOptions {
 
 impl Default for RustOptions {
     fn default() -> Self {
-        RustOptions { chunk_ops: 2000, runtime: "::ocp_backends".into(), origin: String::new() }
+        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new() }
     }
 }
 

@@ -150,6 +150,16 @@ pub struct KernelOptions {
     pub jacobian_op_budget: usize,
     /// How continuum-joint disc integrals are formed.
     pub disc: DiscIntegration,
+    /// Only these kernels (default: every kernel the model has). Kernels left out this way are
+    /// not derived at all.
+    pub only: Option<Vec<KernelKind>>,
+}
+
+impl KernelOptions {
+    /// Whether kernel `k` is wanted.
+    pub fn wants(&self, k: KernelKind) -> bool {
+        self.only.as_ref().is_none_or(|o| o.contains(&k))
+    }
 }
 
 impl Default for KernelOptions {
@@ -159,6 +169,7 @@ impl Default for KernelOptions {
             regressor: true,
             jacobian_op_budget: 200_000,
             disc: DiscIntegration::default(),
+            only: None,
         }
     }
 }
@@ -214,8 +225,10 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             let rhs = rhs.clone();
             let ins = cat(&[&xs, &us, &ps]);
             let args = vec![arg("x", nx), arg("u", nu), arg("p", np)];
-            out.kernels.push(compile(ctx, KernelKind::Xdot, &rhs, &ins, args.clone(), vec![arg("xdot", nx)])?);
-            if options.jacobians {
+            if options.wants(KernelKind::Xdot) {
+                out.kernels.push(compile(ctx, KernelKind::Xdot, &rhs, &ins, args.clone(), vec![arg("xdot", nx)])?);
+            }
+            if options.jacobians && options.wants(KernelKind::Jacobians) {
                 let a = ctx.jacobian(&rhs, &xs);
                 let b = ctx.jacobian(&rhs, &us);
                 let mut outs = rhs.clone();
@@ -244,30 +257,37 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             let m: Vec<ExprId> = d.mass_matrix.iter().flatten().copied().collect();
             let qp = cat(&[q, &ps]);
             let (aq, aqd, ap) = (arg("q", n), arg("qd", n), arg("p", np));
-            out.kernels.push(compile(
-                ctx,
-                KernelKind::MassMatrix,
-                &m,
-                &qp,
-                vec![aq.clone(), ap.clone()],
-                vec![arg("m", n * n)],
-            )?);
-            out.kernels.push(compile(
-                ctx,
-                KernelKind::Coriolis,
-                &d.coriolis,
-                &cat(&[q, qd, &ps]),
-                vec![aq.clone(), aqd.clone(), ap.clone()],
-                vec![arg("cqd", n)],
-            )?);
-            out.kernels.push(compile(
-                ctx,
-                KernelKind::Gravity,
-                &d.gravity,
-                &qp,
-                vec![aq.clone(), ap.clone()],
-                vec![arg("g", n)],
-            )?);
+            let want = |k| options.wants(k);
+            if want(KernelKind::MassMatrix) {
+                out.kernels.push(compile(
+                    ctx,
+                    KernelKind::MassMatrix,
+                    &m,
+                    &qp,
+                    vec![aq.clone(), ap.clone()],
+                    vec![arg("m", n * n)],
+                )?);
+            }
+            if want(KernelKind::Coriolis) {
+                out.kernels.push(compile(
+                    ctx,
+                    KernelKind::Coriolis,
+                    &d.coriolis,
+                    &cat(&[q, qd, &ps]),
+                    vec![aq.clone(), aqd.clone(), ap.clone()],
+                    vec![arg("cqd", n)],
+                )?);
+            }
+            if want(KernelKind::Gravity) {
+                out.kernels.push(compile(
+                    ctx,
+                    KernelKind::Gravity,
+                    &d.gravity,
+                    &qp,
+                    vec![aq.clone(), ap.clone()],
+                    vec![arg("g", n)],
+                )?);
+            }
             // b = τ − C q̇ − g − D q̇ − K q
             let b: Vec<ExprId> = (0..n)
                 .map(|i| {
@@ -280,15 +300,17 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             outs.extend(&d.actuator_rates);
             let xup = cat(&[&xs, &us, &ps]);
             let xup_args = vec![arg("x", nx), arg("u", nu), ap.clone()];
-            out.kernels.push(compile(
-                ctx,
-                KernelKind::DynamicsTerms,
-                &outs,
-                &xup,
-                xup_args,
-                vec![arg("m", n * n), arg("b", n), arg("rates", na)],
-            )?);
-            if options.jacobians {
+            if want(KernelKind::DynamicsTerms) {
+                out.kernels.push(compile(
+                    ctx,
+                    KernelKind::DynamicsTerms,
+                    &outs,
+                    &xup,
+                    xup_args,
+                    vec![arg("m", n * n), arg("b", n), arg("rates", na)],
+                )?);
+            }
+            if options.jacobians && want(KernelKind::JacobianTerms) {
                 let qdd = fresh_symbols(ctx, "qdd", n);
                 let qdd_e: Vec<ExprId> = qdd.iter().map(|&s| ctx.sym(s)).collect();
                 let r: Vec<ExprId> = (0..n)
@@ -315,7 +337,7 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                 )?;
                 push_within_budget(&mut out, k, options.jacobian_op_budget);
             }
-            if options.regressor && model.params.iter().any(|p| p.adaptive) {
+            if options.regressor && want(KernelKind::Regressor) && model.params.iter().any(|p| p.adaptive) {
                 let qd_ref = fresh_symbols(ctx, "qd_ref", n);
                 let qdd_ref = fresh_symbols(ctx, "qdd_ref", n);
                 let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();

@@ -214,3 +214,30 @@ fn quadrature_option_of_a_continuum_joint_agrees_with_the_closed_form() {
     let c = ocp_dsl::check_source(&bad);
     assert!(c.diagnostics.iter().any(|d| d.message.contains("`quadrature` must be")));
 }
+
+/// Two algorithms for C q̇ of a three-joint continuum chain: the velocity-product forces of the
+/// bodies (Kane's form, what `coriolis` holds) and the Christoffel matrix of M times q̇.
+#[test]
+fn velocity_product_forces_equal_the_christoffel_form() {
+    let path = format!("{}/tests/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(&path).expect("robot file");
+    let (mut ctx, model, mech) = load(&src);
+    let (q, qd, inputs) = states(&mut ctx, &model);
+    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 8).expect("mixed");
+    let n = q.len();
+    let mut outs = d.coriolis.clone();
+    for row in &d.coriolis_matrix {
+        outs.push(ctx.dot(row, &qd));
+    }
+    let tape = Tape::compile(&ctx, &outs, &inputs).expect("tape");
+    let mut seed = 11u64;
+    for scale in [1e-7, 0.3, 1.5] {
+        for _ in 0..10 {
+            let o = tape.eval_vec(&point(&mut seed, n, scale, &model)).expect("eval");
+            let size = o.iter().fold(1e-300f64, |m, v| m.max(v.abs()));
+            for i in 0..n {
+                assert!((o[i] - o[n + i]).abs() <= 1e-11 * size, "C q̇[{i}] at scale {scale}: {} vs {}", o[i], o[n + i]);
+            }
+        }
+    }
+}

@@ -2,8 +2,9 @@
 //! pose is composed along the chain, its velocity Jacobians are taken symbolically, and
 //! `M = Σ_bodies (m J_vᵀ J_v + J_ωᵀ I J_ω)`; the discs of each continuum joint are integrated by
 //! Gauss–Legendre quadrature along the spine (the integrand is smooth, written with the Stumpff
-//! functions, so no guard is needed). `C` follows from the Christoffel symbols of `M`, `g` from
-//! the potential energy of the centres of mass.
+//! functions, so no guard is needed). `C q̇` is the sum of the bodies' velocity-product forces
+//! (Kane's form), `C` itself follows from the Christoffel symbols of `M`, and `g` from the
+//! potential energy of the centres of mass.
 //!
 //! Frames (see LANGUAGE.md, "Frame conventions"): each element's base frame is the previous
 //! element's tip frame. A continuum joint's tip is its top disc, `R = exp(hat([u, v, 0]))`,
@@ -235,6 +236,7 @@ pub fn mixed_chain_dynamics(
     let ctx = k.c;
     // M from the bodies' Jacobians.
     let mut m = vec![vec![z; n]; n];
+    let mut bias_terms: Vec<Vec<ExprId>> = vec![Vec::new(); n];
     let mut potential_terms = Vec::new();
     for b in &bodies {
         let mut kk = K { c: ctx };
@@ -272,6 +274,55 @@ pub fn mixed_chain_dynamics(
                 m[a][bb] = ctx.add2(m[a][bb], t);
             }
         }
+        // Velocity-product forces of this body (Kane / projected Newton–Euler): with v = J_v q̇
+        // and ω = J_ω q̇ (body frame), the body's share of C q̇ is
+        // J_vᵀ m (J̇_v q̇) + J_ωᵀ (I (J̇_ω q̇) + ω × I ω), where J̇ q̇ = Σ_k ∂(J q̇)/∂q_k q̇_k.
+        let vel: Vec<ExprId> = (0..3)
+            .map(|i| {
+                let col: Vec<ExprId> = jv.iter().map(|c| c[i]).collect();
+                ctx.dot(&col, qd)
+            })
+            .collect();
+        let omega: Vec<ExprId> = (0..3)
+            .map(|i| {
+                let col: Vec<ExprId> = jw.iter().map(|c| c[i]).collect();
+                ctx.dot(&col, qd)
+            })
+            .collect();
+        let rate = |ctx: &mut Context, e: ExprId| {
+            let d: Vec<ExprId> = qs.iter().map(|&s| ctx.diff(e, s)).collect();
+            ctx.dot(&d, qd)
+        };
+        let acc: Vec<ExprId> = vel.iter().map(|&e| rate(ctx, e)).collect();
+        let alpha: Vec<ExprId> = omega.iter().map(|&e| rate(ctx, e)).collect();
+        let inertia_times = |ctx: &mut Context, w: &[ExprId]| -> Vec<ExprId> {
+            (0..3).map(|i| ctx.dot(&b.inertia[i * 3..i * 3 + 3], w)).collect()
+        };
+        let iw = inertia_times(ctx, &omega);
+        let ia = inertia_times(ctx, &alpha);
+        let cross = [
+            {
+                let a = ctx.mul2(omega[1], iw[2]);
+                let c = ctx.mul2(omega[2], iw[1]);
+                ctx.sub(a, c)
+            },
+            {
+                let a = ctx.mul2(omega[2], iw[0]);
+                let c = ctx.mul2(omega[0], iw[2]);
+                ctx.sub(a, c)
+            },
+            {
+                let a = ctx.mul2(omega[0], iw[1]);
+                let c = ctx.mul2(omega[1], iw[0]);
+                ctx.sub(a, c)
+            },
+        ];
+        let force: Vec<ExprId> = acc.iter().map(|&a| ctx.mul2(b.mass, a)).collect();
+        let torque: Vec<ExprId> = (0..3).map(|i| ctx.add2(ia[i], cross[i])).collect();
+        for (a, terms) in bias_terms.iter_mut().enumerate() {
+            terms.push(ctx.dot(&jv[a], &force));
+            terms.push(ctx.dot(&jw[a], &torque));
+        }
         let gx = ctx.dot(&mech.gravity, &x);
         let t = ctx.mul2(b.mass, gx);
         potential_terms.push(ctx.neg(t));
@@ -285,8 +336,10 @@ pub fn mixed_chain_dynamics(
     }
     let potential = ctx.add(&potential_terms);
     let gravity: Vec<ExprId> = qs.iter().map(|&s| ctx.diff(potential, s)).collect();
+    // C in Christoffel form (for the regressor's C q̇_ref); C q̇ itself from the velocity-product
+    // forces above (on the orange arm 83k instructions instead of 131k for the Christoffel sums).
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &m, q, qd)?;
-    let coriolis = coriolis_matrix.iter().map(|row| ctx.dot(row, qd)).collect();
+    let coriolis = bias_terms.iter().map(|t| ctx.add(t)).collect();
     Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, damping, spring })
 }
 
