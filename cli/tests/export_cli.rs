@@ -57,7 +57,7 @@ fn latex_and_c() {
 }
 
 #[test]
-fn errors_exit_with_code_1() {
+fn errors_exit_with_code_1_and_rust_export_works() {
     let o = ocp(&["export", "models/pendulum.ocp", "--what", "mass", "--format", "sympy"]);
     assert_eq!(o.status.code(), Some(1));
     let err = stderr(&o);
@@ -77,8 +77,8 @@ fn errors_exit_with_code_1() {
     assert!(stderr(&o).contains("no such file"), "{}", stderr(&o));
 
     let o = ocp(&["export", "models/pendulum.ocp", "--what", "dynamics", "--format", "rust"]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(stderr(&o).contains("rust"), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("pub fn xdot<R: Real>("), "{}", stdout(&o));
 
     let o = ocp(&["export", "models/pendulum.ocp", "--what", "speed", "--format", "json"]);
     assert_eq!(o.status.code(), Some(2), "usage error");
