@@ -34,9 +34,9 @@ fn generated_crates_build_and_pass_their_tests() {
         for f in ["Cargo.toml", "src/lib.rs", "src/model.rs", "examples/simulate.rs", "tests/model.rs"] {
             assert!(out.join(f).is_file(), "{file}: {f} missing");
         }
-        // Unchanged model: nothing is rewritten.
+        // Unchanged model: not re-derived (cache hit) and nothing rewritten.
         let again = ocp(&args);
-        assert!(stdout(&again).contains("0 files written"), "{}", stdout(&again));
+        assert!(stdout(&again).contains("model unchanged (cached), 0 files written"), "{}", stdout(&again));
 
         let test = cargo()
             .args(["test", "--offline", "--quiet", "--manifest-path"])

@@ -112,7 +112,10 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
         Ok(())
     };
     if regenerated {
-        put(src_dir.join("model.rs"), &format!("#![allow(clippy::all)]\n{}", model_code.code))?;
+        // The cache-key line stays first (that is what `generate_cached` checks), the crate-level
+        // allow after it.
+        let (key, rest) = model_code.code.split_once('\n').unwrap_or((&model_code.code, ""));
+        put(src_dir.join("model.rs"), &format!("{key}\n#![allow(clippy::all)]\n{rest}"))?;
     }
     put(spec.out.join("Cargo.toml"), &cargo_toml(&package, &spec.backends))?;
     // rustfmt's defaults, whatever folder the crate sits in (rustfmt otherwise reads the nearest
@@ -255,6 +258,7 @@ fn lib_rs(model: &str, file: &str, problem: Option<&Problem>) -> String {
 //! [`compiled`] wraps them as an `ocp_backends::CompiledModel`, the interface every controller of
 //! `ocp-backends` runs on; [`rk4_step`] advances the plant by one fixed step.
 {problem_doc}
+/// The generated kernels (rewritten by `ocp build` when the model changes; do not edit).
 pub mod model;
 
 use ocp_backends::discretize::{{Integrator, Scheme}};
