@@ -6,7 +6,9 @@
 use crate::runtime::Real;
 
 /// Factors the row-major `n × n` SPD matrix `a` in place into its lower Cholesky factor `L`
-/// (`a = L Lᵀ`; the strict upper triangle is left as it was). Fails when a pivot is not positive
+/// (`a = L Lᵀ`; the strict upper triangle is left as it was). The diagonal holds the
+/// reciprocals `1 / L_jj`, so that [`cholesky_solve`] multiplies instead of dividing (divisions
+/// on the dependency chain dominate small solves). Fails when a pivot is not positive
 /// and finite (the matrix is not positive definite, or holds NaN).
 pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositiveDefinite> {
     if a.len() != n * n {
@@ -20,10 +22,9 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositi
         if !(d > R::ZERO) || !d.is_finite() {
             return Err(NotPositiveDefinite { pivot: j });
         }
-        let d = d.sqrt();
-        a[j * n + j] = d;
         // One division per column: the column below the pivot is scaled by 1/d.
-        let inv = R::ONE / d;
+        let inv = R::ONE / d.sqrt();
+        a[j * n + j] = inv;
         for i in j + 1..n {
             let mut s = a[i * n + j];
             for k in 0..j {
@@ -35,21 +36,22 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositi
     Ok(())
 }
 
-/// Solves `L Lᵀ x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`].
+/// Solves `L Lᵀ x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`]
+/// (reciprocal diagonal).
 pub fn cholesky_solve<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
             s -= l[i * n + k] * b[k];
         }
-        b[i] = s / l[i * n + i];
+        b[i] = s * l[i * n + i];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
             s -= l[k * n + i] * b[k];
         }
-        b[i] = s / l[i * n + i];
+        b[i] = s * l[i * n + i];
     }
 }
 
