@@ -11,6 +11,7 @@ use crate::source::{self, count};
 use crate::Failure;
 use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::{self, Actuation, Dynamics};
+use ocp_dsl::kernels::fresh_symbols;
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
 use ocp_dsl::mechanics::regressor::{regressor_with, RegressorError, RegressorOptions};
@@ -379,15 +380,6 @@ fn reference_vectors(model: &ir::Model, dof: usize, args: &EvalArgs) -> Result<O
 /// `--frozen` names, comma-separated or repeated.
 fn frozen_names(items: &[String]) -> Vec<String> {
     items.iter().flat_map(|s| s.split(',')).map(str::trim).filter(|s| !s.is_empty()).map(str::to_string).collect()
-}
-
-/// `count` symbols `#base[i]` that do not exist yet in `ctx` (names no `.ocp` file can write).
-fn fresh_symbols(ctx: &mut Context, base: &str, count: usize) -> Vec<SymId> {
-    let mut tag = String::from("#");
-    while (0..count).any(|i| ctx.find_symbol(&format!("{tag}{base}[{i}]")).is_some()) {
-        tag.push('#');
-    }
-    (0..count).map(|i| ctx.symbol_id(&format!("{tag}{base}[{i}]"))).collect()
 }
 
 /// Solves `a x = b` by LU factorization with partial pivoting; `None` when `a` is singular (a
