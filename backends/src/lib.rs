@@ -7,12 +7,15 @@
 //!
 //! Now: [`model`] (the traits [`Kernels`] and [`Model`], and [`CompiledModel`] which turns the one
 //! into the other), [`interpreter`] (Tape-interpreted kernels), [`runtime`] (the scalar functions
-//! generated Rust calls) and [`linalg`] (Cholesky for `M q̈ = b`). Controllers arrive with #6–#8.
+//! generated Rust calls), [`linalg`] (Cholesky for `M q̈ = b`), [`discretize`] (integrators,
+//! zero-order hold) and [`parameterize`] (knot/block interpolation matrices). Controllers arrive
+//! with #6–#8.
 
 pub mod discretize;
 pub mod interpreter;
 pub mod linalg;
 pub mod model;
+pub mod parameterize;
 pub mod runtime;
 
 pub use interpreter::{interpret, TapeKernels};
