@@ -3,7 +3,8 @@
 //! `ocp build`.
 //!
 //! Caching: every generated file starts with a key line, `// ocp-cache-key: <hex>`, a 64-bit
-//! FNV-1a hash of the generator (its version and source text), the source text, the `const` overrides and the options.
+//! FNV-1a hash of the pipeline (the sources of the CAS, the language and mechanics, and the
+//! emitters, fingerprinted by build.rs), the source text, the `const` overrides and the options.
 //! [`generate_cached`] returns the file already on disk when its key matches, so an unchanged
 //! model is neither re-derived nor rewritten (its modification time stays, and cargo does not
 //! recompile it).
@@ -114,8 +115,9 @@ impl fmt::Display for GenerateError {
 
 impl std::error::Error for GenerateError {}
 
-/// The generator's own source: part of every cache key, so a changed generator regenerates.
-const GENERATOR_SOURCE: [&str; 2] = [include_str!("rust.rs"), include_str!("generate.rs")];
+/// A hash of the whole pipeline's source (CAS, language and mechanics, emitters; see build.rs):
+/// part of every cache key, so any change of the derivation or the emitter regenerates.
+const PIPELINE_FINGERPRINT: &str = env!("OCP_PIPELINE_FINGERPRINT");
 
 /// What to generate from one `.ocp` file.
 #[derive(Clone, Debug, Default)]
@@ -138,9 +140,7 @@ impl Request {
     fn key(&self, source: &str) -> u64 {
         let mut h = Fnv::new();
         h.write(env!("CARGO_PKG_VERSION").as_bytes());
-        for part in GENERATOR_SOURCE {
-            h.write(part.as_bytes());
-        }
+        h.write(PIPELINE_FINGERPRINT.as_bytes());
         h.write(source.as_bytes());
         for (name, v) in &self.consts {
             h.write(name.as_bytes());
