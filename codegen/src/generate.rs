@@ -179,11 +179,7 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
     for m in &models {
         let kernels = model_kernels(&mut program.ctx, m, &request.kernels)
             .map_err(|e| GenerateError::Kernels { model: m.name.clone(), message: e.to_string() })?;
-        let module = match (&request.module, models.len()) {
-            (Some(name), 1) => name.clone(),
-            (Some(name), _) => format!("{name}_{}", m.name),
-            (None, _) => m.name.clone(),
-        };
+        let module = module_name(request.module.as_deref(), &m.name, models.len() == 1);
         let mut rust = request.rust.clone();
         if rust.origin.is_empty() {
             rust.origin = format!("`{path}`");
@@ -239,20 +235,32 @@ fn cached_modules(_path: &Path, request: &Request, source: &str) -> Option<Vec<(
         return None;
     }
     let single = names.len() == 1;
-    Some(
-        names
-            .into_iter()
-            .map(|n| {
-                let module = match (&request.module, single) {
-                    (Some(name), true) => name.clone(),
-                    (Some(name), false) => format!("{name}_{n}"),
-                    (None, _) => n.clone(),
-                };
-                (module, n)
-            })
-            .collect(),
-    )
+    Some(names.into_iter().map(|n| (module_name(request.module.as_deref(), &n, single), n)).collect())
 }
+
+/// The Rust module of model `model`: the requested name (a prefix when the file has several
+/// models) or the model's own; a name that is a Rust keyword (`match`, `type`, …) gets `_model`
+/// appended, so every `.ocp` name gives a valid module.
+fn module_name(requested: Option<&str>, model: &str, single: bool) -> String {
+    let name = match (requested, single) {
+        (Some(r), true) => r.to_string(),
+        (Some(r), false) => format!("{r}_{model}"),
+        (None, _) => model.to_string(),
+    };
+    if RUST_KEYWORDS.contains(&name.as_str()) {
+        format!("{name}_model")
+    } else {
+        name
+    }
+}
+
+/// Strict and reserved keywords of Rust 2021.
+const RUST_KEYWORDS: [&str; 51] = [
+    "as", "break", "const", "continue", "crate", "else", "enum", "extern", "false", "fn", "for", "if", "impl", "in",
+    "let", "loop", "match", "mod", "move", "mut", "pub", "ref", "return", "self", "Self", "static", "struct", "super",
+    "trait", "true", "type", "unsafe", "use", "where", "while", "async", "await", "dyn", "abstract", "become", "box",
+    "do", "final", "macro", "override", "priv", "typeof", "unsized", "virtual", "yield", "try",
+];
 
 /// 64-bit FNV-1a (stable across platforms and Rust versions, unlike `DefaultHasher`).
 struct Fnv(u64);
@@ -284,6 +292,17 @@ mod tests {
         assert_eq!(line_col("ab\ncd", 0), (1, 1));
         assert_eq!(line_col("ab\ncd", 4), (2, 2));
         assert_eq!(line_col("ab\ncd", 99), (2, 3));
+    }
+
+    #[test]
+    fn keyword_model_names_become_valid_modules() {
+        assert_eq!(module_name(None, "match", true), "match_model");
+        assert_eq!(module_name(None, "arm", true), "arm");
+        assert_eq!(module_name(Some("planar7"), "arm", true), "planar7");
+        assert_eq!(module_name(Some("bot"), "arm", false), "bot_arm");
+        let src = "model type { state x\n der x = -x }";
+        let g = generate("k.ocp", src, &Request::default()).unwrap();
+        assert_eq!(g[0].module, "type_model");
     }
 
     #[test]
