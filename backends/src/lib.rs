@@ -8,14 +8,18 @@
 //! Now: [`model`] (the traits [`Kernels`] and [`Model`], and [`CompiledModel`] which turns the one
 //! into the other), [`interpreter`] (Tape-interpreted kernels), [`runtime`] (the scalar functions
 //! generated Rust calls), [`linalg`] (Cholesky for `M q̈ = b`), [`discretize`] (integrators,
-//! zero-order hold) and [`parameterize`] (knot/block interpolation matrices). Controllers arrive
-//! with #6–#8.
+//! zero-order hold), [`parameterize`] (knot/block interpolation matrices), [`qp`] (QP storage and
+//! the solvers behind one trait: Clarabel and a dense box-QP solver) and [`lmpc`] (linear MPC:
+//! linearization, the sparse, condensed and partially condensed formulations, the
+//! receding-horizon controller). Sampling MPC, DDP and simulation arrive with #7–#8.
 
 pub mod discretize;
 pub mod interpreter;
 pub mod linalg;
+pub mod lmpc;
 pub mod model;
 pub mod parameterize;
+pub mod qp;
 pub mod runtime;
 
 pub use interpreter::{interpret, TapeKernels};

@@ -17,6 +17,7 @@ pub mod elaborate;
 pub mod ir;
 pub mod kernels;
 pub mod mechanics;
+pub mod quadratic;
 
 /// The result of checking one source text.
 #[derive(Debug)]
