@@ -1,13 +1,14 @@
 //! Compiles every `.ocp` file of this folder into Rust (see `ocp_codegen::Builder`), plus the
-//! n-link planar chain at 7 and 13 links for the benches.
+//! n-link planar chain with gravity in the plane (`nlink_planar_gplane.ocp`, the set-up of the
+//! CasADi figures it is benchmarked against) at 7 and 13 links for the benches.
 fn main() {
     ocp_codegen::Builder::new()
         .file("pendulum.ocp")
         .file("pendulum_nogravity.ocp")
         .file("nlink_planar.ocp")
-        .file_with("nlink_planar.ocp", "planar7", &[("n", 7.0)])
-        .file_with("nlink_planar.ocp", "planar13", &[("n", 13.0)])
-        .file("nlink_planar_gperp.ocp")
+        .file("nlink_planar_gplane.ocp")
+        .file_with("nlink_planar_gplane.ocp", "planar7", &[("n", 7.0)])
+        .file_with("nlink_planar_gplane.ocp", "planar13", &[("n", 13.0)])
         .file("swingup3.ocp")
         .file("puma560.ocp")
         .file("panda.ocp")

@@ -106,16 +106,29 @@ fn puma560_matches_reference() {
 }
 
 #[test]
-fn nlink_planar_matches_planar7_gplane() {
-    check_against_reference("models/nlink_planar.ocp", "planar7_gplane", &all(20));
+fn nlink_planar_matches_planar7_gperp() {
+    check_against_reference("models/nlink_planar.ocp", "planar7_gperp", &all(20));
 }
 
-/// `--p n=…` sets the chain's structural constant: the same file gives the 2-, 3- and 6-link
-/// references.
+#[test]
+fn nlink_planar_gplane_matches_planar7_gplane() {
+    check_against_reference("models/nlink_planar_gplane.ocp", "planar7_gplane", &all(20));
+}
+
+/// `--p n=…` sets the chain's structural constant: the same files give the 1-, 2-, 3- and 6-link
+/// references (gravity perpendicular to the plane: `nlink_planar.ocp`; in the plane:
+/// `nlink_planar_gplane.ocp`).
 #[test]
 fn nlink_planar_with_n_overridden_matches_other_references() {
-    for (n, name) in [("n=2", "planar2_gplane"), ("n=3", "planar3_gplane"), ("n=6", "planar6_gplane")] {
+    for (n, name) in
+        [("n=1", "planar1_gperp"), ("n=2", "planar2_gperp"), ("n=3", "planar3_gperp"), ("n=6", "planar6_gperp")]
+    {
         check_against_reference_with("models/nlink_planar.ocp", name, &all(20), &["--p", n]);
+    }
+    for (n, name) in
+        [("n=1", "planar1_gplane"), ("n=2", "planar2_gplane"), ("n=3", "planar3_gplane"), ("n=6", "planar6_gplane")]
+    {
+        check_against_reference_with("models/nlink_planar_gplane.ocp", name, &all(20), &["--p", n]);
     }
 }
 
@@ -230,10 +243,11 @@ fn plain_output_has_labelled_tables() {
 
 #[test]
 fn parameter_overrides_reach_the_dynamics() {
-    // Twice the link mass doubles M and g of the planar chain.
-    let a = eval_json(&["eval", "models/nlink_planar.ocp", "--q", "0.1,0.2,0.3,0.4,0.5,0.6,0.7", "--json"]);
-    let b =
-        eval_json(&["eval", "models/nlink_planar.ocp", "--q", "0.1,0.2,0.3,0.4,0.5,0.6,0.7", "--p", "m=2", "--json"]);
+    // Twice the link mass doubles M and g of the planar chain (gravity in the plane, so g ≠ 0).
+    let f = "models/nlink_planar_gplane.ocp";
+    let a = eval_json(&["eval", f, "--q", "0.1,0.2,0.3,0.4,0.5,0.6,0.7", "--json"]);
+    let b = eval_json(&["eval", f, "--q", "0.1,0.2,0.3,0.4,0.5,0.6,0.7", "--p", "m=2", "--json"]);
+    assert!(numbers(&a["g"]).iter().any(|g| g.abs() > 1e-3), "g vanishes: {a}");
     for (x, y) in rows(&a["M"]).concat().iter().zip(rows(&b["M"]).concat()) {
         assert!((2.0 * x - y).abs() <= 1e-12 * (1.0 + y.abs()));
     }
@@ -370,7 +384,7 @@ model soft_arm {
 
 #[test]
 fn every_model_file_checks() {
-    for f in ["swingup3", "puma560", "panda", "continuum_joint", "nlink_planar"] {
+    for f in ["swingup3", "puma560", "panda", "continuum_joint", "nlink_planar", "nlink_planar_gplane"] {
         let path = format!("models/{f}.ocp");
         let o = ocp(&["check", &path]);
         assert_eq!(o.status.code(), Some(0), "ocp check {path}:\n{}", stderr(&o));

@@ -229,6 +229,9 @@ fn nlink_planar_default_and_override() {
     let mk7 = kernels_of("nlink_planar.ocp", &[("n".into(), 7.0)]);
     assert_eq!(mk7.dof, Some(7));
     check("nlink_planar_7", &mk7, None);
+    // Gravity in the plane: a non-zero g kernel.
+    let mk3 = kernels_of("nlink_planar_gplane.ocp", &[("n".into(), 3.0)]);
+    check("nlink_planar_gplane_3", &mk3, None);
 }
 
 /// The C Stumpff function against `ocp_cas::arc::stumpff` over orders 0–70 and arguments from

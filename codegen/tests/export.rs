@@ -283,10 +283,10 @@ fn json_shapes_and_tape() {
 
 #[test]
 fn c_export_is_one_translation_unit() {
-    let (mut prog, model) = load("nlink_planar.ocp", &[("n".into(), 3.0)]);
+    let (mut prog, model) = load("nlink_planar_gplane.ocp", &[("n".into(), 3.0)]);
     let c = export(&mut prog, &model, What::Gravity, Format::C).unwrap();
-    assert!(c.contains("void nlink_planar_gravity(const double *q, const double *p, double *g)"), "{c}");
-    assert!(!c.contains("#include \"nlink_planar.h\""), "{c}");
+    assert!(c.contains("void nlink_planar_gplane_gravity(const double *q, const double *p, double *g)"), "{c}");
+    assert!(!c.contains("#include \"nlink_planar_gplane.h\""), "{c}");
     let (mut prog, model) = load("nlink_planar.ocp", &[("n".into(), 3.0)]);
     let c = export(&mut prog, &model, What::Dynamics, Format::C).unwrap();
     assert!(c.contains("M qdd = b"), "the note on q̈ = M⁻¹ b: {c}");

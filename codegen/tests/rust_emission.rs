@@ -21,7 +21,7 @@ fn generated_rust_is_rustfmt_clean() {
     let cases: [Case; 7] = [
         ("pendulum.ocp", &[], 2000),
         ("nlink_planar.ocp", &[("n", 4.0)], 2000),
-        ("nlink_planar.ocp", &[("n", 13.0)], 2000),
+        ("nlink_planar_gplane.ocp", &[("n", 13.0)], 2000),
         ("puma560.ocp", &[], 2000),
         ("puma560.ocp", &[], 37),
         ("continuum_joint.ocp", &[], 500),

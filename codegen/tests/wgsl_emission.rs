@@ -310,8 +310,9 @@ fn every_operation_and_helper_validates() {
 
 #[test]
 fn split_kernels_validate() {
-    // The planar 7-link arm with tiny parts, so that every kernel is split.
-    let src = std::fs::read_to_string(models_dir().join("nlink_planar.ocp")).expect("nlink_planar.ocp");
+    // The planar 7-link arm (gravity in the plane, so g is not zero) with tiny parts, so that every
+    // kernel is split.
+    let src = std::fs::read_to_string(models_dir().join("nlink_planar_gplane.ocp")).expect("nlink_planar_gplane.ocp");
     let mk = kernels_of(&src, &[("n".into(), 7.0)], &KernelOptions::default()).remove(0);
     for max_ops in [1, 37, 200] {
         let opts = WgslOptions { max_ops_per_function: max_ops, prefix: "arm_".into(), ..Default::default() };

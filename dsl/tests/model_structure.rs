@@ -286,8 +286,9 @@ fn energy_drift_from(
 /// configuration: the Panda stands upright at q = 0 (an unstable equilibrium it falls from within
 /// the 1 s, where the 1 kHz RK4 error grows to ~4e-8); with q₂ = π the arm hangs down from its
 /// shoulder (through the floor, which the dynamics do not know about) and swings moderately.
-/// The other models hang at q = 0 (swingup3), move in a horizontal plane (gperp), have no gravity
-/// (arm7_impedance) or springs are not needed over 1 s (continuum joint, puma560, nlink_planar).
+/// The other models hang at q = 0 (swingup3), move in a horizontal plane (nlink_planar), have no
+/// gravity (arm7_impedance) or springs are not needed over 1 s (continuum joint, puma560,
+/// nlink_planar_gplane).
 fn energy_start_offset(file: &str) -> &'static [(usize, f64)] {
     match file {
         "panda.ocp" => &[(1, std::f64::consts::PI)],

@@ -65,8 +65,8 @@ macro_rules! bench_model {
 }
 
 fn dynamics(c: &mut Criterion) {
-    bench_model!(c, "planar7", planar7, "nlink_planar.ocp", ["n" = 7.0], true);
-    bench_model!(c, "planar13", planar13, "nlink_planar.ocp", ["n" = 13.0], true);
+    bench_model!(c, "planar7", planar7, "nlink_planar_gplane.ocp", ["n" = 7.0], true);
+    bench_model!(c, "planar13", planar13, "nlink_planar_gplane.ocp", ["n" = 13.0], true);
     bench_model!(c, "puma560", puma560, "puma560.ocp", [], true);
     bench_model!(c, "orange_arm", orange_arm, "orange_arm.ocp", [], false);
 }

@@ -39,9 +39,9 @@ fn cases() -> Vec<Case> {
         pendulum => "pendulum.ocp";
         pendulum_nogravity => "pendulum_nogravity.ocp";
         nlink_planar => "nlink_planar.ocp";
-        planar7 => "nlink_planar.ocp", "n" = 7.0;
-        planar13 => "nlink_planar.ocp", "n" = 13.0;
-        nlink_planar_gperp => "nlink_planar_gperp.ocp";
+        nlink_planar_gplane => "nlink_planar_gplane.ocp";
+        planar7 => "nlink_planar_gplane.ocp", "n" = 7.0;
+        planar13 => "nlink_planar_gplane.ocp", "n" = 13.0;
         swingup3 => "swingup3.ocp";
         puma560 => "puma560.ocp";
         panda => "panda.ocp";
