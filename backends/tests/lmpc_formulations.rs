@@ -27,10 +27,22 @@ fn dynamics(rng: &mut Rng, drift: bool) -> AffineDynamics {
     let (k, c) = (2.0 + rng.next(), 0.3 + 0.1 * rng.next());
     // x = [q1, q2, v1, v2]
     let ac = [
-        0.0, 0.0, 1.0, 0.0, //
-        0.0, 0.0, 0.0, 1.0, //
-        -2.0 * k, k, -c, 0.0, //
-        k, -k, 0.0, -c,
+        0.0,
+        0.0,
+        1.0,
+        0.0, //
+        0.0,
+        0.0,
+        0.0,
+        1.0, //
+        -2.0 * k,
+        k,
+        -c,
+        0.0, //
+        k,
+        -k,
+        0.0,
+        -c,
     ];
     let bc = [0.0, 0.0, 0.0, 0.0, 1.0, 0.2, 0.0, 1.0];
     let mut a = vec![0.0; 16];
@@ -124,7 +136,11 @@ fn sparse_condensed_and_partial_agree_with_active_bounds() {
             }
             assert!(dense.kkt_residual < 1e-7, "{param:?}: KKT residual {:e}", dense.kkt_residual);
             let j = independent_cost(&pr, &dense.plan, &weights(0.05), &[1.0, -0.5, 0.0, 0.0]);
-            assert!((j - dense.objective).abs() < 1e-9 * j.abs(), "{param:?}: J {j} vs QP objective {}", dense.objective);
+            assert!(
+                (j - dense.objective).abs() < 1e-9 * j.abs(),
+                "{param:?}: J {j} vs QP objective {}",
+                dense.objective
+            );
         }
     }
 }

@@ -10,9 +10,12 @@
 //! * `ocp export FILE --what dynamics|mass|coriolis|gravity|regressor --format
 //!   rust|c|latex|sympy|json`: one quantity of a model as source text;
 //! * `ocp build FILE --out DIR`: a standalone controller crate with the model compiled to Rust;
+//! * `ocp plan FILE --x0 … --goal …`: one linear-MPC solve of the file's problem (linearize,
+//!   discretize, formulate as a QP — dense, sparse or partially condensed — and solve);
+//! * `ocp experiment qp-scaling`: the chapter-5 solve-time study on n-link planar robots;
 //! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
 //!
-//! Later issues add `plan`, `simulate`, `experiment`.
+//! Later issues add `simulate` and more experiments.
 //!
 //! Exit codes: 0 success, 1 invalid input (a file with errors, bad values, an unknown name),
 //! 2 usage error (from clap). No input makes the tool panic.
@@ -22,7 +25,9 @@ mod check;
 mod demo;
 mod eval;
 mod eval_mech;
+mod experiment;
 mod export;
+mod plan;
 mod source;
 
 use clap::{Parser, Subcommand};
@@ -58,6 +63,16 @@ states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spri
     /// Write a standalone controller crate for a model (and its problem): generated Rust
     /// kernels, the model wired to ocp-backends, an example and a test.
     Build(build::BuildArgs),
+    /// One linear-MPC solve of a problem from a state: linearize the model at x0, discretize,
+    /// formulate the problem as a QP (dense, sparse or partially condensed) and solve it.
+    #[command(after_help = "The problem's cost must be quadratic in states and inputs. --goal is a state; it sets \
+the problem's references named after state groups (q_goal, q_ref, q_des, q_cmd or goal_q for a state group q). \
+JSON keys: model, problem, inputs, u0, plan (inputs per step), objective, status (solved, infeasible, failed), \
+message, solve_time_s, assembly_time_s, linearize_time_s, iterations, formulation, solver, horizon, knots.")]
+    Plan(plan::PlanArgs),
+    /// Reproduce a study of the dissertation (qp-scaling: chapter 5's QP solve times on n-link
+    /// planar robots for the four formulations).
+    Experiment(experiment::ExperimentArgs),
     /// Derive, differentiate, compile and evaluate the kinematics of a continuum segment.
     Demo {
         /// Spine length h of the segment in metres.
@@ -100,6 +115,8 @@ fn execute(cli: Cli) -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Build(args) => build::run(&args),
+        Command::Plan(args) => plan::run(&args),
+        Command::Experiment(args) => experiment::run(&args),
         Command::Demo { height } => return demo::run(height),
     };
     match result {

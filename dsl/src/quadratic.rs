@@ -8,7 +8,7 @@
 //! naming the first variable whose curvature varies, so the user knows to choose a sampling
 //! solver instead.
 
-use crate::ir::{Program, Problem};
+use crate::ir::{Problem, Program};
 use ocp_cas::{ExprId, SymId, Tape};
 use std::fmt;
 

@@ -130,7 +130,13 @@ fn mat_vec(a: &[f64], x: &[f64], n: usize, out: &mut [f64]) {
 impl Blocks {
     /// Blocks of `block` stages (clamped to at least 1).
     pub fn new(block: usize) -> Self {
-        Blocks { block: block.max(1), shape: Vec::new(), p_sink: Sink::default(), e_sink: Sink::default(), g_sink: Sink::default() }
+        Blocks {
+            block: block.max(1),
+            shape: Vec::new(),
+            p_sink: Sink::default(),
+            e_sink: Sink::default(),
+            g_sink: Sink::default(),
+        }
     }
 
     /// Number of decision variables for a problem of this shape.

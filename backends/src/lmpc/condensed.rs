@@ -24,9 +24,10 @@ pub struct Condensed {
     nu: usize,
     t: usize,
     p: usize,
-    /// S̃ (`T nx × nz`, column-major): row block k−1 is S_k, k = 1..T.
+    /// S̃ᵀ (`nz × T nx`, column-major, i.e. S̃ row-major): columns (k−1) nx.. k nx are S_kᵀ,
+    /// k = 1..T, so each S_k is one contiguous block.
     s: Vec<f64>,
-    /// H_k S_k stacked like `s`.
+    /// (H_k S_k)ᵀ stored like `s`.
     hs: Vec<f64>,
     /// Number of active knots of each S_k (k = 1..T).
     active: Vec<usize>,
@@ -41,7 +42,9 @@ pub struct Condensed {
 
 fn key_of(pr: &MpcProblem, phi: &[f64]) -> Vec<f64> {
     let c = &pr.cost;
-    let mut k = Vec::with_capacity(pr.dynamics.a.len() + pr.dynamics.b.len() + phi.len() + 4 * c.huu.len() + 2 * c.hxx.len() + 3);
+    let mut k = Vec::with_capacity(
+        pr.dynamics.a.len() + pr.dynamics.b.len() + phi.len() + 4 * c.huu.len() + 2 * c.hxx.len() + 3,
+    );
     k.push(pr.dynamics.nx as f64);
     k.push(pr.dynamics.nu as f64);
     k.push(pr.horizon as f64);
@@ -99,14 +102,20 @@ impl Condensed {
         Ok(qp)
     }
 
-    /// S̃ by the row recursion under eq. 5.24.
+    /// S̃ by the row recursion under eq. 5.24, as `S_{k+1}ᵀ = S_kᵀ Aᵀ + (B Φ_k)ᵀ`.
     fn build_s(&mut self, pr: &MpcProblem, phi: &[f64]) {
         let (nx, nu, t, p) = (self.nx, self.nu, self.t, self.p);
         let nz = p * nu;
         let ld = t * nx;
-        self.s.clear();
-        self.s.resize(ld * nz, 0.0);
-        // knots reached by step k: 1 + the last nonzero column of rows 0..k−1 of Φ
+        // rows beyond the reached knots are never written, so they stay zero from the last
+        // build of the same shape; only a new shape clears the buffers
+        if self.s.len() != nz * ld || self.hs.len() != nz * ld {
+            self.s.clear();
+            self.s.resize(nz * ld, 0.0);
+            self.hs.clear();
+            self.hs.resize(nz * ld, 0.0);
+        }
+        // knots reached by step k: 1 + the last nonzero column of rows 0..k of Φ
         self.active.clear();
         let mut reach = 0;
         for k in 0..t {
@@ -118,32 +127,36 @@ impl Condensed {
             }
             self.active.push(reach);
         }
-        let a = MatRef::from_row_major_slice(&pr.dynamics.a, nx, nx);
+        // Aᵀ: the row-major A read column-major
+        let at = MatRef::from_column_major_slice(&pr.dynamics.a, nx, nx);
         for k in 0..t {
-            // row block k of S̃ is S_{k+1} = A S_k + B Φ_k
-            let cols = self.active[k] * nu;
             if k > 0 {
-                let prev_cols = self.active[k - 1] * nu;
-                let whole = MatMut::from_column_major_slice_mut(&mut self.s, ld, nz);
-                let (top, bottom) = whole.split_at_row_mut(k * nx);
-                let src = top.as_ref().submatrix((k - 1) * nx, 0, nx, prev_cols);
-                let dst = bottom.submatrix_mut(0, 0, nx, prev_cols);
-                matmul(dst, Accum::Replace, a, src, 1.0, Par::Seq);
+                let prev_rows = self.active[k - 1] * nu;
+                let (done, rest) = self.s.split_at_mut(k * nx * nz);
+                let src =
+                    MatRef::from_column_major_slice(&done[(k - 1) * nx * nz..], nz, nx).submatrix(0, 0, prev_rows, nx);
+                let dst = MatMut::from_column_major_slice_mut(&mut rest[..nx * nz], nz, nx)
+                    .submatrix_mut(0, 0, prev_rows, nx);
+                matmul(dst, Accum::Replace, src, at, 1.0, Par::Seq);
+            }
+            let block = &mut self.s[k * nx * nz..(k + 1) * nx * nz];
+            // rows newly reached at this step start from zero
+            let from = if k > 0 { self.active[k - 1] * nu } else { 0 };
+            for r in 0..nx {
+                block[r * nz + from..r * nz + self.active[k] * nu].iter_mut().for_each(|v| *v = 0.0);
             }
             for j in 0..p {
                 let c = phi[k * p + j];
                 if c == 0.0 {
                     continue;
                 }
-                for i in 0..nu {
-                    let col = j * nu + i;
-                    let base = col * ld + k * nx;
-                    for r in 0..nx {
-                        self.s[base + r] += c * pr.dynamics.b[r * nu + i];
+                for r in 0..nx {
+                    let col = &mut block[r * nz + j * nu..r * nz + (j + 1) * nu];
+                    for (v, b) in col.iter_mut().zip(&pr.dynamics.b[r * nu..(r + 1) * nu]) {
+                        *v += c * b;
                     }
                 }
             }
-            let _ = cols;
         }
     }
 
@@ -153,36 +166,41 @@ impl Condensed {
         let nz = p * nu;
         let ld = t * nx;
         let cost = &pr.cost;
-        // H_k S_k
-        self.hs.clear();
-        self.hs.resize(ld * nz, 0.0);
+        // (H_k S_k)ᵀ = S_kᵀ H_k (rows beyond the reached knots stay zero, see build_s)
         let diag = is_diagonal(&cost.hxx, nx) && is_diagonal(&cost.ht, nx);
         for k in 0..t {
             let h = if k + 1 == t { &cost.ht } else { &cost.hxx };
-            let cols = self.active[k] * nu;
+            let rows = self.active[k] * nu;
+            let off = k * nx * nz;
             if diag {
-                for col in 0..cols {
-                    let base = col * ld + k * nx;
-                    for r in 0..nx {
-                        self.hs[base + r] = h[r * nx + r] * self.s[base + r];
+                for r in 0..nx {
+                    let hr = h[r * nx + r];
+                    let base = off + r * nz;
+                    let src = &self.s[base..base + rows];
+                    for (o, v) in self.hs[base..base + rows].iter_mut().zip(src) {
+                        *o = hr * v;
                     }
                 }
             } else {
                 let hm = MatRef::from_row_major_slice(h, nx, nx);
-                let src = MatRef::from_column_major_slice(&self.s, ld, nz).submatrix(k * nx, 0, nx, cols);
-                let dst = MatMut::from_column_major_slice_mut(&mut self.hs, ld, nz).submatrix_mut(k * nx, 0, nx, cols);
-                matmul(dst, Accum::Replace, hm, src, 1.0, Par::Seq);
+                let src =
+                    MatRef::from_column_major_slice(&self.s[off..off + nx * nz], nz, nx).submatrix(0, 0, rows, nx);
+                let dst = MatMut::from_column_major_slice_mut(&mut self.hs[off..off + nx * nz], nz, nx)
+                    .submatrix_mut(0, 0, rows, nx);
+                matmul(dst, Accum::Replace, src, hm, 1.0, Par::Seq);
             }
         }
         self.p_mat.clear();
         self.p_mat.resize(nz * nz, 0.0);
-        // column block b: stages where knot b is active form a tail k ≥ first[b]
+        // column block b: the stages where knot b is active form a tail k ≥ first; there
+        // P[0..(b+1)nu, b] = Σ_k S_kᵀ[0..(b+1)nu, :] (H S_k)[:, b] = S̃ᵀ[.., tail] (H S̃)ᵀ[b, tail]ᵀ
         for b in 0..p {
             let Some(first) = self.active.iter().position(|&c| c > b) else { continue };
-            let rows = ld - first * nx;
+            let cols = ld - first * nx;
             let upto = (b + 1) * nu;
-            let lhs = MatRef::from_column_major_slice(&self.s, ld, nz).submatrix(first * nx, 0, rows, upto).transpose();
-            let rhs = MatRef::from_column_major_slice(&self.hs, ld, nz).submatrix(first * nx, b * nu, rows, nu);
+            let lhs = MatRef::from_column_major_slice(&self.s, nz, ld).submatrix(0, first * nx, upto, cols);
+            let rhs =
+                MatRef::from_column_major_slice(&self.hs, nz, ld).submatrix(b * nu, first * nx, nu, cols).transpose();
             let dst = MatMut::from_column_major_slice_mut(&mut self.p_mat, nz, nz).submatrix_mut(0, b * nu, upto, nu);
             matmul(dst, Accum::Replace, lhs, rhs, 1.0, Par::Seq);
         }
@@ -249,39 +267,55 @@ impl Condensed {
         let ld = t * nx;
         let cost = &pr.cost;
         let d = &pr.dynamics;
-        // v_0 = x0, v_{k+1} = A v_k + w
+        // v_0 = x0, v_{k+1} = A v_k + w, column by column of A (contiguous, vectorizes)
+        let mut a_cols = vec![0.0; nx * nx];
+        for i in 0..nx {
+            for j in 0..nx {
+                a_cols[j * nx + i] = d.a[i * nx + j];
+            }
+        }
         self.v.clear();
         self.v.resize((t + 1) * nx, 0.0);
         self.v[..nx].copy_from_slice(&pr.x0);
         for k in 0..t {
-            for i in 0..nx {
-                let mut s = d.w[i];
-                let arow = &d.a[i * nx..(i + 1) * nx];
-                let vk = &self.v[k * nx..(k + 1) * nx];
-                for j in 0..nx {
-                    s += arow[j] * vk[j];
+            let (done, rest) = self.v.split_at_mut((k + 1) * nx);
+            let vk = &done[k * nx..];
+            let next = &mut rest[..nx];
+            next.copy_from_slice(&d.w);
+            for (j, &vj) in vk.iter().enumerate() {
+                for (o, a) in next.iter_mut().zip(&a_cols[j * nx..(j + 1) * nx]) {
+                    *o += a * vj;
                 }
-                self.v[(k + 1) * nx + i] = s;
             }
         }
         // c̃_k = H_k v_k + gx_k (k = 1..T), and the constant Σ ½ vᵀHv + gxᵀv (k = 0..T)
         self.c.clear();
         self.c.resize(ld, 0.0);
         let mut constant = cost.c;
+        let diag = is_diagonal(&cost.hxx, nx) && is_diagonal(&cost.ht, nx);
+        let mut hv = vec![0.0; nx];
         for k in 0..=t {
             let h = if k == t { &cost.ht } else { &cost.hxx };
             let vk = &self.v[k * nx..(k + 1) * nx];
             let gk = &cost.gx[k * nx..(k + 1) * nx];
-            for i in 0..nx {
-                let hv: f64 = (0..nx).map(|j| h[i * nx + j] * vk[j]).sum();
-                constant += 0.5 * vk[i] * hv + gk[i] * vk[i];
-                if k >= 1 {
-                    self.c[(k - 1) * nx + i] = hv + gk[i];
+            if diag {
+                for (i, o) in hv.iter_mut().enumerate() {
+                    *o = h[i * nx + i] * vk[i];
+                }
+            } else {
+                for (i, o) in hv.iter_mut().enumerate() {
+                    *o = h[i * nx..(i + 1) * nx].iter().zip(vk).map(|(a, b)| a * b).sum();
+                }
+            }
+            constant += vk.iter().zip(&hv).zip(gk).map(|((v, h), g)| (0.5 * h + g) * v).sum::<f64>();
+            if k >= 1 {
+                for ((c, h), g) in self.c[(k - 1) * nx..k * nx].iter_mut().zip(&hv).zip(gk) {
+                    *c = h + g;
                 }
             }
         }
         // q = S̃ᵀ c̃
-        let st = MatRef::from_column_major_slice(&self.s, ld, nz).transpose();
+        let st = MatRef::from_column_major_slice(&self.s, nz, ld);
         let cv = MatRef::from_column_major_slice(&self.c, ld, 1);
         let qv = MatMut::from_column_major_slice_mut(&mut qp.q, nz, 1);
         matmul(qv, Accum::Replace, st, cv, 1.0, Par::Seq);
@@ -319,7 +353,6 @@ impl Condensed {
     fn bounds(&self, pr: &MpcProblem, phi: &[f64], qp: &mut DenseQp) {
         let (nx, nu, t, p) = (self.nx, self.nu, self.t, self.p);
         let nz = p * nu;
-        let ld = t * nx;
         let mut rows: Vec<(Vec<f64>, f64, f64, RowLabel)> = Vec::new();
         if pr.knot_bounds_are_input_bounds() {
             for j in 0..p {
@@ -346,7 +379,8 @@ impl Condensed {
                 if !(lo.is_finite() || hi.is_finite()) {
                     continue;
                 }
-                let r: Vec<f64> = (0..nz).map(|col| self.s[col * ld + (k - 1) * nx + i]).collect();
+                let off = ((k - 1) * nx + i) * nz;
+                let r: Vec<f64> = self.s[off..off + nz].to_vec();
                 let v = self.v[k * nx + i];
                 rows.push((r, lo - v, hi - v, RowLabel::StateBound { stage: k, index: i }));
             }
@@ -369,12 +403,9 @@ impl Condensed {
         let (nx, t) = (self.nx, self.t);
         let ld = t * nx;
         let mut xs = self.v.clone();
-        for (col, &zc) in z.iter().enumerate() {
-            if zc != 0.0 {
-                for r in 0..ld {
-                    xs[nx + r] += self.s[col * ld + r] * zc;
-                }
-            }
+        for r in 0..ld {
+            xs[nx + r] +=
+                self.s[r * self.p * self.nu..(r + 1) * self.p * self.nu].iter().zip(z).map(|(a, b)| a * b).sum::<f64>();
         }
         xs
     }

@@ -167,7 +167,9 @@ impl<M: Model> LinearMpc<M> {
             return Err(MpcError::Dimension { what: "input bounds", expected: nu, found: settings.input_bounds.len() });
         }
         if let Some(ia) = &settings.integral {
-            if let Some(&(g, s)) = ia.pairs.iter().find(|&&(g, s)| s >= nx || cost.goal_len().is_some_and(|n| g >= n) || g >= nx + nu) {
+            if let Some(&(g, s)) =
+                ia.pairs.iter().find(|&&(g, s)| s >= nx || cost.goal_len().is_some_and(|n| g >= n) || g >= nx + nu)
+            {
                 return Err(MpcError::Setting(format!("integral action pair (goal {g}, state {s}) is out of range")));
             }
         }
@@ -272,7 +274,8 @@ impl<M: Model> LinearMpc<M> {
             *age += 1;
         }
         self.last_u = u.clone();
-        let (assembly, solve, iters) = sol.as_ref().map(|s| (s.assembly_time_s, s.solve_time_s, s.iterations)).unwrap_or((0.0, 0.0, 0));
+        let (assembly, solve, iters) =
+            sol.as_ref().map(|s| (s.assembly_time_s, s.solve_time_s, s.iterations)).unwrap_or((0.0, 0.0, 0));
         ControlStep {
             u,
             status,
@@ -290,16 +293,32 @@ impl<M: Model> LinearMpc<M> {
     pub fn step(&mut self, x: &[f64], goal: &[f64]) -> ControlStep {
         let (nx, nu) = (self.model.info().nx(), self.model.info().nu());
         if x.len() != nx {
-            return self.fallback(MpcStatus::Failed(format!("the state has {} entries, expected {nx}", x.len())), 0.0, None);
+            return self.fallback(
+                MpcStatus::Failed(format!("the state has {} entries, expected {nx}", x.len())),
+                0.0,
+                None,
+            );
         }
         if x.iter().any(|v| !v.is_finite()) {
-            return self.fallback(MpcStatus::Failed("the measured state contains NaN or infinite values".into()), 0.0, None);
+            return self.fallback(
+                MpcStatus::Failed("the measured state contains NaN or infinite values".into()),
+                0.0,
+                None,
+            );
         }
         let t0 = Instant::now();
         let every = self.settings.relinearize_every.max(1);
         if self.dynamics.is_none() || self.steps_since_linearization >= every {
             let u_lin = self.last_u.clone();
-            match linearize(&self.model, x, &u_lin, &self.params, self.settings.dt, self.settings.discretization, &mut self.ws) {
+            match linearize(
+                &self.model,
+                x,
+                &u_lin,
+                &self.params,
+                self.settings.dt,
+                self.settings.discretization,
+                &mut self.ws,
+            ) {
                 Ok(d) => {
                     self.dynamics = Some(d);
                     self.steps_since_linearization = 0;
@@ -334,7 +353,9 @@ impl<M: Model> LinearMpc<M> {
             Err(e) => return self.fallback(MpcStatus::Failed(e.to_string()), t_lin, None),
         };
         match &sol.status {
-            QpStatus::Solved | QpStatus::AlmostSolved if sol.plan.iter().all(|v| v.is_finite()) && !sol.plan.is_empty() => {
+            QpStatus::Solved | QpStatus::AlmostSolved
+                if sol.plan.iter().all(|v| v.is_finite()) && !sol.plan.is_empty() =>
+            {
                 let u = self.clamp(&sol.plan[..nu]);
                 self.last_u = u.clone();
                 self.last_plan = Some((sol.plan.clone(), 0));
@@ -383,6 +404,10 @@ fn make_solver(s: &LinearMpcSettings) -> Result<Box<dyn QpSolver>, MpcError> {
         s.solver.as_str()
     };
     solver_by_name(name).ok_or_else(|| {
-        MpcError::Setting(format!("unknown QP solver `{}` (use {} or auto)", s.solver, crate::qp::SOLVER_NAMES.join(", ")))
+        MpcError::Setting(format!(
+            "unknown QP solver `{}` (use {} or auto)",
+            s.solver,
+            crate::qp::SOLVER_NAMES.join(", ")
+        ))
     })
 }

@@ -64,7 +64,11 @@ impl CompiledCost {
         let mut ins = params.to_vec();
         ins.extend_from_slice(goal);
         if ins.len() != tape.n_inputs() {
-            return Err(MpcError::Dimension { what: "cost parameters and references", expected: tape.n_inputs(), found: ins.len() });
+            return Err(MpcError::Dimension {
+                what: "cost parameters and references",
+                expected: tape.n_inputs(),
+                found: ins.len(),
+            });
         }
         let out = tape.eval_vec(&ins).map_err(|e| MpcError::Model(format!("cost: {e}")))?;
         if out.iter().any(|v| !v.is_finite()) {

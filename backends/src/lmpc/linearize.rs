@@ -78,7 +78,13 @@ pub fn linearize<M: Model>(
             for i in 0..nx {
                 ad[i * nx + i] += 1.0;
             }
-            Ok(AffineDynamics { nx, nu, a: ad, b: b.iter().map(|v| v * dt).collect(), w: w.iter().map(|v| v * dt).collect() })
+            Ok(AffineDynamics {
+                nx,
+                nu,
+                a: ad,
+                b: b.iter().map(|v| v * dt).collect(),
+                w: w.iter().map(|v| v * dt).collect(),
+            })
         }
     }
 }
@@ -90,7 +96,14 @@ pub trait DiscreteStep {
     /// Inputs.
     fn nu(&self) -> usize;
     /// `next = F(x, u)`, `a = ∂F/∂x` (row-major), `b = ∂F/∂u`.
-    fn step_jacobians(&self, x: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) -> Result<(), MpcError>;
+    fn step_jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+    ) -> Result<(), MpcError>;
 }
 
 /// `x⁺ ≈ A (x − x̄) + B (u − ū) + F(x̄, ū) = A x + B u + w` (eqs. 4.12 and 4.15).
@@ -143,7 +156,14 @@ impl<V: VelocityMap> DiscreteStep for VelocityMapStep<V> {
         self.alpha.len()
     }
 
-    fn step_jacobians(&self, x: &[f64], u: &[f64], next: &mut [f64], a: &mut [f64], b: &mut [f64]) -> Result<(), MpcError> {
+    fn step_jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        next: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+    ) -> Result<(), MpcError> {
         let (np, n) = (self.alpha.len(), self.map.dof());
         let nx = np + 2 * n;
         let nu = np;

@@ -18,6 +18,7 @@ pub mod controller;
 pub mod cost;
 pub mod linearize;
 pub mod problem;
+pub mod scaling;
 
 pub use controller::{ControlStep, LinearMpc, LinearMpcSettings, MpcStatus};
 pub use problem::{diagonal, AffineDynamics, MpcError, MpcProblem, QuadraticCost, TrackingWeights};

@@ -288,7 +288,8 @@ impl MpcProblem {
                 }
             }
         }
-        let phi = interpolation_matrix(self.parameterization, t).map_err(|e| MpcError::Parameterization(e.to_string()))?;
+        let phi =
+            interpolation_matrix(self.parameterization, t).map_err(|e| MpcError::Parameterization(e.to_string()))?;
         let p = phi.len() / t;
         Ok((phi, p))
     }

@@ -3,15 +3,17 @@
 //! parameterizations keep every input a convex combination of knots, so input bounds are knot
 //! bounds).
 //!
-//! Method: the primal-dual active-set iteration of Hintermüller, Ito and Kunisch (a semismooth
-//! Newton method: guess the active bounds, solve the free variables' equations with a Cholesky
-//! factorization of `P_FF` by faer, re-guess from the primal values and the bound multipliers),
-//! warm-started from the previous solution's active set. It usually ends in a few iterations;
-//! should it cycle, a primal active-set method (feasible, monotone, finite) takes over from the
-//! best point found.
+//! Method: a primal active-set method. The iterate stays feasible; each iteration steps towards
+//! the minimizer over the free variables (the others held at their bounds) and either stops at
+//! the first bound in the way, which becomes active, or reaches it and releases the active bound
+//! whose multiplier has the wrong sign. The objective decreases strictly, so no active set
+//! repeats and the method ends. The Cholesky factor of `P_FF` is factorized once (faer) and then
+//! updated: a released variable appends a row (one triangular solve), a newly bounded one is
+//! deleted with Givens rotations — O(n²) per iteration instead of a new O(n³) factorization. The
+//! active set of the last solve is the next solve's starting guess (in MPC the active set changes
+//! little from one step to the next).
 
-use super::{QpRef, QpSolution, QpSolver, QpStatus};
-use faer::linalg::solvers::Solve;
+use super::{QpRef, QpSolution, QpSolver, QpStatus, RowLabel};
 use faer::{Mat, Side};
 use std::time::Instant;
 
@@ -24,11 +26,16 @@ enum Act {
 }
 
 /// The dense box-QP solver; keeps the last active set as a warm start.
-#[derive(Default)]
 pub struct BoxQpSolver {
     last_active: Vec<Act>,
-    /// Optimality tolerance on the gradient (relative to 1 + ‖q‖∞).
+    /// Optimality tolerance on the gradient, relative to 1 + ‖q‖∞.
     pub tol: f64,
+}
+
+impl Default for BoxQpSolver {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl BoxQpSolver {
@@ -38,32 +45,116 @@ impl BoxQpSolver {
     }
 }
 
-/// Solves for the free variables with the others fixed at their bounds: `P_FF z_F = −q_F − P_FA z_A`.
-fn solve_free(p: &[f64], q: &[f64], n: usize, act: &[Act], z: &mut [f64]) -> Result<(), &'static str> {
-    let free: Vec<usize> = (0..n).filter(|&i| act[i] == Act::Free).collect();
-    if free.is_empty() {
-        return Ok(());
-    }
-    let nf = free.len();
-    let pff = Mat::from_fn(nf, nf, |i, j| p[free[j] * n + free[i]]);
-    let mut rhs = Mat::from_fn(nf, 1, |i, _| {
-        let fi = free[i];
-        let mut r = -q[fi];
-        for j in 0..n {
-            if act[j] != Act::Free {
-                r -= p[j * n + fi] * z[j];
-            }
-        }
-        r
-    });
-    let llt = pff.llt(Side::Lower).map_err(|_| "P is not positive definite on the free variables")?;
-    llt.solve_in_place(rhs.as_mut());
-    for (i, &fi) in free.iter().enumerate() {
-        z[fi] = rhs[(i, 0)];
-    }
-    Ok(())
+/// The lower Cholesky factor of `P_FF` for an ordered free list, row-major with stride `n`.
+struct Factor {
+    n: usize,
+    free: Vec<usize>,
+    l: Vec<f64>,
 }
 
+impl Factor {
+    fn new(p: &[f64], n: usize, free: Vec<usize>) -> Result<Self, &'static str> {
+        let nf = free.len();
+        let mut f = Factor { n, free, l: vec![0.0; n * n] };
+        if nf == 0 {
+            return Ok(f);
+        }
+        let pff = Mat::from_fn(nf, nf, |i, j| p[f.free[j] * n + f.free[i]]);
+        let llt = pff.llt(Side::Lower).map_err(|_| "P is not positive definite")?;
+        let lm = llt.L();
+        for i in 0..nf {
+            for j in 0..=i {
+                f.l[i * n + j] = lm[(i, j)];
+            }
+        }
+        Ok(f)
+    }
+
+    fn len(&self) -> usize {
+        self.free.len()
+    }
+
+    /// Solves `L Lᵀ x = b` in place (b ordered like `free`).
+    fn solve(&self, b: &mut [f64]) {
+        let (n, nf) = (self.n, self.len());
+        for i in 0..nf {
+            let row = &self.l[i * n..i * n + i];
+            let s: f64 = row.iter().zip(&b[..i]).map(|(a, x)| a * x).sum();
+            b[i] = (b[i] - s) / self.l[i * n + i];
+        }
+        for i in (0..nf).rev() {
+            let mut s = b[i];
+            for k in i + 1..nf {
+                s -= self.l[k * n + i] * b[k];
+            }
+            b[i] = s / self.l[i * n + i];
+        }
+    }
+
+    /// Appends variable `v` to the free list.
+    fn append(&mut self, p: &[f64], v: usize) -> Result<(), &'static str> {
+        let (n, nf) = (self.n, self.len());
+        let mut row: Vec<f64> = self.free.iter().map(|&j| p[v * n + j]).collect();
+        for i in 0..nf {
+            let s: f64 = (0..i).map(|k| self.l[i * n + k] * row[k]).sum();
+            row[i] = (row[i] - s) / self.l[i * n + i];
+        }
+        let d = p[v * n + v] - row.iter().map(|x| x * x).sum::<f64>();
+        if !(d > 1e-14 * p[v * n + v].abs()) {
+            return Err("P is not positive definite (or too ill-conditioned) on the free variables");
+        }
+        self.l[nf * n..nf * n + nf].copy_from_slice(&row);
+        self.l[nf * n + nf] = d.sqrt();
+        self.free.push(v);
+        Ok(())
+    }
+
+    /// Removes the variable at position `k` of the free list (Givens rotations restore the
+    /// triangle).
+    fn delete(&mut self, k: usize) {
+        let (n, nf) = (self.n, self.len());
+        // drop row k: rows below move up and carry one entry right of the diagonal
+        for i in k..nf - 1 {
+            for j in 0..=i + 1 {
+                self.l[i * n + j] = self.l[(i + 1) * n + j];
+            }
+        }
+        for j in 0..nf {
+            self.l[(nf - 1) * n + j] = 0.0;
+        }
+        // rotate columns (j, j+1) to zero the entry (j, j+1), for j = k..nf−2
+        for j in k..nf.saturating_sub(1) {
+            let a = self.l[j * n + j];
+            let b = self.l[j * n + j + 1];
+            let r = a.hypot(b);
+            if r == 0.0 {
+                continue;
+            }
+            let (c, s) = (a / r, b / r);
+            for i in j..nf - 1 {
+                let x = self.l[i * n + j];
+                let y = self.l[i * n + j + 1];
+                self.l[i * n + j] = c * x + s * y;
+                self.l[i * n + j + 1] = -s * x + c * y;
+            }
+        }
+        for i in 0..nf {
+            self.l[i * n + nf - 1] = 0.0;
+        }
+        self.free.remove(k);
+        // keep the diagonal positive
+        let nf = self.len();
+        for j in 0..nf {
+            if self.l[j * n + j] < 0.0 {
+                for i in j..nf {
+                    self.l[i * n + j] = -self.l[i * n + j];
+                }
+            }
+        }
+    }
+}
+
+/// g = P z + q.
 fn gradient(p: &[f64], q: &[f64], n: usize, z: &[f64]) -> Vec<f64> {
     let mut g = q.to_vec();
     for j in 0..n {
@@ -77,102 +168,162 @@ fn gradient(p: &[f64], q: &[f64], n: usize, z: &[f64]) -> Vec<f64> {
     g
 }
 
-/// Whether (z, act) satisfies the KKT conditions to `tol`.
-fn optimal(g: &[f64], z: &[f64], lo: &[f64], hi: &[f64], act: &[Act], tol: f64) -> bool {
-    (0..z.len()).all(|i| match act[i] {
-        Act::Free => g[i].abs() <= tol && z[i] >= lo[i] - tol && z[i] <= hi[i] + tol,
-        Act::Lower => g[i] >= -tol,
-        Act::Upper => g[i] <= tol,
-    })
+struct Outcome {
+    z: Vec<f64>,
+    act: Vec<Act>,
+    iterations: usize,
+    converged: bool,
 }
 
-fn fix_at_bounds(z: &mut [f64], lo: &[f64], hi: &[f64], act: &[Act]) {
-    for i in 0..z.len() {
-        match act[i] {
-            Act::Lower => z[i] = lo[i],
-            Act::Upper => z[i] = hi[i],
-            Act::Free => {}
+/// The first guess of a cold start: the unconstrained minimizer, clamped; variables it puts
+/// outside their bounds start active.
+fn clamped_newton(p: &[f64], q: &[f64], lo: &[f64], hi: &[f64], start: &mut [Act]) -> Result<Vec<f64>, &'static str> {
+    let n = q.len();
+    let fac = Factor::new(p, n, (0..n).collect())?;
+    let mut z: Vec<f64> = q.iter().map(|v| -v).collect();
+    fac.solve(&mut z);
+    for i in 0..n {
+        if start[i] == Act::Free {
+            if z[i] < lo[i] {
+                start[i] = Act::Lower;
+            } else if z[i] > hi[i] {
+                start[i] = Act::Upper;
+            }
         }
     }
+    Ok(z)
 }
 
-/// Primal-dual active set; `None` when it did not settle within `max_iter`.
-fn pdas(p: &[f64], q: &[f64], lo: &[f64], hi: &[f64], act: &mut Vec<Act>, tol: f64, iters: &mut usize) -> Result<Option<Vec<f64>>, &'static str> {
+/// A few primal-dual active-set iterations (Hintermüller–Ito–Kunisch): re-guess the active
+/// set from the primal values of the free variables and the multipliers of the bounded ones.
+/// Often exact within a few iterations; the primal method then only confirms (or repairs) it.
+fn primal_dual_sets(
+    p: &[f64],
+    q: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    act: &mut [Act],
+    max_iter: usize,
+    iters: &mut usize,
+) -> Result<Vec<f64>, &'static str> {
     let n = q.len();
-    let max_iter = 2 * n + 10;
     let mut z = vec![0.0; n];
     for _ in 0..max_iter {
         *iters += 1;
-        fix_at_bounds(&mut z, lo, hi, act);
-        solve_free(p, q, n, act, &mut z)?;
-        let g = gradient(p, q, n, &z);
-        if optimal(&g, &z, lo, hi, act, tol) {
-            return Ok(Some(z));
-        }
-        let mut next = act.clone();
         for i in 0..n {
-            next[i] = match act[i] {
-                Act::Free if z[i] < lo[i] => Act::Lower,
-                Act::Free if z[i] > hi[i] => Act::Upper,
-                Act::Free => Act::Free,
-                Act::Lower if g[i] < 0.0 => Act::Free,
-                Act::Upper if g[i] > 0.0 => Act::Free,
-                a => a,
+            z[i] = match act[i] {
+                Act::Lower => lo[i],
+                Act::Upper => hi[i],
+                Act::Free => 0.0,
             };
         }
-        if next == *act {
-            return Ok(Some(z));
+        let fac = Factor::new(p, n, (0..n).filter(|&i| act[i] == Act::Free).collect())?;
+        let g0 = gradient(p, q, n, &z);
+        let mut d: Vec<f64> = fac.free.iter().map(|&v| -g0[v]).collect();
+        fac.solve(&mut d);
+        for (k, &v) in fac.free.iter().enumerate() {
+            z[v] = d[k];
         }
-        *act = next;
+        let g = gradient(p, q, n, &z);
+        let mut changed = false;
+        for i in 0..n {
+            let next = match act[i] {
+                Act::Free if z[i] < lo[i] => Act::Lower,
+                Act::Free if z[i] > hi[i] => Act::Upper,
+                Act::Lower if g[i] < 0.0 && lo[i] < hi[i] => Act::Free,
+                Act::Upper if g[i] > 0.0 && lo[i] < hi[i] => Act::Free,
+                a => a,
+            };
+            changed |= next != act[i];
+            act[i] = next;
+        }
+        if !changed {
+            break;
+        }
     }
-    Ok(None)
+    Ok(z)
 }
 
-/// Primal active set from a feasible start (finite: the objective decreases strictly).
-fn primal_active_set(p: &[f64], q: &[f64], lo: &[f64], hi: &[f64], start: &[f64], tol: f64, iters: &mut usize) -> Result<(Vec<f64>, bool), &'static str> {
+fn active_set(
+    p: &[f64],
+    q: &[f64],
+    lo: &[f64],
+    hi: &[f64],
+    start: &[Act],
+    guess: Option<&[f64]>,
+    tol: f64,
+) -> Result<Outcome, &'static str> {
     let n = q.len();
-    let mut z: Vec<f64> = (0..n).map(|i| start[i].clamp(lo[i], hi[i])).collect();
-    let mut act: Vec<Act> = (0..n)
-        .map(|i| if z[i] <= lo[i] { Act::Lower } else if z[i] >= hi[i] { Act::Upper } else { Act::Free })
+    let mut act = start.to_vec();
+    // a feasible start: active variables at their bounds, free ones at the guess, clamped
+    let mut z: Vec<f64> = (0..n)
+        .map(|i| match act[i] {
+            Act::Lower => lo[i],
+            Act::Upper => hi[i],
+            Act::Free => guess.map_or(0.0, |g| g[i]).clamp(lo[i], hi[i]),
+        })
         .collect();
-    for _ in 0..(10 * n + 50) {
-        *iters += 1;
-        let mut target = z.clone();
-        solve_free(p, q, n, &act, &mut target)?;
-        // step towards the subproblem's minimizer, stopping at the first bound hit
-        let mut alpha = 1.0f64;
-        let mut blocking = None;
-        for i in 0..n {
-            if act[i] != Act::Free {
+    let mut fac = Factor::new(p, n, (0..n).filter(|&i| act[i] == Act::Free).collect())?;
+    let mut g = gradient(p, q, n, &z);
+    let max_iter = 20 * n + 100;
+    let mut d = vec![0.0; n];
+    for it in 1..=max_iter {
+        let nf = fac.len();
+        // Newton step on the free variables
+        let mut step = false;
+        if nf > 0 {
+            for (k, &v) in fac.free.iter().enumerate() {
+                d[k] = -g[v];
+            }
+            fac.solve(&mut d[..nf]);
+            let size = d[..nf].iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            let zsize = fac.free.iter().fold(1.0f64, |a, &v| a.max(z[v].abs()));
+            if size > 1e-15 * zsize {
+                step = true;
+            }
+        }
+        if step {
+            let mut alpha = 1.0f64;
+            let mut blocking: Option<(usize, Act)> = None;
+            for (k, &v) in fac.free.iter().enumerate() {
+                let dv = d[k];
+                if dv < 0.0 && lo[v].is_finite() {
+                    let a = (lo[v] - z[v]) / dv;
+                    if a < alpha {
+                        alpha = a.max(0.0);
+                        blocking = Some((k, Act::Lower));
+                    }
+                } else if dv > 0.0 && hi[v].is_finite() {
+                    let a = (hi[v] - z[v]) / dv;
+                    if a < alpha {
+                        alpha = a.max(0.0);
+                        blocking = Some((k, Act::Upper));
+                    }
+                }
+            }
+            if alpha > 0.0 {
+                for (k, &v) in fac.free.iter().enumerate() {
+                    let dz = alpha * d[k];
+                    z[v] += dz;
+                    for (gi, pij) in g.iter_mut().zip(&p[v * n..(v + 1) * n]) {
+                        *gi += pij * dz;
+                    }
+                }
+            }
+            if let Some((k, a)) = blocking {
+                let v = fac.free[k];
+                let target = if a == Act::Lower { lo[v] } else { hi[v] };
+                let dz = target - z[v];
+                z[v] = target;
+                for (gi, pij) in g.iter_mut().zip(&p[v * n..(v + 1) * n]) {
+                    *gi += pij * dz;
+                }
+                act[v] = a;
+                fac.delete(k);
                 continue;
             }
-            let d = target[i] - z[i];
-            if d < 0.0 && lo[i].is_finite() {
-                let a = (lo[i] - z[i]) / d;
-                if a < alpha {
-                    alpha = a;
-                    blocking = Some((i, Act::Lower));
-                }
-            } else if d > 0.0 && hi[i].is_finite() {
-                let a = (hi[i] - z[i]) / d;
-                if a < alpha {
-                    alpha = a;
-                    blocking = Some((i, Act::Upper));
-                }
-            }
         }
-        for i in 0..n {
-            if act[i] == Act::Free {
-                z[i] += alpha.max(0.0) * (target[i] - z[i]);
-            }
-        }
-        if let Some((i, a)) = blocking {
-            act[i] = a;
-            fix_at_bounds(&mut z, lo, hi, &act);
-            continue;
-        }
-        // at the subproblem's minimizer: release the bound with the most wrong-signed multiplier
-        let g = gradient(p, q, n, &z);
+        // at the subproblem's minimizer: release the bound whose multiplier is most wrong
         let mut worst = (tol, None);
         for i in 0..n {
             let wrong = match act[i] {
@@ -185,11 +336,29 @@ fn primal_active_set(p: &[f64], q: &[f64], lo: &[f64], hi: &[f64], start: &[f64]
             }
         }
         match worst.1 {
-            Some(i) => act[i] = Act::Free,
-            None => return Ok((z, true)),
+            Some(i) => {
+                act[i] = Act::Free;
+                fac.append(p, i)?;
+            }
+            None => {
+                // polish: one exact Newton step on the free set from a fresh gradient
+                let g = gradient(p, q, n, &z);
+                let nf = fac.len();
+                for (k, &v) in fac.free.iter().enumerate() {
+                    d[k] = -g[v];
+                }
+                fac.solve(&mut d[..nf]);
+                let inside = fac.free.iter().enumerate().all(|(k, &v)| z[v] + d[k] >= lo[v] && z[v] + d[k] <= hi[v]);
+                if inside {
+                    for (k, &v) in fac.free.iter().enumerate() {
+                        z[v] += d[k];
+                    }
+                }
+                return Ok(Outcome { z, act, iterations: it, converged: true });
+            }
         }
     }
-    Ok((z, false))
+    Ok(Outcome { z, act, iterations: max_iter, converged: false })
 }
 
 impl QpSolver for BoxQpSolver {
@@ -203,8 +372,8 @@ impl QpSolver for BoxQpSolver {
 
     fn solve(&mut self, qp: QpRef<'_>, warm: Option<&[f64]>) -> QpSolution {
         let t0 = Instant::now();
-        let fail = |why: String, n: usize| QpSolution {
-            status: QpStatus::Failed(why),
+        let answer = |status: QpStatus, n: usize| QpSolution {
+            status,
             z: vec![0.0; n],
             y: Vec::new(),
             objective: f64::NAN,
@@ -212,86 +381,81 @@ impl QpSolver for BoxQpSolver {
             solve_time_s: t0.elapsed().as_secs_f64(),
         };
         let QpRef::Dense(d) = qp else {
-            return fail("the box-QP solver takes dense QPs only (use clarabel)".into(), qp.n());
+            return answer(QpStatus::Failed("the box-QP solver takes dense QPs only (use clarabel)".into()), qp.n());
         };
         let n = d.n;
         if d.m > 0 {
-            return fail(format!("the box-QP solver takes simple bounds only, this QP has {} general rows (use clarabel)", d.m), n);
+            let why =
+                format!("the box-QP solver takes simple bounds only, this QP has {} general rows (use clarabel)", d.m);
+            return answer(QpStatus::Failed(why), n);
         }
-        if d.p.len() != n * n || d.q.len() != n || d.lo.len() != n || d.hi.len() != n {
-            return fail("QP dimensions do not agree".into(), n);
+        if let Err(why) = qp.check_dimensions() {
+            return answer(QpStatus::Failed(format!("QP dimensions do not agree: {why}")), n);
         }
         if !(d.p.iter().chain(&d.q).all(|v| v.is_finite())) || d.lo.iter().chain(&d.hi).any(|v| v.is_nan()) {
-            return fail("the QP data contain NaN or infinite values".into(), n);
+            return answer(QpStatus::Failed("the QP data contain NaN or infinite values".into()), n);
         }
         if let Some(i) = (0..n).find(|&i| d.lo[i] > d.hi[i]) {
-            let label = d.bound_labels.get(i).cloned().unwrap_or(super::RowLabel::Variable(i));
-            return QpSolution {
-                status: QpStatus::Infeasible(vec![label]),
-                z: vec![0.0; n],
-                y: Vec::new(),
-                objective: f64::NAN,
-                iterations: 0,
-                solve_time_s: t0.elapsed().as_secs_f64(),
-            };
+            let label = d.bound_labels.get(i).cloned().unwrap_or(RowLabel::Variable(i));
+            return answer(QpStatus::Infeasible(vec![label]), n);
         }
         let tol = self.tol * (1.0 + d.q.iter().fold(0.0f64, |a, b| a.max(b.abs())));
-        let mut act = if self.last_active.len() == n {
+        let mut start = if self.last_active.len() == n {
             self.last_active.clone()
         } else if let Some(w) = warm.filter(|w| w.len() == n) {
             (0..n)
-                .map(|i| if w[i] <= d.lo[i] { Act::Lower } else if w[i] >= d.hi[i] { Act::Upper } else { Act::Free })
+                .map(|i| {
+                    if w[i] <= d.lo[i] {
+                        Act::Lower
+                    } else if w[i] >= d.hi[i] {
+                        Act::Upper
+                    } else {
+                        Act::Free
+                    }
+                })
                 .collect()
         } else {
             vec![Act::Free; n]
         };
-        // an unbounded side cannot be active
         for i in 0..n {
-            if (act[i] == Act::Lower && !d.lo[i].is_finite()) || (act[i] == Act::Upper && !d.hi[i].is_finite()) {
-                act[i] = Act::Free;
+            let fixed = d.lo[i] == d.hi[i];
+            if fixed {
+                start[i] = Act::Lower;
+            } else if (start[i] == Act::Lower && !d.lo[i].is_finite())
+                || (start[i] == Act::Upper && !d.hi[i].is_finite())
+            {
+                start[i] = Act::Free;
             }
         }
-        let mut iterations = 0;
-        let result = match pdas(&d.p, &d.q, &d.lo, &d.hi, &mut act, tol, &mut iterations) {
-            Ok(Some(z)) => Ok((z, true)),
-            Ok(None) => {
-                let start: Vec<f64> = warm.filter(|w| w.len() == n).map(|w| w.to_vec()).unwrap_or_else(|| vec![0.0; n]);
-                primal_active_set(&d.p, &d.q, &d.lo, &d.hi, &start, tol, &mut iterations)
+        let mut guess = None;
+        if start.iter().all(|a| *a == Act::Free) {
+            match clamped_newton(&d.p, &d.q, &d.lo, &d.hi, &mut start) {
+                Ok(z) => guess = Some(z),
+                Err(why) => return answer(QpStatus::Failed(why.into()), n),
             }
-            Err(e) => Err(e),
-        };
-        match result {
-            Ok((z, converged)) => {
-                let g = gradient(&d.p, &d.q, n, &z);
-                // multipliers: y = −g on active bounds (positive on upper), 0 on free variables
-                let mut y = vec![0.0; n];
-                self.last_active.clear();
-                for i in 0..n {
-                    let a = if z[i] <= d.lo[i] && g[i] >= 0.0 {
-                        Act::Lower
-                    } else if z[i] >= d.hi[i] && g[i] <= 0.0 {
-                        Act::Upper
-                    } else {
-                        Act::Free
-                    };
-                    if a != Act::Free {
-                        y[i] = -g[i];
-                    }
-                    self.last_active.push(a);
-                }
-                let objective = qp.objective(&z);
+        }
+        let mut pdas_iters = 0;
+        if let Ok(z) = primal_dual_sets(&d.p, &d.q, &d.lo, &d.hi, &mut start, 8, &mut pdas_iters) {
+            guess = Some(z);
+        }
+        match active_set(&d.p, &d.q, &d.lo, &d.hi, &start, guess.as_deref(), tol) {
+            Ok(out) => {
+                let g = gradient(&d.p, &d.q, n, &out.z);
+                let y: Vec<f64> = (0..n).map(|i| if out.act[i] == Act::Free { 0.0 } else { -g[i] }).collect();
+                self.last_active = out.act;
+                let objective = qp.objective(&out.z);
                 QpSolution {
-                    status: if converged { QpStatus::Solved } else { QpStatus::MaxIterations },
-                    z,
+                    status: if out.converged { QpStatus::Solved } else { QpStatus::MaxIterations },
+                    z: out.z,
                     y,
                     objective,
-                    iterations,
+                    iterations: out.iterations,
                     solve_time_s: t0.elapsed().as_secs_f64(),
                 }
             }
             Err(why) => {
                 self.last_active.clear();
-                fail(why.into(), n)
+                answer(QpStatus::Failed(why.into()), n)
             }
         }
     }

@@ -232,6 +232,9 @@ impl QpSolver for ClarabelSolver {
     fn solve(&mut self, qp: QpRef<'_>, _warm: Option<&[f64]>) -> QpSolution {
         let t0 = Instant::now();
         let n = qp.n();
+        if let Err(why) = qp.check_dimensions() {
+            return Self::failed(n, format!("QP dimensions do not agree: {why}"), t0);
+        }
         if !all_finite(qp) {
             return Self::failed(n, "the QP data contain NaN or infinite values".into(), t0);
         }

@@ -147,6 +147,52 @@ impl QpRef<'_> {
         }
     }
 
+    /// Checks that every vector and matrix has the size the others imply; the message names the
+    /// first that does not.
+    pub fn check_dimensions(&self) -> Result<(), String> {
+        let expect = |what: &str, found: usize, expected: usize| {
+            if found == expected {
+                Ok(())
+            } else {
+                Err(format!("{what} has {found} entries, expected {expected}"))
+            }
+        };
+        let csc_ok = |what: &str, m: &Csc, rows: usize, cols: usize| -> Result<(), String> {
+            if m.m != rows || m.n != cols || m.colptr.len() != cols + 1 {
+                return Err(format!("{what} is {}×{}, expected {rows}×{cols}", m.m, m.n));
+            }
+            let nnz = *m.colptr.last().unwrap_or(&0);
+            if nnz != m.rowval.len() || nnz != m.nzval.len() || m.colptr.windows(2).any(|w| w[0] > w[1]) {
+                return Err(format!("{what} has inconsistent column pointers"));
+            }
+            if m.rowval.iter().any(|&r| r >= rows) {
+                return Err(format!("{what} has a row index out of range"));
+            }
+            Ok(())
+        };
+        match self {
+            QpRef::Sparse(s) => {
+                let n = s.q.len();
+                csc_ok("P", &s.p, n, n)?;
+                expect("lo", s.lo.len(), n)?;
+                expect("hi", s.hi.len(), n)?;
+                csc_ok("E", &s.e, s.e_rhs.len(), n)?;
+                csc_ok("G", &s.g, s.glo.len(), n)?;
+                expect("ghi", s.ghi.len(), s.glo.len())
+            }
+            QpRef::Dense(d) => {
+                let n = d.n;
+                expect("P", d.p.len(), n * n)?;
+                expect("q", d.q.len(), n)?;
+                expect("lo", d.lo.len(), n)?;
+                expect("hi", d.hi.len(), n)?;
+                expect("G", d.g.len(), d.m * n)?;
+                expect("glo", d.glo.len(), d.m)?;
+                expect("ghi", d.ghi.len(), d.m)
+            }
+        }
+    }
+
     /// ½ zᵀ P z + qᵀ z + c.
     pub fn objective(&self, z: &[f64]) -> f64 {
         let mut pz = vec![0.0; z.len()];
@@ -155,7 +201,9 @@ impl QpRef<'_> {
             QpRef::Sparse(s) => (&s.q, s.c),
             QpRef::Dense(d) => (&d.q, d.c),
         };
-        z.iter().zip(&pz).map(|(zi, pi)| 0.5 * zi * pi).sum::<f64>() + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>() + c
+        z.iter().zip(&pz).map(|(zi, pi)| 0.5 * zi * pi).sum::<f64>()
+            + q.iter().zip(z).map(|(a, b)| a * b).sum::<f64>()
+            + c
     }
 
     /// `out = P z` (P symmetric; the sparse form stores the upper triangle).

@@ -1,0 +1,381 @@
+//! `ocp plan`: one linear-MPC solve of a file's problem from a given state — linearize the model
+//! at x₀ (and the previous input), discretize by zero-order hold, formulate the problem's cost,
+//! bounds and input parameterization as a QP (condensed, sparse or partially condensed), solve
+//! it, and print the first input and the plan.
+//!
+//! The problem's cost must be quadratic in states and inputs (checked symbolically); the goal is
+//! given as a state (`--goal`, mapped onto the problem's references by name: a reference group
+//! `q_goal`, `q_ref`, `q_des`, `q_cmd` or `goal_q` of a state group `q`'s length stands for that
+//! group) or as reference assignments (`--r name=v1,v2`).
+
+use crate::eval::{load_with_consts, parameter_values, parse_values};
+use crate::source;
+use crate::Failure;
+use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
+use ocp_backends::lmpc::linearize::Discretization;
+use ocp_backends::lmpc::{Formulation, LinearMpc, LinearMpcSettings, MpcStatus};
+use ocp_backends::parameterize::InputParameterization;
+use ocp_backends::{interpret, Model};
+use ocp_dsl::ir;
+use ocp_dsl::kernels::KernelOptions;
+use std::path::PathBuf;
+
+/// Arguments of `ocp plan`.
+#[derive(clap::Args, Clone)]
+pub struct PlanArgs {
+    /// The .ocp file.
+    #[arg(value_name = "FILE")]
+    file: PathBuf,
+    /// The problem (needed when the file defines several).
+    #[arg(long, value_name = "NAME")]
+    problem: Option<String>,
+    /// The initial state x₀ in the model's state order, comma-separated.
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    x0: String,
+    /// The goal state in the model's state order (mapped onto the problem's references by name).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    goal: Option<String>,
+    /// Reference values `name=v1,v2,...` (a whole reference group), repeatable; overrides --goal.
+    #[arg(long = "r", value_name = "NAME=V1,V2,...", allow_hyphen_values = true)]
+    references: Vec<String>,
+    /// The input applied before this step, u₋₁ (zeros if not given; the linearization input).
+    #[arg(long, value_name = "V1,V2,...", allow_hyphen_values = true)]
+    u_prev: Option<String>,
+    /// Parameter overrides `name=value` (a `const` of the file, such as `n`, changes the model).
+    #[arg(long, value_name = "NAME=VALUE,...", allow_hyphen_values = true)]
+    p: Vec<String>,
+    /// Horizon T (the problem's if not given).
+    #[arg(long, value_name = "T")]
+    horizon: Option<usize>,
+    /// QP formulation: dense (condensed), sparse, partial (blocks of about the knot spacing) or
+    /// partial:N (blocks of N stages). Default: the problem's `solver qp(...)` choice, else dense.
+    #[arg(long, value_name = "KIND")]
+    formulation: Option<String>,
+    /// Number of knots (keeps the problem's interpolation kind; `full` problems get linear knots).
+    #[arg(long, value_name = "P")]
+    knots: Option<usize>,
+    /// QP solver: clarabel, boxqp (dense QPs with bounds on the knots only) or auto.
+    #[arg(long, value_name = "NAME")]
+    solver: Option<String>,
+    /// Discretization of the linearized model: zoh (exact, default) or euler.
+    #[arg(long, value_name = "KIND", default_value = "zoh")]
+    discretization: String,
+    /// Print one JSON object (keys u0, plan, objective, status, solve_time_s, assembly_time_s,
+    /// linearize_time_s, iterations, message, formulation, solver, horizon, knots, inputs).
+    #[arg(long)]
+    json: bool,
+}
+
+struct Setup {
+    model_name: String,
+    problem_name: String,
+    inputs: Vec<String>,
+    settings: LinearMpcSettings,
+    refs: Vec<f64>,
+}
+
+/// Runs `ocp plan`.
+pub fn run(args: &PlanArgs) -> Result<(), Failure> {
+    let (loaded, rest) = load_with_consts(&args.file, &args.p)?;
+    let Some(mut program) = loaded.checked.program else {
+        return Err(Failure::new(format!("{} has errors; fix them first (see `ocp check`)", loaded.name)));
+    };
+    let pi = pick_problem(&loaded.name, &program, args.problem.as_deref())?;
+    let problem = program.problems[pi].clone();
+    let model = program.models[problem.model].clone();
+    if !problem.constraints.is_empty() {
+        return Err(Failure::new(format!(
+            "problem {} has general constraints; the QP formulations take state and input bounds only so far \
+             (write them as `x in [lo, hi]` bounds)",
+            problem.name
+        )));
+    }
+    if let Some(kind) = args.solver.as_deref().filter(|s| ["empc", "nempc", "mppi", "ddp"].contains(s)) {
+        return Err(Failure::new(format!(
+            "the {kind} solver (sampling MPC / DDP) is not available yet; use a QP solver: clarabel, boxqp or auto"
+        )));
+    }
+    if problem.solver.kind != "qp" && args.solver.is_none() {
+        return Err(Failure::new(format!(
+            "problem {} asks for the {} solver, which is not available yet; pass --solver clarabel to solve its \
+             linearization as a QP",
+            problem.name, problem.solver.kind
+        )));
+    }
+    let params = parameter_values(&model, &rest)?;
+    let nx = model.states.vars.len();
+    let x0 = parse_values("--x0", &args.x0)?;
+    if x0.len() != nx {
+        return Err(crate::eval::dimension_error("--x0", x0.len(), "states", &model.name, &model.states.vars));
+    }
+    let u_prev = match &args.u_prev {
+        Some(t) => {
+            let u = parse_values("--u-prev", t)?;
+            if u.len() != model.inputs.vars.len() {
+                return Err(crate::eval::dimension_error(
+                    "--u-prev",
+                    u.len(),
+                    "inputs",
+                    &model.name,
+                    &model.inputs.vars,
+                ));
+            }
+            u
+        }
+        None => vec![0.0; model.inputs.vars.len()],
+    };
+    let refs = reference_values(&model, &problem, args)?;
+    let quad = ocp_dsl::quadratic::quadratic_cost(&mut program, pi)
+        .map_err(|e| Failure::new(format!("problem {}: {e}", problem.name)))?;
+    let compiled = interpret(&mut program, &model, &KernelOptions { regressor: false, ..KernelOptions::default() })
+        .map_err(|e| Failure::new(format!("model {}: {e}", model.name)))?;
+    let setup = settings(&problem, &model, args, refs)?;
+    let cost = CostSource::Compiled(CompiledCost {
+        stage: quad.stage,
+        terminal: quad.terminal,
+        params: params.clone(),
+        nr: quad.nr,
+    });
+    let mut mpc =
+        LinearMpc::new(compiled, params, cost, setup.settings.clone()).map_err(|e| Failure::new(e.to_string()))?;
+    mpc.set_last_input(&u_prev);
+    let step = mpc.step(&x0, &setup.refs);
+    let nu = mpc.model().info().nu();
+    let report = Report { setup: &setup, step: &step, nu };
+    source::print(&if args.json { report.json() } else { report.table() });
+    Ok(())
+}
+
+fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&str>) -> Result<usize, Failure> {
+    let names: Vec<&str> = program.problems.iter().map(|p| p.name.as_str()).collect();
+    match wanted {
+        Some(w) => names.iter().position(|n| *n == w).ok_or_else(|| {
+            Failure::new(format!(
+                "{file} has no problem `{w}`; problems: {}",
+                if names.is_empty() { "none".into() } else { names.join(", ") }
+            ))
+        }),
+        None => match names.len() {
+            0 => Err(Failure::new(format!(
+                "{file} has no problem block; `ocp plan` needs one (see models/nlink_planar.ocp)"
+            ))),
+            1 => Ok(0),
+            _ => Err(Failure::new(format!(
+                "{file} has several problems ({}); choose one with --problem",
+                names.join(", ")
+            ))),
+        },
+    }
+}
+
+/// The state group a reference group tracks, by the naming rule of the module doc.
+fn tracked_group<'a>(reference: &ir::Group, states: &'a ir::VarList) -> Option<&'a ir::Group> {
+    let r = reference.name.as_str();
+    states.groups.iter().find(|g| {
+        let s = g.name.as_str();
+        g.size() == reference.size()
+            && ["_goal", "_ref", "_des", "_cmd", "_d"].iter().any(|suf| r == format!("{s}{suf}"))
+            || r == format!("goal_{s}")
+    })
+}
+
+fn reference_values(model: &ir::Model, problem: &ir::Problem, args: &PlanArgs) -> Result<Vec<f64>, Failure> {
+    let mut refs: Vec<f64> = problem.references.iter().map(|r| r.default).collect();
+    let group_names: Vec<&str> = problem.reference_groups.iter().map(|g| g.name.as_str()).collect();
+    if let Some(goal) = &args.goal {
+        let g = parse_values("--goal", goal)?;
+        if g.len() != model.states.vars.len() {
+            return Err(crate::eval::dimension_error("--goal", g.len(), "states", &model.name, &model.states.vars));
+        }
+        let mut mapped = 0;
+        for rg in &problem.reference_groups {
+            if let Some(sg) = tracked_group(rg, &model.states) {
+                for i in 0..rg.size() {
+                    refs[rg.start + i] = g[sg.start + i];
+                }
+                mapped += 1;
+            }
+        }
+        if mapped == 0 && !problem.reference_groups.is_empty() {
+            return Err(Failure::new(format!(
+                "--goal: no reference of problem {} is named after a state (like q_goal for q); set them with --r NAME=VALUES \
+                 (references: {})",
+                problem.name,
+                group_names.join(", ")
+            )));
+        }
+    }
+    for item in &args.references {
+        let Some((name, values)) = item.split_once('=') else {
+            return Err(Failure::new(format!("--r: expected NAME=V1,V2,..., got `{item}`")));
+        };
+        let Some(rg) = problem.reference_groups.iter().find(|g| g.name == name.trim()) else {
+            return Err(Failure::new(format!(
+                "--r: problem {} has no reference `{}`; references: {}",
+                problem.name,
+                name.trim(),
+                if group_names.is_empty() { "none".into() } else { group_names.join(", ") }
+            )));
+        };
+        let v = parse_values("--r", values)?;
+        if v.len() != rg.size() {
+            return Err(Failure::new(format!(
+                "--r: reference {} has {} entries, {} given",
+                rg.name,
+                rg.size(),
+                v.len()
+            )));
+        }
+        refs[rg.start..rg.start + rg.size()].copy_from_slice(&v);
+    }
+    Ok(refs)
+}
+
+fn settings(problem: &ir::Problem, model: &ir::Model, args: &PlanArgs, refs: Vec<f64>) -> Result<Setup, Failure> {
+    let horizon = args.horizon.unwrap_or(problem.horizon);
+    if horizon == 0 {
+        return Err(Failure::new("--horizon: the horizon must have at least one step"));
+    }
+    let parameterization = match (args.knots, problem.parameterization) {
+        (None, p) => p,
+        (Some(k), InputParameterization::CubicKnots(_)) => InputParameterization::CubicKnots(k),
+        (Some(k), InputParameterization::Hold(_)) => InputParameterization::Hold(k),
+        (Some(k), _) => InputParameterization::LinearKnots(k),
+    };
+    if let Err(e) = ocp_backends::parameterize::interpolation_matrix(parameterization, horizon) {
+        return Err(Failure::new(format!("--knots/--horizon: {e}")));
+    }
+    let qp_args = if problem.solver.kind == "qp" { problem.solver.args.clone() } else { Vec::new() };
+    let formulation = match args
+        .formulation
+        .as_deref()
+        .or_else(|| qp_args.iter().map(String::as_str).find(|a| a.parse::<Formulation>().is_ok()))
+    {
+        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
+        None => Formulation::Condensed,
+    };
+    let solver = args
+        .solver
+        .clone()
+        .or_else(|| qp_args.iter().find(|a| ocp_backends::qp::SOLVER_NAMES.contains(&a.as_str())).cloned())
+        .unwrap_or_else(|| "auto".into());
+    let discretization: Discretization =
+        args.discretization.parse().map_err(|e| Failure::new(format!("--discretization: {e}")))?;
+    Ok(Setup {
+        model_name: model.name.clone(),
+        problem_name: problem.name.clone(),
+        inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
+        settings: LinearMpcSettings {
+            horizon,
+            dt: problem.step,
+            parameterization,
+            formulation,
+            solver,
+            discretization,
+            state_bounds: problem.state_bounds.clone(),
+            input_bounds: problem.input_bounds.clone(),
+            integral: None,
+            relinearize_every: 1,
+        },
+        refs,
+    })
+}
+
+struct Report<'a> {
+    setup: &'a Setup,
+    step: &'a ocp_backends::lmpc::ControlStep,
+    nu: usize,
+}
+
+fn num(v: f64) -> String {
+    crate::eval::num(v)
+}
+
+fn array(v: &[f64]) -> String {
+    format!("[{}]", v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", "))
+}
+
+fn param_name(p: InputParameterization) -> String {
+    match p {
+        InputParameterization::Full => "full".into(),
+        InputParameterization::LinearKnots(k) => format!("knots({k}, linear)"),
+        InputParameterization::CubicKnots(k) => format!("knots({k}, cubic)"),
+        InputParameterization::Hold(k) => format!("hold({k})"),
+    }
+}
+
+impl Report<'_> {
+    fn solver_name(&self) -> String {
+        let s = &self.setup.settings;
+        if s.solver == "auto" {
+            let box_ok = s.formulation == Formulation::Condensed
+                && s.state_bounds.iter().all(|b| !b.0.is_finite() && !b.1.is_finite())
+                && !matches!(s.parameterization, InputParameterization::CubicKnots(_));
+            if box_ok { "boxqp" } else { "clarabel" }.to_string()
+        } else {
+            s.solver.clone()
+        }
+    }
+
+    fn json(&self) -> String {
+        let st = self.step;
+        let plan: Vec<String> = st.plan.chunks(self.nu.max(1)).map(array).collect();
+        let obj = if st.objective.is_finite() { num(st.objective) } else { "null".into() };
+        let s = &self.setup.settings;
+        format!(
+            "{{\"model\": {}, \"problem\": {}, \"inputs\": [{}], \"u0\": {}, \"plan\": [{}], \"objective\": {obj}, \"status\": \"{}\", \
+             \"message\": {}, \"solve_time_s\": {}, \"assembly_time_s\": {}, \"linearize_time_s\": {}, \"iterations\": {}, \
+             \"formulation\": \"{}\", \"solver\": \"{}\", \"horizon\": {}, \"knots\": \"{}\"}}\n",
+            serde_json::Value::from(self.setup.model_name.clone()),
+            serde_json::Value::from(self.setup.problem_name.clone()),
+            self.setup.inputs.iter().map(|n| serde_json::Value::from(n.clone()).to_string()).collect::<Vec<_>>().join(", "),
+            array(&st.u),
+            plan.join(", "),
+            st.status.word(),
+            serde_json::Value::from(st.status.to_string()),
+            num(st.solve_time_s),
+            num(st.assembly_time_s),
+            num(st.linearize_time_s),
+            st.iterations,
+            s.formulation,
+            self.solver_name(),
+            s.horizon,
+            param_name(s.parameterization),
+        )
+    }
+
+    fn table(&self) -> String {
+        let st = self.step;
+        let s = &self.setup.settings;
+        let mut out = format!(
+            "problem {} for {}: horizon {} × {} s, {}, {} formulation, {} solver\n",
+            self.setup.problem_name,
+            self.setup.model_name,
+            s.horizon,
+            s.dt,
+            param_name(s.parameterization),
+            s.formulation,
+            self.solver_name()
+        );
+        out.push_str(&format!("status     {}\n", st.status));
+        if st.objective.is_finite() {
+            out.push_str(&format!("objective  {}\n", num(st.objective)));
+        }
+        out.push_str(&format!(
+            "time       linearize {:.3} ms, assembly {:.3} ms, solve {:.3} ms ({} iterations)\n",
+            st.linearize_time_s * 1e3,
+            st.assembly_time_s * 1e3,
+            st.solve_time_s * 1e3,
+            st.iterations
+        ));
+        out.push_str("u0        ");
+        for (name, v) in self.setup.inputs.iter().zip(&st.u) {
+            out.push_str(&format!(" {name} = {}", num(*v)));
+        }
+        out.push('\n');
+        if !matches!(st.status, MpcStatus::Solved) {
+            out.push_str("(a safe input: the last plan shifted, or the last input, clamped to the bounds)\n");
+        }
+        out
+    }
+}

@@ -1,0 +1,185 @@
+//! `ocp plan`: one linear-MPC solve from the command line, on the three-link planar arm
+//! (models/nlink_planar.ocp with `--p n=3`) and the pendulum: the JSON keys and shapes, input
+//! bounds, sparse and dense formulations agreeing, `--horizon` / `--knots` changing the plan, and
+//! error cases (exit code 1 with a clear message, never a panic). Every command runs in the
+//! workspace root.
+
+mod common;
+
+use common::{ocp, stderr, stdout};
+use serde_json::Value;
+
+const ARM: &str = "models/nlink_planar.ocp";
+const X0: &str = "0.1,-0.2,0.3,0,0.5,0";
+const GOAL: &str = "0.6,-0.4,0.2,0,0,0";
+
+fn numbers(v: &Value) -> Vec<f64> {
+    v.as_array().unwrap_or_else(|| panic!("not an array: {v}")).iter().map(|x| x.as_f64().expect("number")).collect()
+}
+
+fn plan_json(extra: &[&str]) -> Value {
+    let mut args = vec!["plan", ARM, "--p", "n=3", "--x0", X0, "--goal", GOAL, "--json"];
+    args.extend_from_slice(extra);
+    run_json(&args)
+}
+
+fn run_json(args: &[&str]) -> Value {
+    let o = ocp(args);
+    assert_eq!(o.status.code(), Some(0), "ocp {args:?} failed:\n{}", stderr(&o));
+    let text = stdout(&o);
+    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("stdout is not one JSON value ({e}):\n{text}"))
+}
+
+/// Runs `ocp` expecting exit code 1 with an `error:` line containing `needle` (and no panic).
+fn fails(args: &[&str], needle: &str) -> String {
+    let o = ocp(args);
+    let err = stderr(&o);
+    assert_ne!(o.status.code(), Some(101), "ocp {args:?} panicked:\n{err}");
+    assert_eq!(o.status.code(), Some(1), "ocp {args:?}: expected exit 1\nstdout:\n{}\nstderr:\n{err}", stdout(&o));
+    assert!(err.contains("error:") && !err.contains("panicked"), "ocp {args:?}: stderr:\n{err}");
+    assert!(err.contains(needle), "ocp {args:?}: expected `{needle}` in\n{err}");
+    err
+}
+
+#[test]
+fn the_json_report_has_the_documented_keys_and_shapes() {
+    let v = plan_json(&[]);
+    for key in [
+        "u0",
+        "plan",
+        "objective",
+        "status",
+        "solve_time_s",
+        "assembly_time_s",
+        "linearize_time_s",
+        "iterations",
+        "message",
+        "formulation",
+        "solver",
+        "horizon",
+        "knots",
+        "inputs",
+    ] {
+        assert!(v.get(key).is_some(), "key {key} missing in {v}");
+    }
+    assert_eq!(v["status"], "solved", "{v}");
+    let u0 = numbers(&v["u0"]);
+    assert_eq!(u0.len(), 3);
+    assert!(u0.iter().all(|u| u.is_finite() && u.abs() <= 2.0 + 1e-9), "u0 {u0:?} outside ±2");
+    // the arm starts away from the goal: some input works
+    assert!(u0.iter().any(|u| u.abs() > 1e-3), "u0 {u0:?}");
+    let plan = v["plan"].as_array().expect("plan rows");
+    assert_eq!(plan.len(), 50, "the problem's horizon");
+    assert_eq!(v["horizon"], 50);
+    for row in plan {
+        let r = numbers(row);
+        assert_eq!(r.len(), 3);
+        assert!(r.iter().all(|u| u.abs() <= 2.0 + 1e-9), "plan row {r:?} outside ±2");
+    }
+    assert_eq!(numbers(&plan[0]), u0, "u0 is the plan's first row");
+    assert!(v["objective"].as_f64().expect("objective").is_finite());
+    for t in ["solve_time_s", "assembly_time_s"] {
+        let s = v[t].as_f64().expect("a number");
+        assert!((0.0..10.0).contains(&s), "{t} = {s}");
+    }
+    assert_eq!(v["knots"], "knots(5, linear)");
+    assert_eq!(v["formulation"], "dense");
+    assert_eq!(v["solver"], "clarabel");
+}
+
+#[test]
+fn sparse_and_dense_formulations_agree() {
+    let dense = plan_json(&["--formulation", "dense"]);
+    let sparse = plan_json(&["--formulation", "sparse"]);
+    let partial = plan_json(&["--formulation", "partial:7"]);
+    assert_eq!(sparse["formulation"], "sparse");
+    let (ud, us, up) = (numbers(&dense["u0"]), numbers(&sparse["u0"]), numbers(&partial["u0"]));
+    for i in 0..3 {
+        assert!((ud[i] - us[i]).abs() < 1e-5, "u0 dense {ud:?} vs sparse {us:?}");
+        assert!((ud[i] - up[i]).abs() < 1e-5, "u0 dense {ud:?} vs partial {up:?}");
+    }
+    let (jd, js) = (dense["objective"].as_f64().unwrap(), sparse["objective"].as_f64().unwrap());
+    assert!((jd - js).abs() <= 1e-6 * jd.abs(), "objective dense {jd} vs sparse {js}");
+    // the box solver on the dense QP (input bounds only) agrees as well
+    let boxqp = plan_json(&["--formulation", "dense", "--solver", "boxqp"]);
+    assert_eq!(boxqp["solver"], "boxqp");
+    let ub = numbers(&boxqp["u0"]);
+    for i in 0..3 {
+        assert!((ud[i] - ub[i]).abs() < 1e-5, "u0 clarabel {ud:?} vs boxqp {ub:?}");
+    }
+}
+
+#[test]
+fn horizon_and_knots_change_the_plan() {
+    let v = plan_json(&["--horizon", "20", "--knots", "3"]);
+    assert_eq!(v["status"], "solved");
+    assert_eq!(v["plan"].as_array().unwrap().len(), 20);
+    assert_eq!(v["horizon"], 20);
+    assert_eq!(v["knots"], "knots(3, linear)");
+    // linear interpolation between 3 knots over 20 steps: the second differences of each input
+    // vanish except at the middle knot
+    let rows: Vec<Vec<f64>> = v["plan"].as_array().unwrap().iter().map(numbers).collect();
+    let kinks =
+        (1..19).filter(|&k| (0..3).any(|i| (rows[k + 1][i] - 2.0 * rows[k][i] + rows[k - 1][i]).abs() > 1e-9)).count();
+    assert!(kinks <= 2, "{kinks} kinks in a 3-knot linear plan: {rows:?}");
+    let longer = plan_json(&["--horizon", "30"]);
+    assert_eq!(longer["plan"].as_array().unwrap().len(), 30);
+    assert_eq!(longer["knots"], "knots(5, linear)", "the problem's knots are kept");
+}
+
+#[test]
+fn the_table_output_names_the_status_and_inputs() {
+    let o = ocp(&["plan", ARM, "--p", "n=3", "--x0", X0, "--goal", GOAL]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("status     solved") && text.contains("u0"), "{text}");
+}
+
+#[test]
+fn the_pendulum_swing_up_solves() {
+    let v = run_json(&["plan", "models/pendulum.ocp", "--x0", "0,0", "--goal", "3.14159,0", "--json"]);
+    assert_eq!(v["status"], "solved", "{v}");
+    let u0 = numbers(&v["u0"]);
+    assert_eq!(u0.len(), 1);
+    assert!(u0[0].abs() <= 2.0 + 1e-9 && u0[0].is_finite(), "u0 {u0:?}");
+    assert_eq!(v["plan"].as_array().unwrap().len(), 40);
+    // the table form too
+    let o = ocp(&["plan", "models/pendulum.ocp", "--x0", "0,0", "--goal", "3.14159,0"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}
+
+#[test]
+fn bad_arguments_are_errors_not_panics() {
+    let base = ["plan", ARM, "--p", "n=3"];
+    let with =
+        |extra: &[&'static str]| -> Vec<&'static str> { base.iter().copied().chain(extra.iter().copied()).collect() };
+    fails(&with(&["--x0", "0,0", "--goal", GOAL]), "--x0: got 2 values");
+    fails(&with(&["--x0", X0, "--goal", "0,0"]), "--goal: got 2 values");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--problem", "nope"]), "no problem `nope`");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "banded"]), "unknown formulation `banded`");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "partial:0"]), "unknown formulation");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc"]), "nempc solver");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "osqp"]), "unknown QP solver `osqp`");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--horizon", "0"]), "--horizon");
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--discretization", "tustin"]), "unknown discretization");
+    fails(&with(&["--x0", "0.1,x,0,0,0,0", "--goal", GOAL]), "--x0: value 2");
+    fails(&with(&["--x0", X0, "--r", "q_nope=1,2,3"]), "no reference `q_nope`");
+    fails(&with(&["--x0", X0, "--r", "q_goal=1,2"]), "reference q_goal has 3 entries");
+}
+
+#[test]
+fn more_knots_than_steps_is_reported() {
+    let args = ["plan", ARM, "--p", "n=3", "--x0", X0, "--goal", GOAL, "--horizon", "4", "--knots", "9", "--json"];
+    let o = ocp(&args);
+    let err = stderr(&o);
+    assert_ne!(o.status.code(), Some(101), "panicked:\n{err}");
+    // either refused up front (exit 1) or reported as a failed solve with a safe input
+    if o.status.code() == Some(1) {
+        assert!(err.contains("error:"), "{err}");
+    } else {
+        let v: Value = serde_json::from_str(stdout(&o).trim()).expect("JSON");
+        assert_eq!(v["status"], "failed", "{v}");
+        assert!(v["message"].as_str().unwrap().contains("do not fit"), "{v}");
+        assert!(numbers(&v["u0"]).iter().all(|u| u.abs() <= 2.0), "{v}");
+    }
+}
