@@ -61,14 +61,31 @@ impl Sink {
         if self.replay {
             return !self.overflow && self.cursor == self.map.len() && self.csc.m == m;
         }
-        let mut order: Vec<usize> = (0..self.rows.len()).collect();
-        order.sort_by_key(|&e| (self.cols[e], self.rows[e]));
+        // bucket the entries by column (counting sort), then sort each column's few rows
+        let mut start = vec![0usize; n + 1];
+        for &c in &self.cols {
+            start[c + 1] += 1;
+        }
+        for c in 0..n {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut order: Vec<(u64, u32)> = vec![(0, 0); self.rows.len()];
+        for e in 0..self.rows.len() {
+            let c = self.cols[e];
+            order[fill[c]] = (((c as u64) << 32) | self.rows[e] as u64, e as u32);
+            fill[c] += 1;
+        }
+        for c in 0..n {
+            order[start[c]..start[c + 1]].sort_unstable();
+        }
         let mut csc = Csc::building(m, n);
         self.map = vec![0; self.rows.len()];
         let mut col = 0;
         let mut last: Option<(usize, usize)> = None;
-        for &e in &order {
-            let (r, c) = (self.rows[e], self.cols[e]);
+        for &(key, e) in &order {
+            let e = e as usize;
+            let (r, c) = ((key & 0xFFFF_FFFF) as usize, (key >> 32) as usize);
             while col < c {
                 csc.colptr.push(csc.rowval.len());
                 col += 1;
@@ -195,11 +212,19 @@ impl Blocks {
             let hd: f64 = (0..nu).map(|j| cost.hdd[i * nu + j] * up[j]).sum();
             c += 0.5 * up[i] * hd + cost.gd[i] * up[i];
         }
+        // the knots with a nonzero weight at step k or k − 1 (few: two per step for linear knots)
+        let mut knots: Vec<usize> = Vec::with_capacity(8);
         for k in 0..t {
             let row = &phi[k * p..(k + 1) * p];
             let prev = if k > 0 { Some(&phi[(k - 1) * p..k * p]) } else { None };
-            for a in 0..p {
-                for b in a..p {
+            knots.clear();
+            for (a, &v) in row.iter().enumerate() {
+                if v != 0.0 || prev.is_some_and(|pv| pv[a] != 0.0) {
+                    knots.push(a);
+                }
+            }
+            for (ia, &a) in knots.iter().enumerate() {
+                for &b in &knots[ia..] {
                     let c1 = row[a] * row[b];
                     let (c2, c3, c3t) = match prev {
                         Some(pv) => (pv[a] * pv[b], row[a] * pv[b], row[b] * pv[a]),
@@ -283,19 +308,27 @@ impl Blocks {
                 kb = 0;
             }
             let (c0, c1) = (ka * nu, kb * nu);
-            let w = c1 - c0;
-            f.iter_mut().for_each(|v| *v = 0.0);
+            // only the block's knot columns are read below
+            for r in 0..nx {
+                f[r * nz + c0..r * nz + c1].iter_mut().for_each(|v| *v = 0.0);
+            }
             for i in 0..=len {
                 if i > 0 {
                     // F_i = A F_{i−1} + B Φ_{k0+i−1}
                     let k = k0 + i - 1;
                     for r in 0..nx {
-                        for col in 0..w {
-                            let mut s = 0.0;
-                            for l in 0..nx {
-                                s += d.a[r * nx + l] * f[l * nz + c0 + col];
+                        let out = &mut f_next[r * nz + c0..r * nz + c1];
+                        out.iter_mut().for_each(|v| *v = 0.0);
+                        if i == 1 {
+                            continue; // F_0 = 0
+                        }
+                        for l in 0..nx {
+                            let arl = d.a[r * nx + l];
+                            if arl != 0.0 {
+                                for (o, fv) in out.iter_mut().zip(&f[l * nz + c0..l * nz + c1]) {
+                                    *o += arl * fv;
+                                }
                             }
-                            f_next[r * nz + c0 + col] = s;
                         }
                     }
                     for a in ka..kb {
