@@ -64,49 +64,16 @@ pub fn interpolation_matrix(param: InputParameterization, horizon: usize) -> Res
     }
     let p = free_inputs(param, t);
     let bad = ParameterizationError::BadCount { count: p, horizon: t };
-    let mut phi = vec![0.0; t * p];
     match param {
-        InputParameterization::Full => {
-            for k in 0..t {
-                phi[k * t + k] = 1.0;
-            }
-        }
-        InputParameterization::Hold(p) => {
-            if p == 0 || p > t {
-                return Err(bad);
-            }
-            for j in 0..p {
-                for k in j * t / p..(j + 1) * t / p {
-                    phi[k * p + j] = 1.0;
-                }
-            }
-        }
-        InputParameterization::LinearKnots(p) => {
-            if p == 1 && t == 1 {
-                phi[0] = 1.0;
-                return Ok(phi);
-            }
-            if p < 2 || p > t {
-                return Err(bad);
-            }
-            // Exact rational arithmetic on k (p − 1) / (T − 1) keeps knot rows exact.
-            let (num, den) = (p - 1, t - 1);
-            for k in 0..t {
-                let i = k * num / den;
-                let rem = k * num - i * den;
-                if rem == 0 || i + 1 >= p {
-                    phi[k * p + i.min(p - 1)] = 1.0;
-                } else {
-                    let c = rem as f64 / den as f64;
-                    phi[k * p + i] = 1.0 - c;
-                    phi[k * p + i + 1] = c;
-                }
-            }
+        InputParameterization::Full | InputParameterization::Hold(_) | InputParameterization::LinearKnots(_) => {
+            // one implementation of the piecewise-linear rows, shared with the code generators
+            param.piecewise_linear_matrix(t).ok_or(bad)
         }
         InputParameterization::CubicKnots(p) => {
             if p < 2 || p > t {
                 return Err(bad);
             }
+            let mut phi = vec![0.0; t * p];
             let h = if t == 1 { 1.0 } else { (t - 1) as f64 / (p - 1) as f64 };
             for j in 0..p {
                 let mut e = vec![0.0; p];
@@ -116,9 +83,9 @@ pub fn interpolation_matrix(param: InputParameterization, horizon: usize) -> Res
                     phi[k * p + j] = spline_value(&e, &m, h, k as f64);
                 }
             }
+            Ok(phi)
         }
     }
-    Ok(phi)
 }
 
 /// Second derivatives of the natural cubic spline through `y` at equally spaced knots `h` apart

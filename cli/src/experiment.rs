@@ -70,15 +70,45 @@ struct PythonCell {
     objective: f64,
 }
 
-/// (label, parameterized?, formulation, solver, reuse S and P between solves?, python key)
-const ROWS: &[(&str, bool, Formulation, &str, bool, Option<&str>)] = &[
-    ("traditional sparse", false, Formulation::Sparse, "clarabel", false, Some("traditional_sparse")),
-    ("traditional dense", false, Formulation::Condensed, "clarabel", false, Some("traditional_condensed")),
-    ("param. sparse", true, Formulation::Sparse, "clarabel", false, Some("parameterized_sparse")),
-    ("param. partial", true, Formulation::Partial(0), "clarabel", false, None),
-    ("param. dense", true, Formulation::Condensed, "clarabel", false, Some("parameterized_condensed")),
-    ("param. dense boxqp", true, Formulation::Condensed, "boxqp", false, Some("parameterized_condensed")),
-    ("param. dense boxqp, x0 only", true, Formulation::Condensed, "boxqp", true, Some("parameterized_condensed")),
+/// One formulation and solver of the table.
+struct Variant {
+    label: &'static str,
+    /// Knots (else one input per step).
+    parameterized: bool,
+    formulation: Formulation,
+    solver: &'static str,
+    /// Only x₀ changes between solves (S and P reused, the solver warm).
+    reuse: bool,
+    /// The matching formulation of the Python reference.
+    python: Option<&'static str>,
+}
+
+const fn variant(
+    label: &'static str,
+    parameterized: bool,
+    formulation: Formulation,
+    solver: &'static str,
+    reuse: bool,
+    python: Option<&'static str>,
+) -> Variant {
+    Variant { label, parameterized, formulation, solver, reuse, python }
+}
+
+const ROWS: &[Variant] = &[
+    variant("traditional sparse", false, Formulation::Sparse, "clarabel", false, Some("traditional_sparse")),
+    variant("traditional dense", false, Formulation::Condensed, "clarabel", false, Some("traditional_condensed")),
+    variant("param. sparse", true, Formulation::Sparse, "clarabel", false, Some("parameterized_sparse")),
+    variant("param. partial", true, Formulation::Partial(0), "clarabel", false, None),
+    variant("param. dense", true, Formulation::Condensed, "clarabel", false, Some("parameterized_condensed")),
+    variant("param. dense boxqp", true, Formulation::Condensed, "boxqp", false, Some("parameterized_condensed")),
+    variant(
+        "param. dense boxqp, x0 only",
+        true,
+        Formulation::Condensed,
+        "boxqp",
+        true,
+        Some("parameterized_condensed"),
+    ),
 ];
 
 fn parse_list(flag: &str, text: &str) -> Result<Vec<usize>, Failure> {
@@ -149,7 +179,7 @@ fn qp_scaling(args: &ExperimentArgs) -> Result<(), Failure> {
     };
     let mut rows = Vec::new();
     for (n, t, cases) in &all_cases {
-        for &(label, parameterized, formulation, solver, reuse, py_key) in ROWS {
+        for &Variant { label, parameterized, formulation, solver, reuse, python: py_key } in ROWS {
             let mut asm = Vec::new();
             let mut sol = Vec::new();
             let mut obj = Vec::new();

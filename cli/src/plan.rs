@@ -306,15 +306,7 @@ fn param_name(p: InputParameterization) -> String {
 
 impl Report<'_> {
     fn solver_name(&self) -> String {
-        let s = &self.setup.settings;
-        if s.solver == "auto" {
-            let box_ok = s.formulation == Formulation::Condensed
-                && s.state_bounds.iter().all(|b| !b.0.is_finite() && !b.1.is_finite())
-                && !matches!(s.parameterization, InputParameterization::CubicKnots(_));
-            if box_ok { "boxqp" } else { "clarabel" }.to_string()
-        } else {
-            s.solver.clone()
-        }
+        self.setup.settings.solver.clone()
     }
 
     fn json(&self) -> String {

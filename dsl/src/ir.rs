@@ -342,6 +342,47 @@ pub enum InputParameterization {
     Hold(usize),
 }
 
+impl InputParameterization {
+    /// `Φ` (row-major `T × p`, `u_k = Σ_j Φ_kj U_j`) of the piecewise-linear parameterizations —
+    /// full, linear knots, hold — over `horizon` steps; `None` for cubic knots or a count that does
+    /// not fit. The one implementation of these rows: the runtime's
+    /// `ocp_backends::parameterize::interpolation_matrix` (which adds cubic knots and error
+    /// messages) and the code generators both call it. Linear knots follow eqs. 5.19–5.21 with one
+    /// knot at the first and one at the last step; `p = T` gives exactly I.
+    pub fn piecewise_linear_matrix(self, horizon: usize) -> Option<Vec<f64>> {
+        let t = horizon;
+        let p = match self {
+            InputParameterization::Full => t,
+            InputParameterization::LinearKnots(p) | InputParameterization::Hold(p) => p,
+            InputParameterization::CubicKnots(_) => return None,
+        };
+        let linear = matches!(self, InputParameterization::LinearKnots(_));
+        if t == 0 || p == 0 || p > t || (linear && p == 1 && t > 1) {
+            return None;
+        }
+        let mut phi = vec![0.0; t * p];
+        for k in 0..t {
+            match self {
+                InputParameterization::Full => phi[k * p + k] = 1.0,
+                InputParameterization::Hold(_) => phi[k * p + ((k + 1) * p - 1) / t] = 1.0,
+                _ if p == 1 => phi[k] = 1.0,
+                _ => {
+                    // k (p − 1) / (T − 1) = i + rem / (T − 1), in integers so knot rows are exact
+                    let (i, rem) = (k * (p - 1) / (t - 1), k * (p - 1) % (t - 1));
+                    if rem == 0 {
+                        phi[k * p + i] = 1.0;
+                    } else {
+                        let c = rem as f64 / (t - 1) as f64;
+                        phi[k * p + i] = 1.0 - c;
+                        phi[k * p + i + 1] = c;
+                    }
+                }
+            }
+        }
+        Some(phi)
+    }
+}
+
 /// A scalar value or word given to a solver setting.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SettingValue {

@@ -47,7 +47,8 @@ pub struct LinearMpcSettings {
     pub parameterization: InputParameterization,
     /// QP formulation.
     pub formulation: Formulation,
-    /// Solver name (`clarabel`, `boxqp`, or `auto`: boxqp where it applies, else clarabel).
+    /// Solver name (`clarabel`, `boxqp`, or `auto`: boxqp where it applies and finishes, else
+    /// clarabel).
     pub solver: String,
     /// Continuous-to-discrete method.
     pub discretization: Discretization,
@@ -391,23 +392,7 @@ impl<M: Model> LinearMpc<M> {
 }
 
 fn make_solver(s: &LinearMpcSettings) -> Result<Box<dyn QpSolver>, MpcError> {
-    let name = if s.solver == "auto" {
-        let box_ok = s.formulation == Formulation::Condensed
-            && s.state_bounds.iter().all(|b| !b.0.is_finite() && !b.1.is_finite())
-            && !matches!(s.parameterization, InputParameterization::CubicKnots(_));
-        if box_ok {
-            "boxqp"
-        } else {
-            "clarabel"
-        }
-    } else {
-        s.solver.as_str()
-    };
-    solver_by_name(name).ok_or_else(|| {
-        MpcError::Setting(format!(
-            "unknown QP solver `{}` (use {} or auto)",
-            s.solver,
-            crate::qp::SOLVER_NAMES.join(", ")
-        ))
+    solver_by_name(&s.solver).ok_or_else(|| {
+        MpcError::Setting(format!("unknown QP solver `{}` (use {})", s.solver, crate::qp::SOLVER_NAMES.join(", ")))
     })
 }

@@ -11,9 +11,10 @@
 //! the condensed formulations). Bounds may be infinite; equal bounds are allowed. Each constraint
 //! row carries a [`RowLabel`] so an infeasible problem can be reported by stage and constraint.
 //!
-//! Solvers ([`QpSolver`]): [`ClarabelSolver`] (interior point, any QP here) and [`BoxQpSolver`]
-//! (dense, primal-dual active set with a primal active-set fallback, only simple bounds — the
-//! knot-parameterized condensed QP with input bounds).
+//! Solvers ([`QpSolver`]): [`ClarabelSolver`] (interior point, any QP here), [`BoxQpSolver`]
+//! (dense, active set with Cholesky updates, only simple bounds — the knot-parameterized
+//! condensed QP with input bounds) and [`AutoSolver`] (the box solver where it applies and
+//! finishes, Clarabel otherwise).
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
@@ -419,14 +420,55 @@ pub trait QpSolver: Send {
     fn solve(&mut self, qp: QpRef<'_>, warm: Option<&[f64]>) -> QpSolution;
 }
 
-/// A solver by name: `clarabel` or `boxqp` (`dense` is accepted for `boxqp`).
+/// The box-QP solver where it applies (dense QPs with simple bounds only), Clarabel otherwise —
+/// and Clarabel again whenever the box solver does not finish (a semidefinite P, an iteration
+/// limit), so `auto` is as robust as Clarabel and as fast as the box solver where it can be.
+#[derive(Default)]
+pub struct AutoSolver {
+    boxqp: BoxQpSolver,
+    clarabel: ClarabelSolver,
+}
+
+impl AutoSolver {
+    /// Both solvers with their defaults.
+    pub fn new() -> Self {
+        AutoSolver { boxqp: BoxQpSolver::new(), clarabel: ClarabelSolver::new() }
+    }
+}
+
+impl QpSolver for AutoSolver {
+    fn name(&self) -> &'static str {
+        "auto"
+    }
+
+    fn supports(&self, _qp: QpRef<'_>) -> bool {
+        true
+    }
+
+    fn solve(&mut self, qp: QpRef<'_>, warm: Option<&[f64]>) -> QpSolution {
+        if self.boxqp.supports(qp) {
+            let s = self.boxqp.solve(qp, warm);
+            if s.status.is_solved() || matches!(s.status, QpStatus::Infeasible(_)) {
+                return s;
+            }
+            let spent = s.solve_time_s;
+            let mut c = self.clarabel.solve(qp, warm);
+            c.solve_time_s += spent;
+            return c;
+        }
+        self.clarabel.solve(qp, warm)
+    }
+}
+
+/// A solver by name: `clarabel`, `boxqp` (`dense` is accepted for `boxqp`) or `auto`.
 pub fn solver_by_name(name: &str) -> Option<Box<dyn QpSolver>> {
     match name {
         "clarabel" => Some(Box::new(ClarabelSolver::new())),
         "boxqp" | "dense" => Some(Box::new(BoxQpSolver::new())),
+        "auto" => Some(Box::new(AutoSolver::new())),
         _ => None,
     }
 }
 
 /// Names accepted by [`solver_by_name`].
-pub const SOLVER_NAMES: &[&str] = &["clarabel", "boxqp"];
+pub const SOLVER_NAMES: &[&str] = &["clarabel", "boxqp", "auto"];
