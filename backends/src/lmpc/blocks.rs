@@ -204,14 +204,9 @@ impl Blocks {
         for i in 0..nx {
             c += 0.5 * pr.x0[i] * hv[i] + cost.gx[i] * pr.x0[i];
         }
-        // input part of the cost: per step, on the knots of Φ_k and Φ_{k−1}
-        let up = &pr.u_prev;
-        let mut hud_up = vec![0.0; nu];
-        mat_vec(&cost.hud, up, nu, &mut hud_up);
-        for i in 0..nu {
-            let hd: f64 = (0..nu).map(|j| cost.hdd[i * nu + j] * up[j]).sum();
-            c += 0.5 * up[i] * hd + cost.gd[i] * up[i];
-        }
+        // input part of the cost: the linear terms, then the Hessian per step on the knots of Φ_k
+        // and Φ_{k−1}
+        c += cost.knot_linear_terms(phi, p, &pr.u_prev, &mut q);
         // the knots with a nonzero weight at step k or k − 1 (few: two per step for linear knots)
         let mut knots: Vec<usize> = Vec::with_capacity(8);
         for k in 0..t {
@@ -250,19 +245,6 @@ impl Blocks {
                                 + c3t * cost.hud[jj * nu + i];
                             self.p_sink.add(a * nu + i, b * nu + jj, v);
                         }
-                    }
-                }
-                let ca = row[a];
-                if ca != 0.0 {
-                    for i in 0..nu {
-                        let mut g = cost.gu[k * nu + i];
-                        if k == 0 {
-                            g += hud_up[i];
-                        }
-                        if k + 1 < t {
-                            g += cost.gd[(k + 1) * nu + i];
-                        }
-                        q[a * nu + i] += ca * g;
                     }
                 }
             }

@@ -319,33 +319,8 @@ impl Condensed {
         let cv = MatRef::from_column_major_slice(&self.c, ld, 1);
         let qv = MatMut::from_column_major_slice_mut(&mut qp.q, nz, 1);
         matmul(qv, Accum::Replace, st, cv, 1.0, Par::Seq);
-        // input linear terms: Σ Φ_kᵀ gu_k + Σ_{k≥1} Φ_{k−1}ᵀ gd_k + Φ_0ᵀ Hud u_{−1}
-        let up = &pr.u_prev;
-        let hud_up: Vec<f64> = (0..nu).map(|i| (0..nu).map(|j| cost.hud[i * nu + j] * up[j]).sum()).collect();
-        for k in 0..t {
-            let row = &phi[k * p..(k + 1) * p];
-            for a in 0..p {
-                let ca = row[a];
-                if ca == 0.0 {
-                    continue;
-                }
-                for i in 0..nu {
-                    let mut g = cost.gu[k * nu + i];
-                    if k == 0 {
-                        g += hud_up[i];
-                    }
-                    if k + 1 < t {
-                        g += cost.gd[(k + 1) * nu + i];
-                    }
-                    qp.q[a * nu + i] += ca * g;
-                }
-            }
-        }
-        // u_{−1} terms of step 0
-        for i in 0..nu {
-            let hd: f64 = (0..nu).map(|j| cost.hdd[i * nu + j] * up[j]).sum();
-            constant += 0.5 * up[i] * hd + cost.gd[i] * up[i];
-        }
+        // input linear terms and the u_{−1} constant
+        constant += cost.knot_linear_terms(phi, p, &pr.u_prev, &mut qp.q);
         qp.c = constant;
     }
 

@@ -62,12 +62,7 @@ pub fn linearize<M: Model>(
     if f.iter().chain(&a).chain(&b).any(|v| !v.is_finite()) {
         return Err(MpcError::Model("the model's ẋ or Jacobians are not finite at this state".into()));
     }
-    let mut w = f;
-    for i in 0..nx {
-        let ax: f64 = (0..nx).map(|j| a[i * nx + j] * x[j]).sum();
-        let bu: f64 = (0..nu).map(|j| b[i * nu + j] * u[j]).sum();
-        w[i] -= ax + bu;
-    }
+    let w = affine_offset(f, &a, &b, x, u);
     match how {
         Discretization::ZeroOrderHold => {
             let d = zero_order_hold(&a, &b, &w, nx, nu, dt).map_err(|e| MpcError::Model(e.to_string()))?;
@@ -87,6 +82,15 @@ pub fn linearize<M: Model>(
             })
         }
     }
+}
+
+/// `w = f − A x̄ − B ū`: the offset of the affine model `f ≈ A x + B u + w` about (x̄, ū).
+fn affine_offset(mut f: Vec<f64>, a: &[f64], b: &[f64], x: &[f64], u: &[f64]) -> Vec<f64> {
+    let (nx, nu) = (x.len(), u.len());
+    for (i, wi) in f.iter_mut().enumerate() {
+        *wi -= (0..nx).map(|j| a[i * nx + j] * x[j]).sum::<f64>() + (0..nu).map(|j| b[i * nu + j] * u[j]).sum::<f64>();
+    }
+    f
 }
 
 /// A model given as a discrete step `x_{k+1} = F(x_k, u_k)` with its Jacobians.
@@ -119,10 +123,7 @@ pub fn affine_from_discrete(step: &dyn DiscreteStep, x: &[f64], u: &[f64]) -> Re
     if next.iter().chain(&a).chain(&b).any(|v| !v.is_finite()) {
         return Err(MpcError::Model("the discrete step or its Jacobians are not finite".into()));
     }
-    let mut w = next;
-    for i in 0..nx {
-        w[i] -= (0..nx).map(|j| a[i * nx + j] * x[j]).sum::<f64>() + (0..nu).map(|j| b[i * nu + j] * u[j]).sum::<f64>();
-    }
+    let w = affine_offset(next, &a, &b, x, u);
     Ok(AffineDynamics { nx, nu, a, b, w })
 }
 

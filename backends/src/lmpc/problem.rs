@@ -149,6 +149,39 @@ impl QuadraticCost {
         }
     }
 
+    /// The input part of the linear term over knot values `z` (`p·nu`, knot-major), added to
+    /// `q`: `Σ_k Φ_kᵀ gu_k + Σ_{k≥1} Φ_{k−1}ᵀ gd_k + Φ_0ᵀ Hud u_{−1}` (u_{−1} is data), and the
+    /// constant the fixed u_{−1} contributes at step 0, `½ u_{−1}ᵀ Hdd u_{−1} + gd_0ᵀ u_{−1}`.
+    /// Shared by every formulation (the knots are their first variables).
+    pub fn knot_linear_terms(&self, phi: &[f64], p: usize, u_prev: &[f64], q: &mut [f64]) -> f64 {
+        let nu = u_prev.len();
+        let t = phi.len() / p.max(1);
+        let hud_up: Vec<f64> = (0..nu).map(|i| (0..nu).map(|j| self.hud[i * nu + j] * u_prev[j]).sum()).collect();
+        for k in 0..t {
+            for (a, &ca) in phi[k * p..(k + 1) * p].iter().enumerate() {
+                if ca == 0.0 {
+                    continue;
+                }
+                for i in 0..nu {
+                    let mut g = self.gu[k * nu + i];
+                    if k == 0 {
+                        g += hud_up[i];
+                    }
+                    if k + 1 < t {
+                        g += self.gd[(k + 1) * nu + i];
+                    }
+                    q[a * nu + i] += ca * g;
+                }
+            }
+        }
+        (0..nu)
+            .map(|i| {
+                let hd: f64 = (0..nu).map(|j| self.hdd[i * nu + j] * u_prev[j]).sum();
+                0.5 * u_prev[i] * hd + self.gd[i] * u_prev[i]
+            })
+            .sum()
+    }
+
     /// J of a trajectory: `xs` = x_0..x_T (`(T + 1) × nx`), `us` = u_0..u_{T−1}, `u_prev` = u_{−1}.
     pub fn evaluate(&self, xs: &[f64], us: &[f64], u_prev: &[f64], nx: usize, nu: usize) -> f64 {
         let t = us.len() / nu.max(1);

@@ -10,7 +10,7 @@ use super::{solve, Formulation, Formulator};
 use crate::interpreter::interpret;
 use crate::model::Model;
 use crate::parameterize::InputParameterization;
-use crate::qp::{solver_by_name, QpStatus};
+use crate::qp::solver_by_name;
 use ocp_dsl::kernels::KernelOptions;
 
 /// One random problem of the study.
@@ -125,9 +125,7 @@ fn median(v: &mut [f64]) -> f64 {
 /// Times `repeats` fresh builds and solves of `pr` (new formulator and solver each time, so
 /// nothing is reused: the cold cost of one control step with a new linearization).
 pub fn time_cold(pr: &MpcProblem, formulation: Formulation, solver: &str, repeats: usize) -> Result<Timing, String> {
-    let mut asm = Vec::new();
-    let mut sol_t = Vec::new();
-    let mut last = None;
+    let (mut asm, mut sol_t, mut last) = (Vec::new(), Vec::new(), None);
     for _ in 0..repeats.max(1) {
         let mut f = Formulator::new(formulation);
         let mut s = solver_by_name(solver).ok_or_else(|| format!("unknown solver {solver}"))?;
@@ -136,17 +134,23 @@ pub fn time_cold(pr: &MpcProblem, formulation: Formulation, solver: &str, repeat
         sol_t.push(sol.solve_time_s);
         last = Some(sol);
     }
+    timing(asm, sol_t, last, pr.dynamics.nu)
+}
+
+fn timing(
+    mut asm: Vec<f64>,
+    mut sol_t: Vec<f64>,
+    last: Option<super::MpcSolution>,
+    nu: usize,
+) -> Result<Timing, String> {
     let sol = last.ok_or("no solve")?;
     Ok(Timing {
         assembly_s: median(&mut asm),
         solve_s: median(&mut sol_t),
         objective: sol.objective,
         iterations: sol.iterations,
-        status: match &sol.status {
-            QpStatus::Solved => "solved".into(),
-            other => other.word().into(),
-        },
-        u0: sol.plan.iter().take(pr.dynamics.nu).copied().collect(),
+        status: sol.status.word().into(),
+        u0: sol.plan.iter().take(nu).copied().collect(),
     })
 }
 
@@ -170,13 +174,5 @@ pub fn time_warm(pr: &MpcProblem, formulation: Formulation, solver: &str, repeat
         sol_t.push(sol.solve_time_s);
         last = Some(sol);
     }
-    let sol = last.ok_or("no solve")?;
-    Ok(Timing {
-        assembly_s: median(&mut asm),
-        solve_s: median(&mut sol_t),
-        objective: sol.objective,
-        iterations: sol.iterations,
-        status: sol.status.word().into(),
-        u0: sol.plan.iter().take(pr.dynamics.nu).copied().collect(),
-    })
+    timing(asm, sol_t, last, pr.dynamics.nu)
 }

@@ -73,14 +73,7 @@ fn build_conic(qp: QpRef<'_>) -> Conic {
     let m = sources.len();
     // For each source row, its Clarabel row and sign (a variable or row may map to two rows).
     let mut bound_rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
-    let n_eq = match qp {
-        QpRef::Sparse(s) => s.e_rhs.len(),
-        QpRef::Dense(_) => 0,
-    };
-    let n_g = match qp {
-        QpRef::Sparse(s) => s.glo.len(),
-        QpRef::Dense(d) => d.m,
-    };
+    let (n_eq, n_g) = (qp.n_eq(), qp.n_general());
     let mut eq_rows = vec![usize::MAX; n_eq];
     let mut g_rows: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n_g];
     let mut b = vec![0.0; m];
@@ -283,14 +276,7 @@ impl QpSolver for ClarabelSolver {
         };
         kept.solver.solve();
         let sol = &kept.solver.solution;
-        let n_eq = match qp {
-            QpRef::Sparse(s) => s.e_rhs.len(),
-            QpRef::Dense(_) => 0,
-        };
-        let n_g = match qp {
-            QpRef::Sparse(s) => s.glo.len(),
-            QpRef::Dense(d) => d.m,
-        };
+        let (n_eq, n_g) = (qp.n_eq(), qp.n_general());
         let mut y = vec![0.0; n + n_eq + n_g];
         for (r, src) in kept.sources.iter().enumerate() {
             let zr = sol.z[r];

@@ -148,6 +148,22 @@ impl QpRef<'_> {
         }
     }
 
+    /// Number of equality rows.
+    pub fn n_eq(&self) -> usize {
+        match self {
+            QpRef::Sparse(s) => s.e_rhs.len(),
+            QpRef::Dense(_) => 0,
+        }
+    }
+
+    /// Number of general inequality rows.
+    pub fn n_general(&self) -> usize {
+        match self {
+            QpRef::Sparse(s) => s.glo.len(),
+            QpRef::Dense(d) => d.m,
+        }
+    }
+
     /// Checks that every vector and matrix has the size the others imply; the message names the
     /// first that does not.
     pub fn check_dimensions(&self) -> Result<(), String> {
