@@ -5,7 +5,14 @@ fn main() {
     ocp_codegen::Builder::new()
         .file("pendulum.ocp")
         .file("pendulum_nogravity.ocp")
-        .file("nlink_planar.ocp")
+        // the reach problem's generated QP assembly also at T = 100 (`qp_reach_t100`), for the bench
+        .request(
+            "nlink_planar.ocp",
+            ocp_codegen::Request {
+                qp: ocp_codegen::QpOptions { horizons: vec![100], ..Default::default() },
+                ..Default::default()
+            },
+        )
         .file("nlink_planar_gplane.ocp")
         .file_with("nlink_planar_gplane.ocp", "planar7", &[("n", 7.0)])
         .file_with("nlink_planar_gplane.ocp", "planar13", &[("n", 13.0)])

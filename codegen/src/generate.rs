@@ -9,6 +9,7 @@
 //! model is neither re-derived nor rewritten (its modification time stays, and cargo does not
 //! recompile it).
 
+use crate::qp_assembly::{emit_problem_modules, QpOptions};
 use crate::rust::{emit_model, RustOptions};
 use ocp_dsl::check_source_with;
 use ocp_dsl::diag::render;
@@ -132,6 +133,8 @@ pub struct Request {
     pub kernels: KernelOptions,
     /// Emitter options.
     pub rust: RustOptions,
+    /// Generated QP assembly for the model's `qp(...)` problems (see [`crate::qp_assembly`]).
+    pub qp: QpOptions,
     /// Set by [`Builder::request`](crate::Builder::request): builder-wide options do not apply.
     pub fixed: bool,
 }
@@ -146,7 +149,9 @@ impl Request {
             h.write(name.as_bytes());
             h.write(&v.to_bits().to_le_bytes());
         }
-        h.write(format!("{:?}|{:?}|{:?}|{:?}", self.model, self.module, self.kernels, self.rust).as_bytes());
+        h.write(
+            format!("{:?}|{:?}|{:?}|{:?}|{:?}", self.model, self.module, self.kernels, self.rust, self.qp).as_bytes(),
+        );
         h.finish()
     }
 }
@@ -184,7 +189,9 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
         if rust.origin.is_empty() {
             rust.origin = format!("`{path}`");
         }
-        let code = format!("{key}\n{}", emit_model(&kernels, &rust));
+        let index = program.models.iter().position(|x| x.name == m.name).unwrap_or(usize::MAX);
+        let qp = emit_problem_modules(&program, index, &kernels, &request.qp, &rust.runtime);
+        let code = format!("{key}\n{}{qp}", emit_model(&kernels, &rust));
         out.push(GeneratedModel { module, model: m.name.clone(), code });
     }
     Ok(out)

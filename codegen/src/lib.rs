@@ -11,10 +11,12 @@ pub mod c;
 pub mod controller_crate;
 pub mod export;
 pub mod generate;
+pub mod qp_assembly;
 pub mod rust;
 pub mod split;
 pub mod wgsl;
 
 pub use builder::{Builder, Built};
 pub use generate::{generate, generate_cached, GenerateError, GeneratedModel, Request};
+pub use qp_assembly::QpOptions;
 pub use rust::{emit_model, RustOptions};
