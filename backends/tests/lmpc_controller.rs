@@ -54,6 +54,7 @@ fn settings(formulation: Formulation, solver: &str) -> LinearMpcSettings {
         parameterization: Ip::LinearKnots(4),
         formulation,
         solver: solver.into(),
+        solver_options: Default::default(),
         discretization: Discretization::ZeroOrderHold,
         state_bounds: vec![(-INF, INF); 2],
         input_bounds: vec![(-UMAX, UMAX)],

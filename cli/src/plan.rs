@@ -245,20 +245,44 @@ fn settings(problem: &ir::Problem, model: &ir::Model, args: &PlanArgs, refs: Vec
     if let Err(e) = ocp_backends::parameterize::interpolation_matrix(parameterization, horizon) {
         return Err(Failure::new(format!("--knots/--horizon: {e}")));
     }
-    let qp_args = if problem.solver.kind == "qp" { problem.solver.args.clone() } else { Vec::new() };
-    let formulation = match args
-        .formulation
-        .as_deref()
-        .or_else(|| qp_args.iter().map(String::as_str).find(|a| a.parse::<Formulation>().is_ok()))
-    {
-        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
-        None => Formulation::Condensed,
+    // the problem's own choice: `solver qp(dense|sparse|partial, clarabel|box|auto) { block, tolerance, max_iter }`
+    let (qp_args, qp_settings) = if problem.solver.kind == "qp" {
+        (problem.solver.args.clone(), problem.solver.settings.clone())
+    } else {
+        (Vec::new(), Vec::new())
     };
-    let solver = args
-        .solver
-        .clone()
-        .or_else(|| qp_args.iter().find(|a| ocp_backends::qp::SOLVER_NAMES.contains(&a.as_str())).cloned())
-        .unwrap_or_else(|| "auto".into());
+    let number = |name: &str| {
+        qp_settings.iter().find(|(k, _)| k == name).and_then(|(_, v)| match v {
+            ir::SettingValue::Number(x) => Some(*x),
+            ir::SettingValue::Word(_) => None,
+        })
+    };
+    let formulation = match args.formulation.as_deref() {
+        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
+        None => match qp_args.iter().map(String::as_str).find(|a| ["dense", "sparse", "partial"].contains(a)) {
+            Some("sparse") => Formulation::Sparse,
+            Some("partial") => Formulation::Partial(number("block").map_or(0, |b| b as usize)),
+            _ => Formulation::Condensed,
+        },
+    };
+    let solver = match &args.solver {
+        Some(s) => s.clone(),
+        None => match qp_args.iter().map(String::as_str).find(|a| ["clarabel", "box", "auto"].contains(a)) {
+            Some("box") => "boxqp".to_string(),
+            Some(other) => other.to_string(),
+            None => "auto".to_string(),
+        },
+    };
+    if ocp_backends::qp::solver_by_name(&solver).is_none() {
+        return Err(Failure::new(format!(
+            "--solver: unknown QP solver `{solver}` (use {})",
+            ocp_backends::qp::SOLVER_NAMES.join(", ")
+        )));
+    }
+    let solver_options = ocp_backends::qp::SolverOptions {
+        tolerance: number("tolerance"),
+        max_iter: number("max_iter").map(|m| m as u32),
+    };
     let discretization: Discretization =
         args.discretization.parse().map_err(|e| Failure::new(format!("--discretization: {e}")))?;
     Ok(Setup {
@@ -271,6 +295,7 @@ fn settings(problem: &ir::Problem, model: &ir::Model, args: &PlanArgs, refs: Vec
             parameterization,
             formulation,
             solver,
+            solver_options,
             discretization,
             state_bounds: problem.state_bounds.clone(),
             input_bounds: problem.input_bounds.clone(),

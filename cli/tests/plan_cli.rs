@@ -183,3 +183,32 @@ fn more_knots_than_steps_is_reported() {
         assert!(numbers(&v["u0"]).iter().all(|u| u.abs() <= 2.0), "{v}");
     }
 }
+
+/// The problem's own `solver qp(FORMULATION, SOLVER) { block, tolerance, max_iter }` is honoured:
+/// `box` runs the box-QP solver, `partial` with `block` gives blocks of that many stages.
+#[test]
+fn the_problems_solver_words_and_settings_are_used() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/pendulum.ocp")).expect("pendulum.ocp");
+    let dir = std::env::temp_dir().join(format!("ocp_plan_solver_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("qp(dense, box)", "boxqp", "dense", "subject to tau in [-2, 2]"),
+        ("qp(partial, clarabel) { block = 7, tolerance = 1e-9, max_iter = 100 }", "clarabel", "partial:7", ""),
+        ("qp(sparse, auto)", "auto", "sparse", ""),
+    ];
+    for (solver, want_solver, want_formulation, bounds) in cases {
+        let mut src = text.replace("solver qp(dense, clarabel)", &format!("solver {solver}"));
+        if !bounds.is_empty() {
+            // the box solver needs bounds on the inputs only
+            src = src.replace("subject to tau in [-2, 2], q in [-10, 10]", bounds);
+        }
+        let file = dir.join("p.ocp");
+        std::fs::write(&file, src).unwrap();
+        let v = run_json(&["plan", file.to_str().unwrap(), "--x0", "0,0", "--goal", "3.14159,0", "--json"]);
+        assert_eq!(v["solver"], want_solver, "{solver}: {v}");
+        assert_eq!(v["formulation"], want_formulation, "{solver}: {v}");
+        assert_eq!(v["status"], "solved", "{solver}: {v}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

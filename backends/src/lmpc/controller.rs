@@ -20,7 +20,7 @@ use super::problem::{MpcError, MpcProblem};
 use super::{solve, Formulation, Formulator, MpcSolution};
 use crate::model::Model;
 use crate::parameterize::InputParameterization;
-use crate::qp::{solver_by_name, QpSolver, QpStatus, RowLabel};
+use crate::qp::{solver_with, QpSolver, QpStatus, RowLabel, SolverOptions};
 use std::fmt;
 use std::time::Instant;
 
@@ -50,6 +50,8 @@ pub struct LinearMpcSettings {
     /// Solver name (`clarabel`, `boxqp`, or `auto`: boxqp where it applies and finishes, else
     /// clarabel).
     pub solver: String,
+    /// Solver tolerance and iteration limit (solver defaults where `None`).
+    pub solver_options: SolverOptions,
     /// Continuous-to-discrete method.
     pub discretization: Discretization,
     /// Bounds on each state at steps 1..T.
@@ -392,7 +394,7 @@ impl<M: Model> LinearMpc<M> {
 }
 
 fn make_solver(s: &LinearMpcSettings) -> Result<Box<dyn QpSolver>, MpcError> {
-    solver_by_name(&s.solver).ok_or_else(|| {
+    solver_with(&s.solver, &s.solver_options).ok_or_else(|| {
         MpcError::Setting(format!("unknown QP solver `{}` (use {})", s.solver, crate::qp::SOLVER_NAMES.join(", ")))
     })
 }

@@ -193,6 +193,12 @@ impl ClarabelSolver {
         s
     }
 
+    /// Sets the iteration limit (default 200).
+    pub fn set_max_iter(&mut self, max_iter: u32) {
+        self.settings.max_iter = max_iter.max(1);
+        self.kept = None;
+    }
+
     fn failed(n: usize, why: String, t0: Instant) -> QpSolution {
         QpSolution {
             status: QpStatus::Failed(why),

@@ -476,12 +476,40 @@ impl QpSolver for AutoSolver {
     }
 }
 
-/// A solver by name: `clarabel`, `boxqp` (`dense` is accepted for `boxqp`) or `auto`.
+/// Settings shared by the solvers (a `.ocp` file's `solver qp(...) { tolerance = …, max_iter = … }`).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolverOptions {
+    /// Feasibility and gap tolerance (Clarabel; the box solver's gradient tolerance).
+    pub tolerance: Option<f64>,
+    /// Iteration limit (Clarabel).
+    pub max_iter: Option<u32>,
+}
+
+/// A solver by name: `clarabel`, `boxqp` (also `box`, `dense`) or `auto`, with default settings.
 pub fn solver_by_name(name: &str) -> Option<Box<dyn QpSolver>> {
+    solver_with(name, &SolverOptions::default())
+}
+
+/// A solver by name with `options` applied.
+pub fn solver_with(name: &str, options: &SolverOptions) -> Option<Box<dyn QpSolver>> {
+    let clarabel = || {
+        let mut c = options.tolerance.map_or_else(ClarabelSolver::new, ClarabelSolver::with_tolerance);
+        if let Some(m) = options.max_iter {
+            c.set_max_iter(m);
+        }
+        c
+    };
+    let boxqp = || {
+        let mut b = BoxQpSolver::new();
+        if let Some(t) = options.tolerance {
+            b.tol = t;
+        }
+        b
+    };
     match name {
-        "clarabel" => Some(Box::new(ClarabelSolver::new())),
-        "boxqp" | "dense" => Some(Box::new(BoxQpSolver::new())),
-        "auto" => Some(Box::new(AutoSolver::new())),
+        "clarabel" => Some(Box::new(clarabel())),
+        "boxqp" | "box" | "dense" => Some(Box::new(boxqp())),
+        "auto" => Some(Box::new(AutoSolver { boxqp: boxqp(), clarabel: clarabel() })),
         _ => None,
     }
 }

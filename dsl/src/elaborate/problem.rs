@@ -14,7 +14,7 @@ type SolverTable = (&'static str, &'static [&'static [&'static str]], &'static [
 const SOLVERS: &[SolverTable] = &[
     (
         "qp",
-        &[&["sparse", "dense", "partial"], &["clarabel", "box"]],
+        &[&["sparse", "dense", "partial"], &["clarabel", "box", "auto"]],
         &[("block", Setting::Int(1)), ("max_iter", Setting::Int(1)), ("tolerance", Setting::Positive)],
     ),
     (
