@@ -13,7 +13,10 @@
 //! linearization, the sparse, condensed and partially condensed formulations, the
 //! receding-horizon controller). Sampling MPC, DDP and simulation arrive with #7–#8.
 
+pub mod control;
+pub mod ddp;
 pub mod discretize;
+pub mod dp;
 pub mod interpreter;
 pub mod linalg;
 pub mod lmpc;
@@ -21,6 +24,7 @@ pub mod model;
 pub mod parameterize;
 pub mod qp;
 pub mod runtime;
+pub mod sampling;
 
 pub use interpreter::{interpret, TapeKernels};
 pub use model::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};

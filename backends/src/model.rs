@@ -205,6 +205,78 @@ pub trait Model: Send + Sync {
     ) -> Result<(), ModelError>;
 }
 
+/// A shared model is a model (controllers and rollout engines can hold the same one).
+impl<M: Model + ?Sized> Model for std::sync::Arc<M> {
+    type Workspace = M::Workspace;
+    fn info(&self) -> &ModelInfo {
+        (**self).info()
+    }
+    fn workspace(&self) -> Self::Workspace {
+        (**self).workspace()
+    }
+    fn xdot(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        (**self).xdot(x, u, p, xdot, ws)
+    }
+    fn jacobians(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        (**self).jacobians(x, u, p, xdot, a, b, ws)
+    }
+    fn mass_matrix(&self, q: &[f64], p: &[f64], m: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
+        (**self).mass_matrix(q, p, m, ws)
+    }
+    fn coriolis(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        p: &[f64],
+        cqd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        (**self).coriolis(q, qd, p, cqd, ws)
+    }
+    fn gravity(&self, q: &[f64], p: &[f64], g: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
+        (**self).gravity(q, p, g, ws)
+    }
+    fn forward_dynamics(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        qdd: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        (**self).forward_dynamics(x, u, p, qdd, ws)
+    }
+    fn regressor(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qd_ref: &[f64],
+        qdd_ref: &[f64],
+        p: &[f64],
+        y: &mut [f64],
+        known: &mut [f64],
+        ws: &mut Self::Workspace,
+    ) -> Result<(), ModelError> {
+        (**self).regressor(q, qd, qd_ref, qdd_ref, p, y, known, ws)
+    }
+}
+
 /// A [`Model`] built from any [`Kernels`]: the interpreted path is `CompiledModel<TapeKernels>`,
 /// a generated model is `CompiledModel<its Kernels type>`.
 #[derive(Clone, Debug)]

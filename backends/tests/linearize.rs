@@ -15,18 +15,25 @@ use ocp_backends::lmpc::MpcError;
 use ocp_backends::{interpret, Model};
 use ocp_dsl::kernels::KernelOptions;
 
+/// m, l, b, g: a 1 kg, 1 m pendulum, for which the tolerances below are reasoned (the file's
+/// defaults are a lighter, shorter pendulum).
+const PARAMS: [f64; 4] = [1.0, 1.0, 0.1, 9.81];
+
 fn pendulum() -> impl Model {
     let src = include_str!("../../models/pendulum.ocp");
     let mut program = ocp_dsl::check_source(src).program.expect("valid");
     let m = program.models[0].clone();
-    interpret(&mut program, &m, &KernelOptions::default()).expect("kernels")
+    let model = interpret(&mut program, &m, &KernelOptions::default()).expect("kernels");
+    let names: Vec<&str> = model.info().params.iter().map(String::as_str).collect();
+    assert_eq!(names, ["m", "l", "b", "g"], "parameter order");
+    model
 }
 
 /// x(dt) of the nonlinear model from x with u held, by RK4 with `sub` substeps.
 fn flow<M: Model>(m: &M, x: &[f64], u: &[f64], dt: f64, sub: usize) -> Vec<f64> {
     let mut ws = m.workspace();
     let mut int = Integrator::new(Scheme::Rk4, x.len());
-    let p = m.info().param_defaults.clone();
+    let p = PARAMS.to_vec();
     let (mut a, mut b) = (x.to_vec(), x.to_vec());
     for _ in 0..sub {
         int.step(m, &a, u, &p, dt / sub as f64, &mut b, &mut ws).unwrap();
@@ -74,7 +81,7 @@ const U: [f64; 1] = [0.5];
 #[test]
 fn zero_order_hold_matches_finite_differences_of_the_nonlinear_flow() {
     let m = pendulum();
-    let p = m.info().param_defaults.clone();
+    let p = PARAMS.to_vec();
     let mut ws = m.workspace();
     // Tolerance reasoning: the ZOH matrices are the exact sensitivities of the flow of the
     // linearization *frozen* at (x̄, ū); the nonlinear flow's sensitivities follow the variational
@@ -106,7 +113,7 @@ fn zero_order_hold_matches_finite_differences_of_the_nonlinear_flow() {
 #[test]
 fn the_affine_prediction_matches_the_rk4_step_at_the_linearization_point() {
     let m = pendulum();
-    let p = m.info().param_defaults.clone();
+    let p = PARAMS.to_vec();
     let mut ws = m.workspace();
     let dt = 0.01;
     let d = linearize(&m, &X, &U, &p, dt, Discretization::ZeroOrderHold, &mut ws).unwrap();
@@ -126,7 +133,7 @@ fn the_affine_prediction_matches_the_rk4_step_at_the_linearization_point() {
 #[test]
 fn euler_discretization_is_identity_plus_dt_a() {
     let m = pendulum();
-    let p = m.info().param_defaults.clone();
+    let p = PARAMS.to_vec();
     let mut ws = m.workspace();
     let dt = 0.02;
     let mut f = vec![0.0; 2];
@@ -152,7 +159,7 @@ fn euler_discretization_is_identity_plus_dt_a() {
 #[test]
 fn bad_linearization_points_are_errors() {
     let m = pendulum();
-    let p = m.info().param_defaults.clone();
+    let p = PARAMS.to_vec();
     let mut ws = m.workspace();
     assert!(linearize(&m, &[f64::NAN, 0.0], &U, &p, 0.01, Discretization::ZeroOrderHold, &mut ws).is_err());
     assert!(linearize(&m, &X, &U, &p, 0.0, Discretization::ZeroOrderHold, &mut ws).is_err());

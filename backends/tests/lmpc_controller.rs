@@ -4,9 +4,9 @@
 //! fallback on infeasible state bounds and on bad data, and the three formulations giving the
 //! same first input.
 //!
-//! The pendulum is scaled down (m = 0.5 kg, l = 0.5 m, b = 0.1, g = 9.81) so that holding
-//! q = 0.5 rad needs m g l sin 0.5 ≈ 1.18 N m, inside |τ| ≤ 2 (the file's 1 kg, 1 m pendulum
-//! would need 4.7 N m: the goal would be statically unreachable).
+//! The test passes its own parameters (m = 0.5 kg, l = 0.5 m, b = 0.1, g = 9.81, also the file's
+//! defaults) so that holding q = 0.5 rad needs m g l sin 0.5 ≈ 1.18 N m, inside |τ| ≤ 2 (a 1 kg,
+//! 1 m pendulum would need 4.7 N m: the goal would be statically unreachable).
 
 #![allow(clippy::needless_range_loop)]
 

@@ -11,7 +11,8 @@
 //!   rust|c|latex|sympy|json`: one quantity of a model as source text;
 //! * `ocp build FILE --out DIR`: a standalone controller crate with the model compiled to Rust;
 //! * `ocp plan FILE --x0 … --goal …`: one linear-MPC solve of the file's problem (linearize,
-//!   discretize, formulate as a QP — dense, sparse or partially condensed — and solve);
+//!   discretize, formulate as a QP — dense, sparse or partially condensed — and solve), or with
+//!   `--solver empc|nempc|mppi|ddp` one step of that nonlinear controller (CPU or `--device gpu`);
 //! * `ocp experiment qp-scaling`: the chapter-5 solve-time study on n-link planar robots;
 //! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
 //!
@@ -22,6 +23,7 @@
 
 mod build;
 mod check;
+mod controllers;
 mod demo;
 mod eval;
 mod eval_mech;
@@ -63,12 +65,16 @@ states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spri
     /// Write a standalone controller crate for a model (and its problem): generated Rust
     /// kernels, the model wired to ocp-backends, an example and a test.
     Build(build::BuildArgs),
-    /// One linear-MPC solve of a problem from a state: linearize the model at x0, discretize,
-    /// formulate the problem as a QP (dense, sparse or partially condensed) and solve it.
-    #[command(after_help = "The problem's cost must be quadratic in states and inputs. --goal is a state; it sets \
-the problem's references named after state groups (q_goal, q_ref, q_des, q_cmd or goal_q for a state group q). \
-JSON keys: model, problem, inputs, u0, plan (inputs per step), objective, status (solved, infeasible, failed), \
-message, solve_time_s, assembly_time_s, linearize_time_s, iterations, formulation, solver, horizon, knots.")]
+    /// One MPC solve of a problem from a state: by default linearize the model at x0, discretize,
+    /// formulate the problem as a QP (dense, sparse or partially condensed) and solve it; with
+    /// --solver empc|nempc|mppi|ddp (or a problem asking for one) one cold-started step of that
+    /// nonlinear controller.
+    #[command(after_help = "QP solvers need a cost quadratic in states and inputs; the nonlinear solvers take any \
+cost (wrapped angles, if, abs). --goal is a state; it sets the problem's references named after state groups \
+(q_goal, q_ref, q_des, q_cmd or goal_q for a state group q) and scales EMPC/NEMPC's mutation noise. \
+JSON keys: model, problem, inputs, u0, plan (inputs per step), objective (for sampling solvers the best rollout's \
+cost), status (solved, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, solver, horizon, \
+knots; QP solves add assembly_time_s and formulation, nonlinear ones device (where the rollouts ran).")]
     Plan(plan::PlanArgs),
     /// Reproduce a study of the dissertation (qp-scaling: chapter 5's QP solve times on n-link
     /// planar robots for the four formulations).

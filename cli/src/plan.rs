@@ -8,6 +8,7 @@
 //! `q_goal`, `q_ref`, `q_des`, `q_cmd` or `goal_q` of a state group `q`'s length stands for that
 //! group) or as reference assignments (`--r name=v1,v2`).
 
+use crate::controllers::{self, Overrides, NONLINEAR_SOLVERS};
 use crate::eval::{load_with_consts, parameter_values, parse_values};
 use crate::source;
 use crate::Failure;
@@ -54,9 +55,28 @@ pub struct PlanArgs {
     /// Number of knots (keeps the problem's interpolation kind; `full` problems get linear knots).
     #[arg(long, value_name = "P")]
     knots: Option<usize>,
-    /// QP solver: clarabel, boxqp (dense QPs with bounds on the knots only) or auto.
+    /// Solver: a QP solver (clarabel, boxqp — dense QPs with bounds on the knots only — or auto)
+    /// for the linearized problem, or a nonlinear one: empc (evolutionary, linearized dynamics),
+    /// nempc (evolutionary, the model's nonlinear step), mppi or ddp (iLQR with box constraints).
+    /// Default: the problem's `solver` choice.
     #[arg(long, value_name = "NAME")]
     solver: Option<String>,
+    /// Population (empc, nempc) or samples (mppi). Default: the problem's setting, else 512 / 500.
+    #[arg(long, value_name = "N")]
+    population: Option<usize>,
+    /// Generations per step (empc, nempc). Default: the problem's setting, else 1.
+    #[arg(long, value_name = "N")]
+    generations: Option<usize>,
+    /// Iterations per step (mppi, ddp). Default: the problem's setting, else 1 (mppi) or 100 (ddp, cold).
+    #[arg(long, value_name = "N")]
+    iterations: Option<usize>,
+    /// Seed of the random streams (empc, nempc, mppi). Default: the problem's, else 0.
+    #[arg(long, value_name = "N")]
+    seed: Option<u64>,
+    /// Where rollouts run: cpu (all cores) or gpu (wgpu; falls back to the CPU with a notice
+    /// when there is no adapter). Default: the problem's, else cpu.
+    #[arg(long, value_name = "cpu|gpu")]
+    device: Option<String>,
     /// Discretization of the linearized model: zoh (exact, default) or euler.
     #[arg(long, value_name = "KIND", default_value = "zoh")]
     discretization: String,
@@ -83,24 +103,33 @@ pub fn run(args: &PlanArgs) -> Result<(), Failure> {
     let pi = pick_problem(&loaded.name, &program, args.problem.as_deref())?;
     let problem = program.problems[pi].clone();
     let model = program.models[problem.model].clone();
+    let nonlinear = match args.solver.as_deref() {
+        Some(k) if NONLINEAR_SOLVERS.contains(&k) => Some(k.to_string()),
+        Some(_) => None,
+        None => NONLINEAR_SOLVERS.contains(&problem.solver.kind.as_str()).then(|| problem.solver.kind.clone()),
+    };
     if !problem.constraints.is_empty() {
         return Err(Failure::new(format!(
-            "problem {} has general constraints; the QP formulations take state and input bounds only so far \
+            "problem {} has general constraints; the solvers take state and input bounds only so far \
              (write them as `x in [lo, hi]` bounds)",
             problem.name
         )));
     }
-    if let Some(kind) = args.solver.as_deref().filter(|s| ["empc", "nempc", "mppi", "ddp"].contains(s)) {
-        return Err(Failure::new(format!(
-            "the {kind} solver (sampling MPC / DDP) is not available yet; use a QP solver: clarabel, boxqp or auto"
-        )));
-    }
-    if problem.solver.kind != "qp" && args.solver.is_none() {
-        return Err(Failure::new(format!(
-            "problem {} asks for the {} solver, which is not available yet; pass --solver clarabel to solve its \
-             linearization as a QP",
-            problem.name, problem.solver.kind
-        )));
+    if nonlinear.is_none() {
+        for (flag, given) in [
+            ("--population", args.population.is_some()),
+            ("--generations", args.generations.is_some()),
+            ("--iterations", args.iterations.is_some()),
+            ("--seed", args.seed.is_some()),
+            ("--device", args.device.is_some()),
+        ] {
+            if given {
+                return Err(Failure::new(format!(
+                    "{flag} applies to the nonlinear solvers ({}); this plan uses a QP",
+                    NONLINEAR_SOLVERS.join(", ")
+                )));
+            }
+        }
     }
     let params = parameter_values(&model, &rest)?;
     let nx = model.states.vars.len();
@@ -125,6 +154,9 @@ pub fn run(args: &PlanArgs) -> Result<(), Failure> {
         None => vec![0.0; model.inputs.vars.len()],
     };
     let refs = reference_values(&model, &problem, args)?;
+    if let Some(kind) = nonlinear {
+        return run_nonlinear(args, &mut program, pi, &kind, params, refs, x0, u_prev);
+    }
     let quad = ocp_dsl::quadratic::quadratic_cost(&mut program, pi)
         .map_err(|e| Failure::new(format!("problem {}: {e}", problem.name)))?;
     let compiled = interpret(&mut program, &model, &KernelOptions { regressor: false, ..KernelOptions::default() })
@@ -395,4 +427,93 @@ impl Report<'_> {
         }
         out
     }
+}
+
+/// One step of a nonlinear controller (EMPC, NEMPC, MPPI, DDP) from x₀, cold-started.
+#[allow(clippy::too_many_arguments)]
+fn run_nonlinear(
+    args: &PlanArgs,
+    program: &mut ir::Program,
+    pi: usize,
+    kind: &str,
+    params: Vec<f64>,
+    refs: Vec<f64>,
+    x0: Vec<f64>,
+    u_prev: Vec<f64>,
+) -> Result<(), Failure> {
+    let overrides = Overrides {
+        population: args.population,
+        generations: args.generations,
+        iterations: args.iterations,
+        seed: args.seed,
+        device: args.device.clone(),
+        horizon: args.horizon,
+        knots: args.knots,
+    };
+    let problem = program.problems[pi].clone();
+    let model = program.models[problem.model].clone();
+    let mut built = controllers::build(program, pi, kind, params, refs, &overrides)?;
+    if let Some(n) = &built.notice {
+        eprintln!("{n}");
+    }
+    built.controller.set_last_input(&u_prev);
+    if let Some(g) = &args.goal {
+        built.controller.set_goal_state(&parse_values("--goal", g)?);
+    }
+    let step = built.controller.control(&x0);
+    let inputs: Vec<String> = model.inputs.vars.iter().map(|v| v.name.clone()).collect();
+    let nu = inputs.len();
+    let pb = &built.problem;
+    if args.json {
+        let plan: Vec<String> = step.plan.chunks(nu.max(1)).map(array).collect();
+        let obj = if step.objective.is_finite() { num(step.objective) } else { "null".into() };
+        source::print(&format!(
+            "{{\"model\": {}, \"problem\": {}, \"inputs\": [{}], \"u0\": {}, \"plan\": [{}], \"objective\": {obj}, \
+             \"status\": \"{}\", \"message\": {}, \"solve_time_s\": {}, \"linearize_time_s\": {}, \"iterations\": {}, \
+             \"solver\": \"{kind}\", \"device\": {}, \"horizon\": {}, \"knots\": \"{}\"}}\n",
+            serde_json::Value::from(model.name.clone()),
+            serde_json::Value::from(problem.name.clone()),
+            inputs.iter().map(|n| serde_json::Value::from(n.clone()).to_string()).collect::<Vec<_>>().join(", "),
+            array(&step.u),
+            plan.join(", "),
+            step.status.word(),
+            serde_json::Value::from(step.status.to_string()),
+            num(step.solve_time_s),
+            num(step.linearize_time_s),
+            step.iterations,
+            serde_json::Value::from(built.device.clone()),
+            pb.horizon,
+            param_name(built.parameterization),
+        ));
+    } else {
+        let mut out = format!(
+            "problem {} for {}: horizon {} × {} s, {}, {kind} solver on {}\n",
+            problem.name,
+            model.name,
+            pb.horizon,
+            pb.dt,
+            param_name(built.parameterization),
+            built.device
+        );
+        out.push_str(&format!("status     {}\n", step.status));
+        if step.objective.is_finite() {
+            out.push_str(&format!("objective  {} (the best rollout's cost)\n", num(step.objective)));
+        }
+        out.push_str(&format!(
+            "time       {:.3} ms ({} {})\n",
+            (step.solve_time_s + step.linearize_time_s) * 1e3,
+            step.iterations,
+            if kind == "empc" || kind == "nempc" { "generations" } else { "iterations" }
+        ));
+        out.push_str("u0        ");
+        for (name, v) in inputs.iter().zip(&step.u) {
+            out.push_str(&format!(" {name} = {}", num(*v)));
+        }
+        out.push('\n');
+        if !matches!(step.status, MpcStatus::Solved) {
+            out.push_str("(a safe input: the last plan shifted, or the last input, clamped to the bounds)\n");
+        }
+        source::print(&out);
+    }
+    Ok(())
 }

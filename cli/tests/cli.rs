@@ -8,10 +8,13 @@ use std::path::{Path, PathBuf};
 use std::process::Output;
 
 /// The pendulum's parameters as written in `models/pendulum.ocp`.
-const M: f64 = 1.0;
-const L: f64 = 1.0;
+const M: f64 = 0.5;
+const L: f64 = 0.5;
 const B: f64 = 0.1;
 const G: f64 = 9.81;
+/// Mass and length of `models/pendulum_nogravity.ocp` (its b is `B`, its g is 0).
+const M_NOGRAVITY: f64 = 1.0;
+const L_NOGRAVITY: f64 = 1.0;
 
 fn code(o: &Output) -> Option<i32> {
     o.status.code()
@@ -136,7 +139,7 @@ fn eval_pendulum_without_gravity_is_linear() {
             let xs: Vec<f64> = x.split(',').map(|s| s.parse().unwrap()).collect();
             (xs[0], xs[1])
         };
-        assert_matches_pendulum(&v, &analytic(q, qd, 0.5, M, L, B, 0.0));
+        assert_matches_pendulum(&v, &analytic(q, qd, 0.5, M_NOGRAVITY, L_NOGRAVITY, B, 0.0));
     }
 }
 
@@ -324,6 +327,8 @@ fn check_pendulum_files_summarize_every_item() {
             "models/pendulum.ocp: model pendulum: 2 states (q, qd), 1 input (tau), 4 parameters (m, l, b, g)",
             "models/pendulum.ocp: problem swingup for pendulum: horizon 40, step 0.02 s, inputs knots(4, linear), \
              solver qp(dense, clarabel)",
+            "models/pendulum.ocp: problem swingup_limited for pendulum: horizon 50, step 0.02 s, inputs knots(5, \
+             linear), solver nempc { population = 500, parents = 20, sigma = 0.3, integrator = rk4 }",
         ],
         "{out}"
     );
@@ -348,7 +353,7 @@ fn check_summarizes_scenarios() {
     let o = ocp(&["check", path_str(&file)]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    assert_eq!(out.lines().count(), 3, "{out}");
+    assert_eq!(out.lines().count(), 4, "{out}");
     let last = out.lines().last().unwrap();
     assert!(last.ends_with("scenario swing for swingup: duration 5 s, control rate 50 Hz, plant rate 1000 Hz, seed 7, 1 goal change, 1 mismatched parameter"), "{last}");
 }
@@ -358,8 +363,8 @@ fn check_several_files_at_once() {
     let o = ocp(&["check", "models/pendulum.ocp", "models/pendulum_nogravity.ocp"]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
-    assert_eq!(out.lines().count(), 4, "{out}");
-    assert_eq!(out.lines().filter(|l| l.starts_with("models/pendulum.ocp: ")).count(), 2, "{out}");
+    assert_eq!(out.lines().count(), 5, "{out}");
+    assert_eq!(out.lines().filter(|l| l.starts_with("models/pendulum.ocp: ")).count(), 3, "{out}");
     assert_eq!(out.lines().filter(|l| l.starts_with("models/pendulum_nogravity.ocp: ")).count(), 2, "{out}");
 
     // One bad file fails the run but the others are still checked and summarized.
@@ -367,7 +372,7 @@ fn check_several_files_at_once() {
     let o =
         ocp(&["check", "models/pendulum.ocp", path_str(&bad), "models/no_such.ocp", "models/pendulum_nogravity.ocp"]);
     assert_user_error(&o, &["several_bad.ocp:", "models/no_such.ocp", "2 of 4"]);
-    assert_eq!(stdout(&o).lines().count(), 4, "{}", stdout(&o));
+    assert_eq!(stdout(&o).lines().count(), 5, "{}", stdout(&o));
 }
 
 #[test]

@@ -137,14 +137,15 @@ fn the_table_output_names_the_status_and_inputs() {
 
 #[test]
 fn the_pendulum_swing_up_solves() {
-    let v = run_json(&["plan", "models/pendulum.ocp", "--x0", "0,0", "--goal", "3.14159,0", "--json"]);
+    let args = ["plan", "models/pendulum.ocp", "--problem", "swingup", "--x0", "0,0", "--goal", "3.14159,0", "--json"];
+    let v = run_json(&args);
     assert_eq!(v["status"], "solved", "{v}");
     let u0 = numbers(&v["u0"]);
     assert_eq!(u0.len(), 1);
     assert!(u0[0].abs() <= 2.0 + 1e-9 && u0[0].is_finite(), "u0 {u0:?}");
     assert_eq!(v["plan"].as_array().unwrap().len(), 40);
     // the table form too
-    let o = ocp(&["plan", "models/pendulum.ocp", "--x0", "0,0", "--goal", "3.14159,0"]);
+    let o = ocp(&["plan", "models/pendulum.ocp", "--problem", "swingup", "--x0", "0,0", "--goal", "3.14159,0"]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
 }
 
@@ -158,7 +159,16 @@ fn bad_arguments_are_errors_not_panics() {
     fails(&with(&["--x0", X0, "--goal", GOAL, "--problem", "nope"]), "no problem `nope`");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "banded"]), "unknown formulation `banded`");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "partial:0"]), "unknown formulation");
-    fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc"]), "nempc solver");
+    fails(
+        &with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc", "--device", "tpu"]),
+        "--device: expected cpu or gpu",
+    );
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--population", "64"]), "--population applies to the nonlinear solvers");
+    fails(
+        &with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc", "--population", "1"]),
+        "population must be at least 2",
+    );
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "mppi", "--horizon", "0"]), "--horizon");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "osqp"]), "unknown QP solver `osqp`");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--horizon", "0"]), "--horizon");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--discretization", "tustin"]), "unknown discretization");
@@ -205,10 +215,74 @@ fn the_problems_solver_words_and_settings_are_used() {
         }
         let file = dir.join("p.ocp");
         std::fs::write(&file, src).unwrap();
-        let v = run_json(&["plan", file.to_str().unwrap(), "--x0", "0,0", "--goal", "3.14159,0", "--json"]);
+        let args =
+            ["plan", file.to_str().unwrap(), "--problem", "swingup", "--x0", "0,0", "--goal", "3.14159,0", "--json"];
+        let v = run_json(&args);
         assert_eq!(v["solver"], want_solver, "{solver}: {v}");
         assert_eq!(v["formulation"], want_formulation, "{solver}: {v}");
         assert_eq!(v["status"], "solved", "{solver}: {v}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+const PENDULUM: &str = "models/pendulum.ocp";
+
+/// `--solver empc|nempc|mppi|ddp`: the JSON keys, inputs within the bounds, a finite objective that
+/// is the cost of the returned plan, and the same seed giving the same answer.
+#[test]
+fn nonlinear_solvers_plan_the_torque_limited_swing_up() {
+    let base = ["plan", PENDULUM, "--problem", "swingup_limited", "--x0", "0.3,0", "--json"];
+    let mut objectives = Vec::new();
+    for solver in ["nempc", "empc", "mppi", "ddp"] {
+        let args: Vec<&str> =
+            base.iter().copied().chain(["--solver", solver, "--population", "64", "--seed", "4"]).collect();
+        let args: Vec<&str> = if solver == "ddp" {
+            base.iter().copied().chain(["--solver", solver, "--iterations", "30"]).collect()
+        } else {
+            args
+        };
+        let v = run_json(&args);
+        for key in ["u0", "plan", "objective", "status", "solve_time_s"] {
+            assert!(v.get(key).is_some(), "{solver}: no `{key}` in {v}");
+        }
+        assert_eq!(v["status"], "solved", "{solver}: {v}");
+        assert_eq!(v["solver"], solver);
+        let plan = v["plan"].as_array().unwrap();
+        assert_eq!(plan.len(), 50, "{solver}: the plan has one input per step");
+        for u in plan {
+            let u = u[0].as_f64().unwrap();
+            assert!(u.abs() <= 1.0 + 1e-12, "{solver}: input {u} outside |τ| ≤ 1");
+        }
+        assert_eq!(v["u0"][0], plan[0][0]);
+        let j = v["objective"].as_f64().unwrap();
+        assert!(j.is_finite() && j > 0.0, "{solver}: {j}");
+        if solver != "ddp" {
+            assert_eq!(run_json(&args)["u0"], v["u0"], "{solver}: the same seed gives the same input");
+        }
+        objectives.push((solver, j));
+    }
+    // doing nothing from q = 0.3 costs about 51 × (π − 0.3)² ≈ 411: the optimizers do better (MPPI's
+    // single weighted average from a zero nominal need not, so it only has to stay finite)
+    println!("{objectives:?}");
+    assert!(objectives.iter().filter(|(s, _)| *s != "mppi").all(|(_, j)| *j < 411.0), "{objectives:?}");
+}
+
+/// NEMPC with `--device gpu` runs on the adapter (lavapipe in CI) or says once that it falls back;
+/// the same seed gives the same population, so the CPU and GPU best costs agree to f32 precision.
+#[test]
+fn nempc_on_the_gpu_agrees_with_the_cpu() {
+    let base = ["plan", PENDULUM, "--problem", "swingup_limited", "--x0", "0.3,0", "--json", "--population", "128"];
+    let cpu = run_json(&base.iter().copied().chain(["--device", "cpu"]).collect::<Vec<_>>());
+    let args: Vec<&str> = base.iter().copied().chain(["--device", "gpu"]).collect();
+    let o = ocp(&args);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let gpu: Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    let device = gpu["device"].as_str().unwrap();
+    if std::env::var("OCP_SKIP_GPU").is_ok() && !device.starts_with("gpu") {
+        eprintln!("OCP_SKIP_GPU set and no adapter: skipped");
+        return;
+    }
+    assert!(device.starts_with("gpu"), "no GPU adapter ({device}): {}", stderr(&o));
+    let (a, b) = (cpu["objective"].as_f64().unwrap(), gpu["objective"].as_f64().unwrap());
+    assert!((a - b).abs() <= 1e-3 * a.abs(), "cpu {a} vs gpu {b}");
 }

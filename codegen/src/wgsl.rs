@@ -66,6 +66,12 @@
 //! including the argument arrays: very large split kernels (the orange arm's `coriolis`) may
 //! exceed it and then need a storage-buffer work area, which this module does not emit yet.
 //!
+//! # Extra functions
+//!
+//! [`emit_wgsl_with`] emits any further Tapes ([`WgslTapeFunction`], e.g. a problem's stage and
+//! terminal cost for the rollout shader of [`crate::rollout`]) into the same module, with the
+//! same calling convention, splitting and helpers.
+//!
 //! # Test shaders
 //!
 //! [`emit_wgsl_test_shader`] wraps one kernel in a compute entry point that evaluates it at many
@@ -136,6 +142,13 @@ pub enum WgslError {
         /// The order.
         n: u32,
     },
+    /// An extra function of [`emit_wgsl_with`] (e.g. a cost) cannot be emitted.
+    Function {
+        /// The function's name.
+        function: String,
+        /// What is wrong with it.
+        message: String,
+    },
 }
 
 impl fmt::Display for WgslError {
@@ -150,6 +163,7 @@ impl fmt::Display for WgslError {
             WgslError::StumpffOrder { kernel, n } => {
                 write!(f, "`{}` uses the Stumpff function of order {n}, above the supported 64", kernel.name())
             }
+            WgslError::Function { function, message } => write!(f, "function `{function}`: {message}"),
         }
     }
 }
@@ -194,9 +208,36 @@ pub fn wgsl_array_len(len: usize) -> usize {
     len.max(1)
 }
 
+/// A function emitted next to a model's kernels by [`emit_wgsl_with`]: any Tape (e.g. a problem's
+/// stage or terminal cost) with the kernels' calling convention (input groups by value, output
+/// groups through pointers, split into parts above [`WgslOptions::max_ops_per_function`]).
+#[derive(Clone, Copy, Debug)]
+pub struct WgslTapeFunction<'a> {
+    /// The WGSL function name, used as given ([`WgslOptions::prefix`] is not added).
+    pub name: &'a str,
+    /// Input groups; their lengths add up to the Tape's inputs.
+    pub inputs: &'a [Arg],
+    /// Output groups; their lengths add up to the Tape's outputs.
+    pub outputs: &'a [Arg],
+    /// The program.
+    pub tape: &'a Tape,
+}
+
 /// Emits the WGSL functions of `model`'s kernels (see the [module docs](self) for the
 /// conventions).
 pub fn emit_wgsl(model: &ModelKernels, options: &WgslOptions) -> Result<WgslModule, WgslError> {
+    emit_wgsl_with(model, options, &[])
+}
+
+/// [`emit_wgsl`] plus the `extra` functions, in one module that shares the helpers. The extra
+/// functions follow the kernels in the source; they are not listed in [`WgslModule::functions`]
+/// (which lists kernels). A name that is not a WGSL identifier, or clashes with a kernel or
+/// helper (`ocp_*`), is a [`WgslError::Function`].
+pub fn emit_wgsl_with(
+    model: &ModelKernels,
+    options: &WgslOptions,
+    extra: &[WgslTapeFunction<'_>],
+) -> Result<WgslModule, WgslError> {
     check_prefix(&options.prefix)?;
     let mechanical = model.dof.is_some();
     let kinds: Vec<KernelKind> = match &options.kinds {
@@ -244,6 +285,20 @@ pub fn emit_wgsl(model: &ModelKernels, options: &WgslOptions) -> Result<WgslModu
     }
     if needs_dt {
         em.mechanical_xdot(model)?;
+    }
+    for f in extra {
+        let bad = |message: &str| WgslError::Function { function: f.name.to_string(), message: message.to_string() };
+        if f.name.is_empty() || check_prefix(f.name).is_err() || f.name.starts_with("ocp_") {
+            return Err(bad("not a WGSL identifier outside the reserved `ocp_` helpers"));
+        }
+        let taken = em.functions.iter().any(|k| {
+            k.name == f.name
+                || (k.parts > 1 && f.name.starts_with(&k.name) && f.name[k.name.len()..].starts_with("_part"))
+        });
+        if taken || extra.iter().filter(|g| g.name == f.name).count() > 1 {
+            return Err(bad("the name is used twice"));
+        }
+        em.tape_function(&Who::Function(f.name), f.name, f.inputs, f.outputs, f.tape)?;
     }
     let mut source = String::new();
     let _ = writeln!(
@@ -570,6 +625,21 @@ fn ocp_stumpff(n: u32, s: f32) -> f32 {
 
 ";
 
+/// Whose code is being emitted, for error messages.
+enum Who<'a> {
+    Kernel(KernelKind),
+    Function(&'a str),
+}
+
+impl Who<'_> {
+    fn label(&self) -> String {
+        match self {
+            Who::Kernel(k) => k.name().to_string(),
+            Who::Function(f) => f.to_string(),
+        }
+    }
+}
+
 struct Emitter<'o> {
     options: &'o WgslOptions,
     helpers: Helpers,
@@ -578,9 +648,9 @@ struct Emitter<'o> {
 }
 
 /// Where a register's value is read from in the current function.
-fn input_ref(kernel: &Kernel, r: usize) -> Option<String> {
+fn input_ref(inputs: &[Arg], r: usize) -> Option<String> {
     let mut off = 0usize;
-    for a in &kernel.inputs {
+    for a in inputs {
         if r < off + a.len {
             return Some(format!("{}[{}]", a.name, r - off));
         }
@@ -589,22 +659,19 @@ fn input_ref(kernel: &Kernel, r: usize) -> Option<String> {
     None
 }
 
-fn params(kernel: &Kernel) -> String {
-    kernel
-        .inputs
+fn params(inputs: &[Arg], outputs: &[Arg]) -> String {
+    inputs
         .iter()
         .map(|a| format!("{}: array<f32, {}>", a.name, wgsl_array_len(a.len)))
-        .chain(
-            kernel.outputs.iter().map(|a| format!("{}: ptr<function, array<f32, {}>>", a.name, wgsl_array_len(a.len))),
-        )
+        .chain(outputs.iter().map(|a| format!("{}: ptr<function, array<f32, {}>>", a.name, wgsl_array_len(a.len))))
         .collect::<Vec<_>>()
         .join(", ")
 }
 
 /// Output slot `j` as a WGSL place.
-fn output_place(kernel: &Kernel, j: usize) -> String {
+fn output_place(outputs: &[Arg], j: usize) -> String {
     let mut off = 0usize;
-    for a in &kernel.outputs {
+    for a in outputs {
         if j < off + a.len {
             return format!("(*{})[{}]", a.name, j - off);
         }
@@ -616,9 +683,13 @@ fn output_place(kernel: &Kernel, j: usize) -> String {
 
 impl Emitter<'_> {
     /// The `f32` literal (or run-time expression) of a constant.
-    fn constant(&mut self, kind: KernelKind, x: f64) -> Result<String, WgslError> {
-        let text = f32_constant(x, self.options.allow_overflow)
-            .ok_or(WgslError::ConstantOverflow { kernel: kind, value: x })?;
+    fn constant(&mut self, who: &Who<'_>, x: f64) -> Result<String, WgslError> {
+        let text = f32_constant(x, self.options.allow_overflow).ok_or_else(|| match who {
+            Who::Kernel(kind) => WgslError::ConstantOverflow { kernel: *kind, value: x },
+            Who::Function(f) => {
+                WgslError::Function { function: f.to_string(), message: format!("constant {x:e} overflows f32") }
+            }
+        })?;
         if text.contains("ocp_f32_bits") {
             self.helpers.bits = true;
         }
@@ -626,62 +697,9 @@ impl Emitter<'_> {
     }
 
     fn kernel(&mut self, kernel: &Kernel) -> Result<(), WgslError> {
-        let tape = &kernel.tape;
-        let ni: usize = kernel.inputs.iter().map(|a| a.len).sum();
-        let no: usize = kernel.outputs.iter().map(|a| a.len).sum();
-        if ni != tape.n_inputs() || no != tape.n_outputs() {
-            return Err(WgslError::Shape(format!(
-                "`{}` has {ni} inputs and {no} outputs in its groups, its tape {} and {}",
-                kernel.kind.name(),
-                tape.n_inputs(),
-                tape.n_outputs()
-            )));
-        }
-        let n_reg = tape.n_registers();
-        let first = tape.first_op_register() as usize;
-        for op in tape.ops() {
-            let mut bad = false;
-            op.for_each_operand(|r| bad |= r as usize >= n_reg);
-            if bad {
-                return Err(WgslError::Shape(format!("`{}` has an operand out of range", kernel.kind.name())));
-            }
-        }
-        if let Some(n) = tape.ops().iter().find_map(|op| match *op {
-            Op::Stumpff(n, _) if n > ocp_cas::arc::STUMPFF_MAX_ORDER => Some(n),
-            _ => None,
-        }) {
-            return Err(WgslError::StumpffOrder { kernel: kernel.kind, n });
-        }
-        if tape.outputs().iter().any(|&r| r as usize >= n_reg) {
-            return Err(WgslError::Shape(format!("`{}` has an output out of range", kernel.kind.name())));
-        }
-        // Text of every non-op register.
-        let mut fixed: Vec<String> = Vec::with_capacity(first);
-        for r in 0..ni {
-            fixed.push(input_ref(kernel, r).unwrap_or_default());
-        }
-        for &c in tape.constants() {
-            fixed.push(self.constant(kernel.kind, c)?);
-        }
         let name = format!("{}{}", self.options.prefix, kernel.kind.name());
-        let max_ops = self.options.max_ops_per_function.max(1);
-        let n_ops = tape.ops().len();
-        let (parts, work_len) = if n_ops <= max_ops {
-            let _ = writeln!(self.body, "fn {name}({}) {{", params(kernel));
-            for (i, op) in tape.ops().iter().enumerate() {
-                let r = first + i;
-                let e = self.op_text(op, &fixed, tape);
-                let _ = writeln!(self.body, "    let t{r}: f32 = {e};");
-            }
-            for (j, &r) in tape.outputs().iter().enumerate() {
-                let v = reg_text(r as usize, &fixed, first);
-                let _ = writeln!(self.body, "    {} = {v};", output_place(kernel, j));
-            }
-            self.body.push_str("}\n\n");
-            (1, 0)
-        } else {
-            self.split_kernel(kernel, &name, &fixed, max_ops)?
-        };
+        let (parts, work_len) =
+            self.tape_function(&Who::Kernel(kernel.kind), &name, &kernel.inputs, &kernel.outputs, &kernel.tape)?;
         self.functions.push(WgslFunction {
             kind: kernel.kind,
             name,
@@ -693,14 +711,88 @@ impl Emitter<'_> {
         Ok(())
     }
 
+    /// Emits `tape` as the function `name` with the given argument groups; returns the number of
+    /// parts and the work-array length.
+    fn tape_function(
+        &mut self,
+        who: &Who<'_>,
+        name: &str,
+        inputs: &[Arg],
+        outputs: &[Arg],
+        tape: &Tape,
+    ) -> Result<(usize, usize), WgslError> {
+        let label = who.label();
+        let ni: usize = inputs.iter().map(|a| a.len).sum();
+        let no: usize = outputs.iter().map(|a| a.len).sum();
+        if ni != tape.n_inputs() || no != tape.n_outputs() {
+            return Err(WgslError::Shape(format!(
+                "`{label}` has {ni} inputs and {no} outputs in its groups, its tape {} and {}",
+                tape.n_inputs(),
+                tape.n_outputs()
+            )));
+        }
+        let n_reg = tape.n_registers();
+        let first = tape.first_op_register() as usize;
+        for op in tape.ops() {
+            let mut bad = false;
+            op.for_each_operand(|r| bad |= r as usize >= n_reg);
+            if bad {
+                return Err(WgslError::Shape(format!("`{label}` has an operand out of range")));
+            }
+        }
+        if let Some(n) = tape.ops().iter().find_map(|op| match *op {
+            Op::Stumpff(n, _) if n > ocp_cas::arc::STUMPFF_MAX_ORDER => Some(n),
+            _ => None,
+        }) {
+            return Err(match who {
+                Who::Kernel(kind) => WgslError::StumpffOrder { kernel: *kind, n },
+                Who::Function(f) => WgslError::Function {
+                    function: f.to_string(),
+                    message: format!("uses the Stumpff function of order {n}, above the supported 64"),
+                },
+            });
+        }
+        if tape.outputs().iter().any(|&r| r as usize >= n_reg) {
+            return Err(WgslError::Shape(format!("`{label}` has an output out of range")));
+        }
+        // Text of every non-op register.
+        let mut fixed: Vec<String> = Vec::with_capacity(first);
+        for r in 0..ni {
+            fixed.push(input_ref(inputs, r).unwrap_or_default());
+        }
+        for &c in tape.constants() {
+            fixed.push(self.constant(who, c)?);
+        }
+        let max_ops = self.options.max_ops_per_function.max(1);
+        let n_ops = tape.ops().len();
+        let (parts, work_len) = if n_ops <= max_ops {
+            let _ = writeln!(self.body, "fn {name}({}) {{", params(inputs, outputs));
+            for (i, op) in tape.ops().iter().enumerate() {
+                let r = first + i;
+                let e = self.op_text(op, &fixed, tape);
+                let _ = writeln!(self.body, "    let t{r}: f32 = {e};");
+            }
+            for (j, &r) in tape.outputs().iter().enumerate() {
+                let v = reg_text(r as usize, &fixed, first);
+                let _ = writeln!(self.body, "    {} = {v};", output_place(outputs, j));
+            }
+            self.body.push_str("}\n\n");
+            (1, 0)
+        } else {
+            self.split_kernel(inputs, outputs, tape, name, &fixed, max_ops)?
+        };
+        Ok((parts, work_len))
+    }
+
     fn split_kernel(
         &mut self,
-        kernel: &Kernel,
+        inputs: &[Arg],
+        outputs: &[Arg],
+        tape: &Tape,
         name: &str,
         fixed: &[String],
         max_ops: usize,
     ) -> Result<(usize, usize), WgslError> {
-        let tape = &kernel.tape;
         let first = tape.first_op_register() as usize;
         let n_ops = tape.ops().len();
         let plan = SplitPlan::new(tape, max_ops);
@@ -719,7 +811,7 @@ impl Emitter<'_> {
                 early_outputs.push(j);
             }
         }
-        let part_params = format!("{}, ocp_w: ptr<function, array<f32, {work}>>", params(kernel));
+        let part_params = format!("{}, ocp_w: ptr<function, array<f32, {work}>>", params(inputs, outputs));
         for k in 0..n_parts {
             let lo = k * max_ops;
             let hi = ((k + 1) * max_ops).min(n_ops);
@@ -736,21 +828,20 @@ impl Emitter<'_> {
                     let _ = writeln!(self.body, "    (*ocp_w)[{}] = t{r};", slot[d]);
                 }
                 for &j in &outputs_of[d] {
-                    let _ = writeln!(self.body, "    {} = t{r};", output_place(kernel, j));
+                    let _ = writeln!(self.body, "    {} = t{r};", output_place(outputs, j));
                 }
             }
             self.body.push_str("}\n\n");
         }
-        let _ = writeln!(self.body, "fn {name}({}) {{", params(kernel));
+        let _ = writeln!(self.body, "fn {name}({}) {{", params(inputs, outputs));
         let _ = writeln!(self.body, "    var ocp_w: array<f32, {work}>;");
-        let args: Vec<&str> =
-            kernel.inputs.iter().map(|a| a.name).chain(kernel.outputs.iter().map(|a| a.name)).collect();
+        let args: Vec<&str> = inputs.iter().map(|a| a.name).chain(outputs.iter().map(|a| a.name)).collect();
         for k in 0..n_parts {
             let _ = writeln!(self.body, "    {name}_part{k}({}, &ocp_w);", args.join(", "));
         }
         for j in early_outputs {
             let r = tape.outputs()[j] as usize;
-            let _ = writeln!(self.body, "    {} = {};", output_place(kernel, j), fixed[r]);
+            let _ = writeln!(self.body, "    {} = {};", output_place(outputs, j), fixed[r]);
         }
         self.body.push_str("}\n\n");
         Ok((n_parts, n_slots))

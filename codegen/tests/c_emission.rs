@@ -188,7 +188,7 @@ fn pendulum() {
     assert!(mk.kernel(KernelKind::Jacobians).is_some());
     let src = emit_c(&mk, "pendulum.ocp");
     assert!(src.header.contains("#define PENDULUM_NX 2"));
-    assert!(src.header.contains("static const double pendulum_param_defaults[4] = {1.0, 1.0, 0.1, 9.81};"));
+    assert!(src.header.contains("static const double pendulum_param_defaults[4] = {0.5, 0.5, 0.1, 9.81};"));
     assert!(src
         .header
         .contains("void pendulum_xdot(const double *x, const double *u, const double *p, double *xdot);"));

@@ -13,6 +13,7 @@ pub mod diag;
 pub mod parse;
 
 pub use diag::{Diagnostic, Severity};
+pub mod cost;
 pub mod elaborate;
 pub mod ir;
 pub mod kernels;

@@ -1,0 +1,33 @@
+//! What every nonlinear receding-horizon controller shares: the [`Controller`] interface (one
+//! control step from a measured state), the [`NonlinearProblem`] (a model's discrete step, a
+//! compiled cost, bounds, horizon) and [`CostEvaluator`] (the problem's cost Tapes with their
+//! scratch memory).
+//!
+//! EMPC/NEMPC and MPPI (`sampling`), iLQR/DDP (`ddp`) and the grid DP baseline (`dp`) all take a
+//! [`NonlinearProblem`], so they optimize exactly the same thing.
+
+mod problem;
+
+pub use crate::lmpc::controller::{ControlStep, MpcStatus};
+pub use crate::lmpc::MpcError;
+pub use problem::{CostEvaluator, NonlinearProblem, Trajectory};
+
+/// A receding-horizon controller: called once per control period with the measured state.
+pub trait Controller {
+    /// Short name (`nempc`, `mppi`, `ddp`, …).
+    fn name(&self) -> &str;
+    /// One control step from state `x`: the input to apply now (always finite and within the
+    /// input bounds, also on failure), the plan and its cost.
+    fn control(&mut self, x: &[f64]) -> ControlStep;
+    /// Replaces the references `r` of the cost (the goal). Wrong length or non-finite values are
+    /// an error and leave the old references in place.
+    fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError>;
+    /// Forgets warm-start data (the next step starts cold).
+    fn reset(&mut self);
+    /// Sets u_{−1}, the input applied before the next step (a wrong length or a non-finite value
+    /// is ignored). The default does nothing, for controllers whose cost has no `prev(u)`.
+    fn set_last_input(&mut self, _u: &[f64]) {}
+    /// The goal state, for controllers whose search scales with the distance to it (EMPC/NEMPC's
+    /// mutation noise); NaN entries are ignored. The default does nothing.
+    fn set_goal_state(&mut self, _goal: &[f64]) {}
+}

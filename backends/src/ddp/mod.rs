@@ -1,0 +1,353 @@
+//! iLQR/DDP model predictive control: the DDP MPC baseline of dissertation section 6.3.2,
+//! derived in its Appendix C.3.
+//!
+//! Each control step optimizes the inputs of a [`NonlinearProblem`] (the same discrete step,
+//! cost, bounds and horizon as the sampling and DP controllers) by iterating
+//!
+//! 1. the derivatives along the nominal trajectory: the exact Jacobians `f_x`, `f_u` of the
+//!    discrete step ([`discrete_jacobians`]: chain rule through the integrator's stages), and
+//!    the cost's gradient and Hessian in z = [x; u] from the problem's symbolic derivative Tapes
+//!    ([`CostEvaluator::stage_derivatives`], central differences of the value Tapes where those
+//!    were left out or are not finite), plus the state-bound penalty ρ‖viol(x)‖² (gradient
+//!    2ρ·viol, Hessian 2ρ on the violated states);
+//! 2. the backward pass of eqs. C.52–C.55 with **Gauss–Newton** dynamics (no second
+//!    derivatives of the step: this is Appendix C.3.1's iLQR, not full DDP), Q_uu regularized
+//!    by μI;
+//! 3. a forward rollout `u = ū + α k + K (x − x̄)`, inputs clamped into their bounds, with a
+//!    backtracking line search on α accepting a decrease of at least `armijo` times the
+//!    predicted one.
+//!
+//! Input bounds are handled in one of two ways ([`DdpConstraint`]): `BoxQp` solves the small
+//! box-constrained QP of each stage in the backward pass (projected Newton, feedback only on the
+//! free inputs — control-limited DDP), `Clamp` is the chapter's clamping method (unconstrained
+//! backward pass, inputs saturated in the forward rollout).
+//!
+//! The rate terms of the cost: the stage Tapes take u⁻ (= `prev(u)`, the previous step's input)
+//! but their derivatives are in z = [x; u] only, so in the backward pass u⁻ is held fixed at the
+//! nominal previous input (u⁻ of stage 0 is the last applied input, [`DdpMpc::set_last_input`]);
+//! the coupling of a rate term into the previous step is therefore left out of the gradient. The
+//! line search always measures the exact cost, rate terms included.
+//!
+//! The controller ([`DdpMpc`]) warm-starts every solve from the last plan shifted by one step
+//! (last input repeated); the first solve (and the first after [`Controller::reset`] or a failed
+//! step without plan) starts cold from zero inputs clamped into the bounds.
+
+mod boxqp;
+mod jacobian;
+mod solver;
+
+pub use boxqp::{BoxQp, NotPositiveDefinite};
+pub use jacobian::{discrete_jacobians, StepJacobianScratch};
+
+use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
+use crate::model::Model;
+use solver::DdpCore;
+use std::time::Instant;
+
+/// How input bounds enter the DDP iteration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DdpConstraint {
+    /// Box-constrained backward pass: per stage `min ½ δuᵀ Q_uu δu + Q_uᵀ δu` subject to
+    /// `lo − u ≤ δu ≤ hi − u` by projected Newton; feedback gains only on the free inputs.
+    BoxQp,
+    /// The clamping method: unconstrained backward pass, inputs saturated in the forward rollout.
+    Clamp,
+}
+
+/// Settings of [`DdpMpc`]. The defaults are listed with each field.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DdpSettings {
+    /// Most iterations (backward pass + line search) per warm-started control step. Default 10.
+    pub iterations: usize,
+    /// Most iterations of a cold-started solve (the first control step, after a reset). Default 100.
+    pub cold_iterations: usize,
+    /// Stop when an accepted step decreases J by less than this fraction of J, or when the
+    /// predicted decrease of a full step is below it. Default 1e-6.
+    pub tolerance: f64,
+    /// Initial μ added to the diagonal of Q_uu at the start of every control step. Default 1e-6.
+    pub regularization: f64,
+    /// Smallest non-zero μ: an increase from below starts here, a decrease below it gives 0.
+    /// Default 1e-6.
+    pub regularization_min: f64,
+    /// Largest μ: the iteration stops (keeping its best trajectory) when μ would exceed it.
+    /// Default 1e10.
+    pub regularization_max: f64,
+    /// μ is multiplied by this on a Q_uu that is not positive definite or a failed line search,
+    /// divided by it on an accepted step. Default 10.
+    pub regularization_factor: f64,
+    /// How the input bounds are handled. Default [`DdpConstraint::BoxQp`].
+    pub constraint: DdpConstraint,
+    /// Backtracking factor of the line search on α (α = 1, β, β², …). Default 0.5.
+    pub line_search_factor: f64,
+    /// Most trial step sizes per line search. Default 10.
+    pub line_search_steps: usize,
+    /// Accept a step when J decreases by at least this fraction of the predicted decrease
+    /// `−(α ΣkᵀQ_u + α² ½ΣkᵀQ_uu k)`. Default 1e-4.
+    pub armijo: f64,
+}
+
+impl Default for DdpSettings {
+    fn default() -> Self {
+        DdpSettings {
+            iterations: 10,
+            cold_iterations: 100,
+            tolerance: 1e-6,
+            regularization: 1e-6,
+            regularization_min: 1e-6,
+            regularization_max: 1e10,
+            regularization_factor: 10.0,
+            constraint: DdpConstraint::BoxQp,
+            line_search_factor: 0.5,
+            line_search_steps: 10,
+            armijo: 1e-4,
+        }
+    }
+}
+
+impl DdpSettings {
+    /// Checks the values: iterations ≥ 1, tolerance ≥ 0, 0 ≤ regularization, 0 < min ≤ max, all
+    /// finite, factor > 1, line-search factor in (0, 1), at least one trial, armijo in [0, 1).
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let bad = |s: String| Err(MpcError::Setting(s));
+        if self.iterations == 0 || self.cold_iterations == 0 {
+            return bad("DDP needs at least one iteration per control step".into());
+        }
+        if !(self.tolerance >= 0.0) || !self.tolerance.is_finite() {
+            return bad(format!("the DDP tolerance must be finite and ≥ 0, not {}", self.tolerance));
+        }
+        if !(self.regularization >= 0.0) || !self.regularization.is_finite() {
+            return bad(format!("the regularization must be finite and ≥ 0, not {}", self.regularization));
+        }
+        if !(self.regularization_min > 0.0)
+            || !(self.regularization_max >= self.regularization_min)
+            || !self.regularization_max.is_finite()
+        {
+            return bad(format!(
+                "the regularization limits must satisfy 0 < min ≤ max < ∞, not min {} max {}",
+                self.regularization_min, self.regularization_max
+            ));
+        }
+        if !(self.regularization_factor > 1.0) || !self.regularization_factor.is_finite() {
+            return bad(format!(
+                "the regularization factor must be finite and > 1, not {}",
+                self.regularization_factor
+            ));
+        }
+        if !(self.line_search_factor > 0.0 && self.line_search_factor < 1.0) {
+            return bad(format!("the line-search factor must be in (0, 1), not {}", self.line_search_factor));
+        }
+        if self.line_search_steps == 0 {
+            return bad("the line search needs at least one trial".into());
+        }
+        if !(self.armijo >= 0.0 && self.armijo < 1.0) {
+            return bad(format!("the Armijo fraction must be in [0, 1), not {}", self.armijo));
+        }
+        Ok(())
+    }
+}
+
+/// The iLQR/DDP receding-horizon controller (see the [module](self) documentation).
+pub struct DdpMpc<M: Model> {
+    model: M,
+    problem: NonlinearProblem,
+    settings: DdpSettings,
+    eval: CostEvaluator,
+    ws: M::Workspace,
+    core: DdpCore,
+    /// u⁻ of the first stage: the last applied input.
+    last_u: Vec<f64>,
+    /// The last plan (`T × nu`), the warm start of the next step.
+    plan: Option<Vec<f64>>,
+}
+
+impl<M: Model> DdpMpc<M> {
+    /// A controller for `model` on `problem` (checked by [`NonlinearProblem::validate`]) with
+    /// `settings` (checked by [`DdpSettings::validate`]). u⁻ starts at zero clamped into the bounds.
+    pub fn new(model: M, problem: NonlinearProblem, settings: DdpSettings) -> Result<Self, MpcError> {
+        problem.validate(&model)?;
+        settings.validate()?;
+        let (nx, nu) = (problem.nx(), problem.nu());
+        let mut last_u = vec![0.0; nu];
+        problem.clamp_input(&mut last_u);
+        Ok(DdpMpc {
+            eval: CostEvaluator::new(problem.cost.clone()),
+            ws: model.workspace(),
+            core: DdpCore::new(nx, nu, problem.horizon, &problem),
+            model,
+            problem,
+            settings,
+            last_u,
+            plan: None,
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    /// The problem being solved.
+    pub fn problem(&self) -> &NonlinearProblem {
+        &self.problem
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &DdpSettings {
+        &self.settings
+    }
+
+    /// The last plan u_0..u_{T−1} (row-major `T × nu`, clamped), `None` before the first step
+    /// and after [`Controller::reset`].
+    pub fn plan(&self) -> Option<&[f64]> {
+        self.plan.as_deref()
+    }
+
+    /// Sets u⁻, the previous input seen by the first stage's cost (`prev(u)`). It is also set
+    /// to the returned input by every control step. Wrong length or non-finite values are an
+    /// error; the value is clamped into the bounds.
+    pub fn set_last_input(&mut self, u: &[f64]) -> Result<(), MpcError> {
+        let nu = self.problem.nu();
+        if u.len() != nu {
+            return Err(MpcError::Dimension { what: "last input", expected: nu, found: u.len() });
+        }
+        if u.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("last input"));
+        }
+        self.last_u.copy_from_slice(u);
+        self.problem.clamp_input(&mut self.last_u);
+        Ok(())
+    }
+
+    /// The last plan shifted by one step (its last input repeated), or `None` without a plan.
+    fn shifted_plan(&self) -> Option<Vec<f64>> {
+        let nu = self.problem.nu();
+        let plan = self.plan.as_ref()?;
+        let mut s = plan[nu.min(plan.len())..].to_vec();
+        let last = plan[plan.len() - nu..].to_vec();
+        s.extend_from_slice(&last);
+        self.problem.clamp_input(&mut s);
+        Some(s)
+    }
+
+    /// A safe input after a failure: the first input of the shifted plan, else zeros, clamped;
+    /// the shifted plan stays as the next warm start.
+    fn fail(&mut self, reason: String, start: Instant) -> ControlStep {
+        let nu = self.problem.nu();
+        let shifted = self.shifted_plan();
+        let mut u = match &shifted {
+            Some(s) => s[..nu].to_vec(),
+            None => vec![0.0; nu],
+        };
+        self.problem.clamp_input(&mut u);
+        if shifted.is_some() {
+            self.plan = shifted;
+        }
+        self.last_u.copy_from_slice(&u);
+        ControlStep {
+            u,
+            status: MpcStatus::Failed(reason),
+            plan: Vec::new(),
+            objective: f64::NAN,
+            linearize_time_s: 0.0,
+            assembly_time_s: 0.0,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            iterations: 0,
+            solution: None,
+        }
+    }
+}
+
+impl<M: Model> Controller for DdpMpc<M> {
+    fn name(&self) -> &str {
+        "ddp"
+    }
+
+    fn set_last_input(&mut self, u: &[f64]) {
+        let _ = DdpMpc::set_last_input(self, u);
+    }
+
+    fn control(&mut self, x: &[f64]) -> ControlStep {
+        let start = Instant::now();
+        let (nx, nu, t) = (self.problem.nx(), self.problem.nu(), self.problem.horizon);
+        if x.len() != nx {
+            return self.fail(format!("the state has {} entries, expected {nx}", x.len()), start);
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return self.fail("the state contains NaN or infinite values".into(), start);
+        }
+        if !self.core.fits(&self.problem) {
+            self.core = DdpCore::new(nx, nu, t, &self.problem);
+        }
+        let warm = self.shifted_plan();
+        let cold = || vec![0.0; t * nu];
+        let (mut iterations, mut initial) = match warm {
+            Some(w) => (self.settings.iterations, w),
+            None => (self.settings.cold_iterations, cold()),
+        };
+        let pb = &self.problem;
+        let u_prev = self.last_u.clone();
+        let mut j = f64::INFINITY;
+        for attempt in 0..2 {
+            self.core.us.copy_from_slice(&initial);
+            j = self.core.rollout_nominal(&self.model, pb, &mut self.eval, &mut self.ws, x, &u_prev);
+            if j.is_finite() || attempt == 1 {
+                break;
+            }
+            // The warm start diverges: start cold instead.
+            initial = cold();
+            iterations = self.settings.cold_iterations;
+        }
+        if !j.is_finite() {
+            return self.fail("the rollout of the initial inputs is not finite (model failure)".into(), start);
+        }
+        let info = match self.core.solve(
+            &self.model,
+            pb,
+            &mut self.eval,
+            &mut self.ws,
+            x,
+            &u_prev,
+            iterations,
+            &self.settings,
+        ) {
+            Ok(info) => info,
+            Err(reason) => return self.fail(reason, start),
+        };
+        let plan = self.core.us.clone();
+        let objective = match pb.rollout(&self.model, x, &u_prev, &plan, &mut self.eval) {
+            Ok(tr) => tr.cost,
+            Err(e) => return self.fail(e.to_string(), start),
+        };
+        let mut u = plan[..nu].to_vec();
+        pb.clamp_input(&mut u);
+        self.last_u.copy_from_slice(&u);
+        self.plan = Some(plan.clone());
+        ControlStep {
+            u,
+            status: MpcStatus::Solved,
+            plan,
+            objective,
+            linearize_time_s: 0.0,
+            assembly_time_s: 0.0,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            iterations: info.iterations,
+            solution: None,
+        }
+    }
+
+    fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
+        let nr = self.problem.cost.nr;
+        if r.len() != nr {
+            return Err(MpcError::Dimension { what: "references", expected: nr, found: r.len() });
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("references"));
+        }
+        self.problem.references.copy_from_slice(r);
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.plan = None;
+    }
+}

@@ -1,0 +1,398 @@
+//! Rollout engines: evaluate the cost of every individual of a population of knot-parameterized
+//! input trajectories, as defined once in [`crate::control::NonlinearProblem`] (inputs
+//! `u_k = clamp(Σ_j Φ_kj U_j)`, then the discrete step, stage cost, state penalty, terminal cost).
+//!
+//! [`RolloutEngine`] is the one interface; [`CpuEngine`] runs on all cores (rayon): the model's
+//! own nonlinear step per individual, or, for affine dynamics (EMPC, Algorithm 1), the whole
+//! population as one matrix product per step (`X ← A X + B U + w 1ᵀ`, faer) with the cost as
+//! batched quadratic forms when the problem's cost is quadratic. The GPU engine
+//! (`crate::sampling::gpu`) implements the same trait with a generated WGSL shader.
+
+#![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
+
+use crate::control::{CostEvaluator, MpcError, NonlinearProblem};
+use crate::discretize::Integrator;
+use crate::lmpc::AffineDynamics;
+use crate::model::Model;
+use ocp_dsl::quadratic::QuadraticCostKernels;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// How the states advance in a batch.
+#[derive(Clone, Copy, Debug)]
+pub enum BatchDynamics<'a> {
+    /// The model's own discrete step (`NonlinearProblem::step`: RK4/Euler with substeps).
+    Model,
+    /// `x⁺ = A x + B u + w` (a linearization, EMPC).
+    Affine(&'a AffineDynamics),
+}
+
+/// One batch of rollouts to evaluate.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutBatch<'a> {
+    /// The problem (horizon, dt, parameters, references, bounds, cost).
+    pub problem: &'a NonlinearProblem,
+    /// Φ, row-major `T × knots`: `u_k = Σ_j Φ_kj U_j`.
+    pub phi: &'a [f64],
+    /// Knots per trajectory.
+    pub knots: usize,
+    /// Dynamics.
+    pub dynamics: BatchDynamics<'a>,
+    /// Start state x_0.
+    pub x0: &'a [f64],
+    /// u_{−1}, the input applied last.
+    pub u_prev: &'a [f64],
+    /// The population, individual-major: individual i, knot j, input l at `(i knots + j) nu + l`.
+    pub population: &'a [f64],
+}
+
+impl RolloutBatch<'_> {
+    /// Number of individuals.
+    pub fn size(&self) -> usize {
+        self.population.len().checked_div(self.knots * self.problem.nu()).unwrap_or(0)
+    }
+
+    /// Checks every length.
+    pub fn check(&self) -> Result<(), MpcError> {
+        let pb = self.problem;
+        let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
+        let dims = [
+            ("Φ", t * self.knots, self.phi.len()),
+            ("x0", nx, self.x0.len()),
+            ("previous input", nu, self.u_prev.len()),
+            ("population", self.size() * self.knots * nu, self.population.len()),
+        ];
+        for (what, expected, found) in dims {
+            if expected != found {
+                return Err(MpcError::Dimension { what, expected, found });
+            }
+        }
+        if let BatchDynamics::Affine(d) = self.dynamics {
+            if d.nx != nx || d.nu != nu || d.a.len() != nx * nx || d.b.len() != nx * nu || d.w.len() != nx {
+                return Err(MpcError::Dimension { what: "affine dynamics", expected: nx, found: d.nx });
+            }
+        }
+        if self.x0.iter().chain(self.u_prev).any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("x0 or the previous input"));
+        }
+        Ok(())
+    }
+
+    /// The clamped input sequence (`T × nu`) of individual `i`.
+    pub fn inputs_of(&self, i: usize, out: &mut [f64]) {
+        let pb = self.problem;
+        let (nu, p) = (pb.nu(), self.knots);
+        let knots = &self.population[i * p * nu..(i + 1) * p * nu];
+        interpolate(self.phi, p, nu, knots, out);
+        for k in 0..pb.horizon {
+            pb.clamp_input(&mut out[k * nu..(k + 1) * nu]);
+        }
+    }
+}
+
+/// `out[k] = Σ_j Φ_kj knots[j]` for every step k (rows of `nu`).
+pub fn interpolate(phi: &[f64], p: usize, nu: usize, knots: &[f64], out: &mut [f64]) {
+    let t = phi.len() / p.max(1);
+    for k in 0..t {
+        let o = &mut out[k * nu..(k + 1) * nu];
+        o.fill(0.0);
+        for j in 0..p {
+            let c = phi[k * p + j];
+            if c != 0.0 {
+                for l in 0..nu {
+                    o[l] += c * knots[j * nu + l];
+                }
+            }
+        }
+    }
+}
+
+/// Evaluates the costs of populations of input trajectories.
+pub trait RolloutEngine: Send {
+    /// Where it runs, for messages (`cpu (2 threads)`, `gpu: llvmpipe (Vulkan)`).
+    fn describe(&self) -> String;
+    /// Writes the cost of each individual of `batch` into `costs` (one per individual; `+∞` for
+    /// a rollout that is not finite).
+    fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError>;
+}
+
+/// Per-thread scratch of the CPU engine.
+struct Scratch<W> {
+    ws: W,
+    integrator: Integrator,
+    eval: CostEvaluator,
+    inputs: Vec<f64>,
+    x: Vec<f64>,
+    xn: Vec<f64>,
+}
+
+/// The CPU engine: all cores through rayon; see the module docs.
+pub struct CpuEngine<M: Model> {
+    model: Arc<M>,
+    threads: usize,
+    quadratic: Option<QuadraticCostKernels>,
+}
+
+impl<M: Model> CpuEngine<M> {
+    /// An engine for `model` on rayon's global pool.
+    pub fn new(model: Arc<M>) -> CpuEngine<M> {
+        CpuEngine { model, threads: rayon::current_num_threads(), quadratic: None }
+    }
+
+    /// Gives the problem's cost as an exact quadratic form (`ocp_dsl::quadratic`) so that affine
+    /// batches evaluate it as matrix products; without it they interpret the cost Tape.
+    pub fn with_quadratic_cost(mut self, q: Option<QuadraticCostKernels>) -> CpuEngine<M> {
+        self.quadratic = q;
+        self
+    }
+
+    /// The model.
+    pub fn model(&self) -> &M {
+        &self.model
+    }
+
+    fn nonlinear(&self, b: &RolloutBatch<'_>, costs: &mut [f64]) {
+        let model = &*self.model;
+        let pb = b.problem;
+        let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
+        let n = costs.len();
+        let chunk = n.div_ceil(4 * self.threads.max(1)).max(1);
+        costs.par_chunks_mut(chunk).enumerate().for_each_init(
+            || Scratch {
+                ws: model.workspace(),
+                integrator: Integrator::new(pb.scheme, nx),
+                eval: CostEvaluator::new(pb.cost.clone()),
+                inputs: vec![0.0; t * nu],
+                x: vec![0.0; nx],
+                xn: vec![0.0; nx],
+            },
+            |s, (c, out)| {
+                for (o, cost) in out.iter_mut().enumerate() {
+                    *cost = rollout_one(model, b, c * chunk + o, s);
+                }
+            },
+        );
+    }
+}
+
+fn rollout_one<M: Model>(model: &M, b: &RolloutBatch<'_>, i: usize, s: &mut Scratch<M::Workspace>) -> f64 {
+    let pb = b.problem;
+    let (nu, t) = (pb.nu(), pb.horizon);
+    b.inputs_of(i, &mut s.inputs);
+    s.x.copy_from_slice(b.x0);
+    let mut j = 0.0;
+    for k in 0..t {
+        let u = &s.inputs[k * nu..(k + 1) * nu];
+        let up = if k == 0 { b.u_prev } else { &s.inputs[(k - 1) * nu..k * nu] };
+        j += s.eval.stage(&s.x, u, up, pb);
+        if pb.step(model, &mut s.integrator, &s.x, u, &mut s.xn, &mut s.ws).is_err() {
+            return f64::INFINITY;
+        }
+        j += pb.state_violation(&s.xn);
+        std::mem::swap(&mut s.x, &mut s.xn);
+        if !j.is_finite() {
+            return f64::INFINITY;
+        }
+    }
+    j += s.eval.terminal(&s.x, pb);
+    if j.is_finite() {
+        j
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// Scratch of one column block of the affine (matrix-product) path.
+#[derive(Default)]
+struct AffineScratch {
+    x: Vec<f64>,
+    xn: Vec<f64>,
+    u: Vec<f64>,
+    hw: Vec<f64>,
+    wm: Vec<f64>,
+    inputs: Vec<f64>,
+}
+
+/// The quadratic form `[c, g, H]` of the stage and terminal costs at this batch's parameters.
+struct Forms {
+    stage: Vec<f64>,
+    terminal: Vec<f64>,
+}
+
+impl<M: Model> CpuEngine<M> {
+    /// The affine path: the population is split into one column block per thread; in each block
+    /// the individuals are the columns of `X` and every step is two matrix products.
+    fn affine(&mut self, b: &RolloutBatch<'_>, d: &AffineDynamics, costs: &mut [f64]) -> Result<(), MpcError> {
+        let pb = b.problem;
+        let (nx, nu) = (pb.nx(), pb.nu());
+        let forms = match &self.quadratic {
+            Some(q) if q.nx == nx && q.nu == nu => {
+                let pr: Vec<f64> = pb.params.iter().chain(&pb.references).copied().collect();
+                let nw = nx + 2 * nu;
+                let mut stage = vec![0.0; 1 + nw + nw * nw];
+                let mut terminal = vec![0.0; 1 + nx + nx * nx];
+                q.stage.eval(&pr, &mut stage, &mut q.stage.workspace()).map_err(|e| MpcError::Model(e.to_string()))?;
+                q.terminal
+                    .eval(&pr, &mut terminal, &mut q.terminal.workspace())
+                    .map_err(|e| MpcError::Model(e.to_string()))?;
+                Some(Forms { stage, terminal })
+            }
+            _ => None,
+        };
+        let n = costs.len();
+        let block = n.div_ceil(self.threads.max(1)).max(1);
+        let forms = forms.as_ref();
+        costs.par_chunks_mut(block).enumerate().for_each_init(
+            || (AffineScratch::default(), (forms.is_none()).then(|| CostEvaluator::new(pb.cost.clone()))),
+            |(s, eval), (c, out)| affine_block(b, d, forms, eval.as_mut(), c * block, out, s),
+        );
+        Ok(())
+    }
+}
+
+/// Rolls out individuals `first..first + costs.len()` of an affine batch (see [`CpuEngine`]).
+fn affine_block(
+    b: &RolloutBatch<'_>,
+    d: &AffineDynamics,
+    forms: Option<&Forms>,
+    mut eval: Option<&mut CostEvaluator>,
+    first: usize,
+    costs: &mut [f64],
+    s: &mut AffineScratch,
+) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    let pb = b.problem;
+    let (nx, nu, t, n) = (pb.nx(), pb.nu(), pb.horizon, costs.len());
+    let nw = nx + 2 * nu;
+    s.x.resize(nx * n, 0.0);
+    s.xn.resize(nx * n, 0.0);
+    s.u.resize(nu * n * t, 0.0);
+    s.inputs.resize(t * nu, 0.0);
+    // inputs of every individual, stored per step as nu × n row-major blocks
+    for i in 0..n {
+        b.inputs_of(first + i, &mut s.inputs);
+        for k in 0..t {
+            for l in 0..nu {
+                s.u[k * nu * n + l * n + i] = s.inputs[k * nu + l];
+            }
+        }
+    }
+    for r in 0..nx {
+        s.x[r * n..(r + 1) * n].fill(b.x0[r]);
+    }
+    costs.fill(0.0);
+    if forms.is_some() {
+        s.wm.resize(nw * n, 0.0);
+        s.hw.resize(nw * n, 0.0);
+    }
+    let bounded = pb.state_bounds.iter().any(|&(lo, hi)| lo.is_finite() || hi.is_finite());
+    let (mut xc, mut uc, mut upc) = (vec![0.0; nx], vec![0.0; nu], vec![0.0; nu]);
+    for k in 0..t {
+        // stage cost at (x_k, u_k, u_{k−1})
+        if let Some(f) = forms {
+            s.wm[..nx * n].copy_from_slice(&s.x);
+            s.wm[nx * n..(nx + nu) * n].copy_from_slice(&s.u[k * nu * n..(k + 1) * nu * n]);
+            if k == 0 {
+                for l in 0..nu {
+                    s.wm[(nx + nu + l) * n..(nx + nu + l + 1) * n].fill(b.u_prev[l]);
+                }
+            } else {
+                s.wm[(nx + nu) * n..].copy_from_slice(&s.u[(k - 1) * nu * n..k * nu * n]);
+            }
+            quadratic_costs(&f.stage, nw, n, &s.wm, &mut s.hw, costs);
+        } else if let Some(e) = eval.as_deref_mut() {
+            for i in 0..n {
+                for r in 0..nx {
+                    xc[r] = s.x[r * n + i];
+                }
+                for l in 0..nu {
+                    uc[l] = s.u[k * nu * n + l * n + i];
+                    upc[l] = if k == 0 { b.u_prev[l] } else { s.u[(k - 1) * nu * n + l * n + i] };
+                }
+                costs[i] += e.stage(&xc, &uc, &upc, pb);
+            }
+        }
+        // X⁺ = A X + B U + w 1ᵀ
+        for r in 0..nx {
+            s.xn[r * n..(r + 1) * n].fill(d.w[r]);
+        }
+        {
+            let a = MatRef::from_row_major_slice(&d.a, nx, nx);
+            let bm = MatRef::from_row_major_slice(&d.b, nx, nu);
+            let xm = MatRef::from_row_major_slice(&s.x, nx, n);
+            let um = MatRef::from_row_major_slice(&s.u[k * nu * n..(k + 1) * nu * n], nu, n);
+            let mut out = MatMut::from_row_major_slice_mut(&mut s.xn, nx, n);
+            matmul(out.as_mut(), Accum::Add, a, xm, 1.0, Par::Seq);
+            matmul(out.as_mut(), Accum::Add, bm, um, 1.0, Par::Seq);
+        }
+        std::mem::swap(&mut s.x, &mut s.xn);
+        if bounded {
+            for (i, c) in costs.iter_mut().enumerate() {
+                for r in 0..nx {
+                    xc[r] = s.x[r * n + i];
+                }
+                *c += pb.state_violation(&xc);
+            }
+        }
+    }
+    if let Some(f) = forms {
+        quadratic_costs(&f.terminal, nx, n, &s.x, &mut s.hw[..nx * n], costs);
+    } else if let Some(e) = eval {
+        for (i, c) in costs.iter_mut().enumerate() {
+            for r in 0..nx {
+                xc[r] = s.x[r * n + i];
+            }
+            *c += e.terminal(&xc, pb);
+        }
+    }
+    for c in costs.iter_mut() {
+        if !c.is_finite() {
+            *c = f64::INFINITY;
+        }
+    }
+}
+
+/// `costs[i] += c + gᵀ w_i + ½ w_iᵀ H w_i` for the columns `w_i` of the row-major `nw × n`
+/// matrix `w`, with `form = [c, g, H]` (H row-major `nw × nw`): one product `H W`, then
+/// contiguous row sweeps.
+fn quadratic_costs(form: &[f64], nw: usize, n: usize, w: &[f64], hw: &mut [f64], costs: &mut [f64]) {
+    use faer::linalg::matmul::matmul;
+    use faer::{Accum, MatMut, MatRef, Par};
+    let (c, g, h) = (form[0], &form[1..1 + nw], &form[1 + nw..]);
+    {
+        let hm = MatRef::from_row_major_slice(h, nw, nw);
+        let wm = MatRef::from_row_major_slice(w, nw, n);
+        let out = MatMut::from_row_major_slice_mut(hw, nw, n);
+        matmul(out, Accum::Replace, hm, wm, 1.0, Par::Seq);
+    }
+    for cost in costs.iter_mut() {
+        *cost += c;
+    }
+    for r in 0..nw {
+        let (wr, hr, gr) = (&w[r * n..(r + 1) * n], &hw[r * n..(r + 1) * n], g[r]);
+        for ((cost, &wi), &hi) in costs.iter_mut().zip(wr).zip(hr) {
+            *cost += wi * (gr + 0.5 * hi);
+        }
+    }
+}
+
+impl<M: Model> RolloutEngine for CpuEngine<M> {
+    fn describe(&self) -> String {
+        format!("cpu ({} thread{})", self.threads, if self.threads == 1 { "" } else { "s" })
+    }
+
+    fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError> {
+        batch.check()?;
+        if costs.len() != batch.size() {
+            return Err(MpcError::Dimension { what: "costs", expected: batch.size(), found: costs.len() });
+        }
+        match batch.dynamics {
+            BatchDynamics::Model => {
+                self.nonlinear(batch, costs);
+                Ok(())
+            }
+            BatchDynamics::Affine(d) => self.affine(batch, d, costs),
+        }
+    }
+}

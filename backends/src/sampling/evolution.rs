@@ -1,0 +1,569 @@
+//! Evolutionary MPC: EMPC (Algorithm 1 of chapter 5, the model linearized at the current state)
+//! and NEMPC (Algorithm 2 of chapter 6, the model's own nonlinear discrete step).
+//!
+//! Each individual is a knot-parameterized input trajectory `U` (`knots × nu`), the inputs over
+//! the horizon are `u_k = clamp(Σ_j Φ_kj U_j)`. One generation:
+//!
+//! * **cold start** (no parents yet): every knot uniform within the input bounds (Algorithm 2,
+//!   line 3; N(0, σ) where a bound is infinite);
+//! * **warm start**: the parents of the last generation, shifted by one control step when a new
+//!   state arrives (each knot takes the old plan's input one step later), are kept unchanged
+//!   (elitism, optional); every other child mates two parents drawn uniformly —
+//!   [`Crossover::Uniform`] takes each input's knots from either parent with probability ½
+//!   (section 6.2.3), [`Crossover::PerDof`] takes for each input the knots of the parent whose
+//!   cost is lowest among `parents_per_child` consecutive parents (App. A.2.2, with the total cost
+//!   standing in for the per-DoF costs) — and is mutated by Gaussian noise of standard deviation
+//!   `σ_l = (sigma · ‖x − x_goal‖ + sigma_min) · r_l` on each knot with probability
+//!   `mutation_rate` (r_l: half the range of input l, or 1 when unbounded; the norm is
+//!   configurable, section 5.5);
+//! * App. A's **step-to-goal** individual: all knots at a given goal input (e.g. the commanded
+//!   positions of an impedance-controlled arm), in warm and cold starts;
+//! * every child is clamped into the input bounds, evaluated by the [`RolloutEngine`], and the
+//!   `parents` lowest costs survive. The best individual's first input is applied.
+//!
+//! All random numbers come from [`Stream`] keyed by (seed, generation, individual), so a run is
+//! reproducible and independent of threads and devices.
+
+#![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
+
+use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine};
+use super::rng::Stream;
+use crate::control::{ControlStep, Controller, MpcError, MpcStatus, NonlinearProblem};
+use crate::lmpc::linearize::{linearize, Discretization};
+use crate::model::Model;
+use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How two (or more) parents make a child.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Crossover {
+    /// Each input's knots from either of two parents with probability ½.
+    #[default]
+    Uniform,
+    /// App. A: each input's knots from the best of `parents_per_child` consecutive parents.
+    PerDof,
+}
+
+/// The norm of the distance to the goal that scales the mutation noise.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Norm {
+    /// Σ |e_i|.
+    L1,
+    /// (Σ e_i²)^½ (the dissertation's choice).
+    #[default]
+    L2,
+    /// max |e_i|.
+    Inf,
+}
+
+/// Which dynamics the rollouts use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EvolutionDynamics {
+    /// NEMPC: the model's nonlinear discrete step.
+    Nonlinear,
+    /// EMPC: the model linearized at the current state and last input, discretized so.
+    Linearized(Discretization),
+}
+
+/// Settings of [`Evolution`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvolutionSettings {
+    /// Individuals per generation.
+    pub population: usize,
+    /// Survivors per generation (the parents of the next).
+    pub parents: usize,
+    /// Generations per control step.
+    pub generations: usize,
+    /// Mutation scale per unit distance to the goal (relative to each input's half range).
+    pub sigma: f64,
+    /// Mutation scale added at the goal (relative to each input's half range).
+    pub sigma_min: f64,
+    /// Norm of the distance to the goal.
+    pub norm: Norm,
+    /// Probability that a knot is mutated.
+    pub mutation_rate: f64,
+    /// Crossover.
+    pub crossover: Crossover,
+    /// Parents per child for [`Crossover::PerDof`].
+    pub parents_per_child: usize,
+    /// Keep the parents unchanged in the next generation.
+    pub elitism: bool,
+    /// Shift the parents by one step when a new state arrives.
+    pub shift: bool,
+    /// Seed of the random streams.
+    pub seed: u64,
+    /// The input parameterization (knots).
+    pub parameterization: InputParameterization,
+    /// NEMPC or EMPC.
+    pub dynamics: EvolutionDynamics,
+}
+
+impl Default for EvolutionSettings {
+    fn default() -> Self {
+        EvolutionSettings {
+            population: 512,
+            parents: 16,
+            generations: 1,
+            sigma: 0.1,
+            sigma_min: 0.02,
+            norm: Norm::L2,
+            mutation_rate: 1.0,
+            crossover: Crossover::Uniform,
+            parents_per_child: 3,
+            elitism: true,
+            shift: true,
+            seed: 0,
+            parameterization: InputParameterization::LinearKnots(3),
+            dynamics: EvolutionDynamics::Nonlinear,
+        }
+    }
+}
+
+impl EvolutionSettings {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<(), MpcError> {
+        let bad = |m: String| Err(MpcError::Setting(m));
+        if self.population < 2 {
+            return bad(format!("the population must be at least 2, not {}", self.population));
+        }
+        if self.parents == 0 || self.parents >= self.population {
+            return bad(format!(
+                "parents must be at least 1 and fewer than the population ({}), not {}",
+                self.population, self.parents
+            ));
+        }
+        if self.generations == 0 {
+            return bad("generations must be at least 1".into());
+        }
+        for (name, v) in [("sigma", self.sigma), ("sigma_min", self.sigma_min)] {
+            if !(v >= 0.0) || !v.is_finite() {
+                return bad(format!("{name} must be finite and ≥ 0, not {v}"));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.mutation_rate) {
+            return bad(format!("the mutation rate must be in [0, 1], not {}", self.mutation_rate));
+        }
+        if self.crossover == Crossover::PerDof && (self.parents_per_child == 0 || self.parents_per_child > self.parents)
+        {
+            return bad(format!(
+                "parents per child must be between 1 and the number of parents ({}), not {}",
+                self.parents, self.parents_per_child
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The EMPC/NEMPC controller.
+pub struct Evolution<M: Model> {
+    model: Arc<M>,
+    problem: NonlinearProblem,
+    settings: EvolutionSettings,
+    engine: Box<dyn RolloutEngine>,
+    phi: Vec<f64>,
+    knots: usize,
+    anchor: Vec<usize>,
+    parents: Vec<f64>,
+    parent_costs: Vec<f64>,
+    population: Vec<f64>,
+    costs: Vec<f64>,
+    order: Vec<usize>,
+    plan: Vec<f64>,
+    generation: u64,
+    last_u: Vec<f64>,
+    goal_state: Option<Vec<f64>>,
+    goal_input: Option<Vec<f64>>,
+    periodic: Vec<bool>,
+    ws: M::Workspace,
+}
+
+impl<M: Model> Evolution<M> {
+    /// A controller for `problem` on `model`, evaluating populations with `engine`.
+    pub fn new(
+        model: Arc<M>,
+        problem: NonlinearProblem,
+        settings: EvolutionSettings,
+        engine: Box<dyn RolloutEngine>,
+    ) -> Result<Self, MpcError> {
+        problem.validate(&*model)?;
+        settings.validate()?;
+        let t = problem.horizon;
+        let phi = interpolation_matrix(settings.parameterization, t)
+            .map_err(|e| MpcError::Parameterization(e.to_string()))?;
+        let knots = free_inputs(settings.parameterization, t);
+        // the step at which each knot acts alone (its largest weight), for shifting
+        let anchor = (0..knots)
+            .map(|j| (0..t).max_by(|&a, &b| phi[a * knots + j].total_cmp(&phi[b * knots + j])).unwrap_or(0))
+            .collect();
+        let nu = problem.nu();
+        let mut last_u = vec![0.0; nu];
+        problem.clamp_input(&mut last_u);
+        let ws = model.workspace();
+        Ok(Evolution {
+            model,
+            phi,
+            knots,
+            anchor,
+            parents: Vec::new(),
+            parent_costs: Vec::new(),
+            population: vec![0.0; settings.population * knots * nu],
+            costs: vec![0.0; settings.population],
+            order: Vec::new(),
+            plan: Vec::new(),
+            generation: 0,
+            last_u,
+            goal_state: None,
+            goal_input: None,
+            periodic: vec![false; problem.nx()],
+            settings,
+            problem,
+            engine,
+            ws,
+        })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &EvolutionSettings {
+        &self.settings
+    }
+
+    /// The problem (its references are the current goal).
+    pub fn problem(&self) -> &NonlinearProblem {
+        &self.problem
+    }
+
+    /// Where the rollouts run.
+    pub fn engine_description(&self) -> String {
+        self.engine.describe()
+    }
+
+    /// The goal state that scales the mutation noise (`None`: the noise is `sigma + sigma_min`
+    /// of each half range; NaN entries are ignored).
+    pub fn set_goal_state(&mut self, goal: Option<Vec<f64>>) -> Result<(), MpcError> {
+        if let Some(g) = &goal {
+            if g.len() != self.problem.nx() {
+                return Err(MpcError::Dimension { what: "goal state", expected: self.problem.nx(), found: g.len() });
+            }
+        }
+        self.goal_state = goal;
+        Ok(())
+    }
+
+    /// Marks the states that are angles (period 2π): their distance to the goal is wrapped into
+    /// (−π, π], so a joint that turned a full revolution counts as at its goal.
+    pub fn set_periodic_states(&mut self, periodic: Vec<bool>) -> Result<(), MpcError> {
+        if periodic.len() != self.problem.nx() {
+            return Err(MpcError::Dimension {
+                what: "periodic states",
+                expected: self.problem.nx(),
+                found: periodic.len(),
+            });
+        }
+        self.periodic = periodic;
+        Ok(())
+    }
+
+    /// The input held by App. A's step-to-goal individual (`None`: no such individual).
+    pub fn set_goal_input(&mut self, u: Option<Vec<f64>>) -> Result<(), MpcError> {
+        if let Some(g) = &u {
+            if g.len() != self.problem.nu() || g.iter().any(|v| !v.is_finite()) {
+                return Err(MpcError::Dimension { what: "goal input", expected: self.problem.nu(), found: g.len() });
+            }
+        }
+        self.goal_input = u;
+        Ok(())
+    }
+
+    /// The best plan of the last step (`T × nu`, empty before the first step).
+    pub fn plan(&self) -> &[f64] {
+        &self.plan
+    }
+
+    /// The parents' knots (`parents × knots × nu`) and costs, best first.
+    pub fn parents(&self) -> (&[f64], &[f64]) {
+        (&self.parents, &self.parent_costs)
+    }
+
+    fn half_ranges(&self) -> Vec<f64> {
+        self.problem
+            .input_bounds
+            .iter()
+            .map(|&(lo, hi)| if lo.is_finite() && hi.is_finite() && hi > lo { 0.5 * (hi - lo) } else { 1.0 })
+            .collect()
+    }
+
+    fn distance(&self, x: &[f64]) -> f64 {
+        let Some(g) = &self.goal_state else { return 1.0 };
+        let tau = std::f64::consts::TAU;
+        let e = x.iter().zip(g).zip(&self.periodic).filter(|((_, g), _)| g.is_finite()).map(|((x, g), &p)| {
+            let d = x - g;
+            if p { (d + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI } else { d }.abs()
+        });
+        match self.settings.norm {
+            Norm::L1 => e.sum(),
+            Norm::L2 => e.map(|v| v * v).sum::<f64>().sqrt(),
+            Norm::Inf => e.fold(0.0, f64::max),
+        }
+    }
+
+    /// Shifts the parents by one control step.
+    fn shift_parents(&mut self) {
+        let (nu, p, t) = (self.problem.nu(), self.knots, self.problem.horizon);
+        let mut traj = vec![0.0; t * nu];
+        for i in 0..self.parent_costs.len() {
+            let knots = &mut self.parents[i * p * nu..(i + 1) * p * nu];
+            interpolate(&self.phi, p, nu, knots, &mut traj);
+            for j in 0..p {
+                let k = (self.anchor[j] + 1).min(t - 1);
+                knots[j * nu..(j + 1) * nu].copy_from_slice(&traj[k * nu..(k + 1) * nu]);
+            }
+        }
+    }
+
+    /// Fills the population of generation `self.generation`.
+    fn breed(&mut self, sigma: &[f64]) {
+        let s = &self.settings;
+        let (nu, p) = (self.problem.nu(), self.knots);
+        let per = p * nu;
+        let bounds = &self.problem.input_bounds;
+        let np = self.parent_costs.len();
+        let mut next = 0;
+        if np > 0 && s.elitism {
+            self.population[..np * per].copy_from_slice(&self.parents[..np * per]);
+            next = np;
+        }
+        if let Some(g) = &self.goal_input {
+            if next < s.population {
+                for j in 0..p {
+                    for l in 0..nu {
+                        self.population[next * per + j * nu + l] = g[l].clamp(bounds[l].0, bounds[l].1);
+                    }
+                }
+                next += 1;
+            }
+        }
+        for i in next..s.population {
+            let rs = Stream::new(s.seed, self.generation, i as u64);
+            let child = &mut self.population[i * per..(i + 1) * per];
+            if np == 0 {
+                for j in 0..p {
+                    for l in 0..nu {
+                        let (lo, hi) = bounds[l];
+                        let slot = (j * nu + l) as u64;
+                        child[j * nu + l] = if lo.is_finite() && hi.is_finite() {
+                            lo + (hi - lo) * rs.uniform(slot)
+                        } else {
+                            (sigma[l] * rs.normal(slot)).clamp(lo, hi)
+                        };
+                    }
+                }
+                continue;
+            }
+            // crossover
+            let base = per as u64;
+            match s.crossover {
+                Crossover::Uniform => {
+                    let (a, b) = (rs.below(base, np), rs.below(base + 1, np));
+                    for l in 0..nu {
+                        let from = if rs.uniform(base + 2 + l as u64) < 0.5 { a } else { b };
+                        for j in 0..p {
+                            child[j * nu + l] = self.parents[from * per + j * nu + l];
+                        }
+                    }
+                }
+                Crossover::PerDof => {
+                    let k = s.parents_per_child;
+                    let start = rs.below(base, np + 1 - k);
+                    for l in 0..nu {
+                        // parents are sorted by cost; the best of the window for every input
+                        // (total cost stands in for the per-DoF cost), with a coin flip to the
+                        // next one so children differ
+                        let pick = if k > 1 && rs.uniform(base + 2 + l as u64) < 0.5 {
+                            start + rs.below(base + 2 + (nu + l) as u64, k)
+                        } else {
+                            start
+                        };
+                        for j in 0..p {
+                            child[j * nu + l] = self.parents[pick * per + j * nu + l];
+                        }
+                    }
+                }
+            }
+            // mutation
+            let mbase = base + 2 + 2 * nu as u64;
+            for j in 0..p {
+                for l in 0..nu {
+                    let g = (j * nu + l) as u64;
+                    if s.mutation_rate >= 1.0 || rs.uniform(mbase + g) < s.mutation_rate {
+                        child[j * nu + l] += sigma[l] * rs.normal(g);
+                    }
+                    child[j * nu + l] = child[j * nu + l].clamp(bounds[l].0, bounds[l].1);
+                }
+            }
+        }
+    }
+
+    /// Keeps the `parents` lowest costs of the population, best first.
+    fn select(&mut self) {
+        let n = self.settings.parents;
+        let per = self.knots * self.problem.nu();
+        for c in self.costs.iter_mut() {
+            if !c.is_finite() {
+                *c = f64::INFINITY;
+            }
+        }
+        self.order.clear();
+        self.order.extend(0..self.costs.len());
+        let costs = &self.costs;
+        self.order.select_nth_unstable_by(n - 1, |&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
+        self.order[..n].sort_by(|&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
+        self.parents.resize(n * per, 0.0);
+        self.parent_costs.resize(n, 0.0);
+        for (r, &i) in self.order[..n].iter().enumerate() {
+            self.parents[r * per..(r + 1) * per].copy_from_slice(&self.population[i * per..(i + 1) * per]);
+            self.parent_costs[r] = self.costs[i];
+        }
+    }
+
+    fn fallback(&mut self, why: String, started: Instant) -> ControlStep {
+        let nu = self.problem.nu();
+        let t = self.problem.horizon;
+        let mut u = if self.plan.len() >= 2 * nu { self.plan[nu..2 * nu].to_vec() } else { self.last_u.clone() };
+        if u.iter().any(|v| !v.is_finite()) {
+            u = vec![0.0; nu];
+        }
+        self.problem.clamp_input(&mut u);
+        if self.plan.len() == t * nu && t > 1 {
+            self.plan.copy_within(nu.., 0);
+        }
+        self.last_u.copy_from_slice(&u);
+        ControlStep {
+            u,
+            status: MpcStatus::Failed(why),
+            plan: Vec::new(),
+            objective: f64::NAN,
+            linearize_time_s: 0.0,
+            assembly_time_s: 0.0,
+            solve_time_s: started.elapsed().as_secs_f64(),
+            iterations: 0,
+            solution: None,
+        }
+    }
+}
+
+impl<M: Model> Controller for Evolution<M> {
+    fn name(&self) -> &str {
+        match self.settings.dynamics {
+            EvolutionDynamics::Nonlinear => "nempc",
+            EvolutionDynamics::Linearized(_) => "empc",
+        }
+    }
+
+    fn control(&mut self, x: &[f64]) -> ControlStep {
+        let started = Instant::now();
+        let (nx, nu, t) = (self.problem.nx(), self.problem.nu(), self.problem.horizon);
+        if x.len() != nx {
+            return self.fallback(format!("the state has {} values, the model {nx}", x.len()), started);
+        }
+        if x.iter().any(|v| !v.is_finite()) {
+            return self.fallback("the state is not finite".into(), started);
+        }
+        let mut linearize_time_s = 0.0;
+        let affine = match self.settings.dynamics {
+            EvolutionDynamics::Nonlinear => None,
+            EvolutionDynamics::Linearized(how) => {
+                let t0 = Instant::now();
+                let lin =
+                    linearize(&*self.model, x, &self.last_u, &self.problem.params, self.problem.dt, how, &mut self.ws);
+                linearize_time_s = t0.elapsed().as_secs_f64();
+                match lin {
+                    Ok(d) => Some(d),
+                    Err(e) => return self.fallback(format!("linearization failed: {e}"), started),
+                }
+            }
+        };
+        if self.settings.shift && !self.parent_costs.is_empty() {
+            self.shift_parents();
+        }
+        let d = self.distance(x);
+        let sigma: Vec<f64> =
+            self.half_ranges().iter().map(|r| (self.settings.sigma * d + self.settings.sigma_min) * r).collect();
+        for _ in 0..self.settings.generations {
+            self.breed(&sigma);
+            let batch = RolloutBatch {
+                problem: &self.problem,
+                phi: &self.phi,
+                knots: self.knots,
+                dynamics: match &affine {
+                    Some(a) => BatchDynamics::Affine(a),
+                    None => BatchDynamics::Model,
+                },
+                x0: x,
+                u_prev: &self.last_u,
+                population: &self.population,
+            };
+            if let Err(e) = self.engine.evaluate(&batch, &mut self.costs) {
+                return self.fallback(format!("rollouts failed: {e}"), started);
+            }
+            self.select();
+            self.generation += 1;
+        }
+        if !self.parent_costs[0].is_finite() {
+            self.parents.clear();
+            self.parent_costs.clear();
+            return self.fallback("every rollout diverged".into(), started);
+        }
+        let per = self.knots * nu;
+        self.plan.resize(t * nu, 0.0);
+        interpolate(&self.phi, self.knots, nu, &self.parents[..per], &mut self.plan);
+        for k in 0..t {
+            self.problem.clamp_input(&mut self.plan[k * nu..(k + 1) * nu]);
+        }
+        let u = self.plan[..nu].to_vec();
+        self.last_u.copy_from_slice(&u);
+        ControlStep {
+            u,
+            status: MpcStatus::Solved,
+            plan: self.plan.clone(),
+            objective: self.parent_costs[0],
+            linearize_time_s,
+            assembly_time_s: 0.0,
+            solve_time_s: started.elapsed().as_secs_f64() - linearize_time_s,
+            iterations: self.settings.generations,
+            solution: None,
+        }
+    }
+
+    fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
+        if r.len() != self.problem.references.len() {
+            return Err(MpcError::Dimension {
+                what: "references",
+                expected: self.problem.references.len(),
+                found: r.len(),
+            });
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("references"));
+        }
+        self.problem.references.copy_from_slice(r);
+        Ok(())
+    }
+
+    fn set_last_input(&mut self, u: &[f64]) {
+        if u.len() == self.last_u.len() && u.iter().all(|v| v.is_finite()) {
+            self.last_u.copy_from_slice(u);
+            self.problem.clamp_input(&mut self.last_u);
+        }
+    }
+
+    fn set_goal_state(&mut self, goal: &[f64]) {
+        let _ = Evolution::set_goal_state(self, Some(goal.to_vec()));
+    }
+
+    fn reset(&mut self) {
+        self.parents.clear();
+        self.parent_costs.clear();
+        self.plan.clear();
+    }
+}

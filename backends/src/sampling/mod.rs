@@ -1,0 +1,15 @@
+//! Sampling MPC (chapters 5 and 6, App. A): evolutionary MPC over knot-parameterized input
+//! trajectories — EMPC (Algorithm 1, linearized dynamics) and NEMPC (Algorithm 2, the model's
+//! nonlinear step) — and MPPI, all evaluating populations through one [`RolloutEngine`]
+//! interface (CPU on all cores, or a GPU through wgpu).
+
+pub mod engine;
+pub mod evolution;
+pub mod gpu;
+pub mod mppi;
+pub mod rng;
+
+pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
+pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
+pub use gpu::{GpuEngine, GpuError, GpuOptions, GpuShader};
+pub use mppi::{Mppi, MppiSettings};

@@ -1,0 +1,489 @@
+//! The GPU rollout engine (`ocp_backends::sampling::GpuEngine`, shader from
+//! `ocp_codegen::rollout`) against the CPU engine (`CpuEngine` over the generated Rust model):
+//! the same costs for the same population, within f32 tolerance, on the pendulum and the planar
+//! 7-link chain with gravity in the plane — every integrator, substeps, clamping of knots
+//! outside the input bounds, the state-bound penalty, the affine (EMPC) mode, diverging
+//! rollouts (+∞ on both), bad input (an error, the engine stays usable), and the multi-pass
+//! model step (forced on both models) as well as the looped one. The orange arm's comparison
+//! is `#[ignore]`d: its shader does not compile within minutes on lavapipe (see the test).
+//!
+//! On a machine without a GPU these run on Mesa's lavapipe (software Vulkan, installed by
+//! `.ci/run`). Without any adapter they FAIL, unless `OCP_SKIP_GPU=1` is set explicitly, which
+//! skips them with a notice.
+//!
+//! Tolerance: the GPU computes in f32, the CPU in f64. A cost is a sum of T = 40–90 stage terms,
+//! each from states that carry the f32 rounding of every step before, amplified by the
+//! dynamics' sensitivity (the 7-link chain's mass matrix is badly conditioned, its Cholesky in
+//! f32 loses digits). Measured worst cases (`--nocapture`): pendulum 2.7e-6, 7-link chain
+//! 1.8e-4 (RK4) / 9.7e-5 (semi-implicit Euler), affine 1.4e-6. `TOLERANCE` = 1e-3 relative to
+//! max(|J_cpu|, 1) still catches any modelling difference (a wrong clamp, a missing penalty
+//! term, an integrator off by one stage change costs by percent).
+
+use ocp_backends::control::NonlinearProblem;
+use ocp_backends::discretize::Scheme;
+use ocp_backends::lmpc::AffineDynamics;
+use ocp_backends::parameterize::interpolation_matrix;
+use ocp_backends::sampling::{BatchDynamics, CpuEngine, GpuEngine, GpuError, GpuShader, RolloutBatch, RolloutEngine};
+use ocp_backends::{KernelKind, Model};
+use ocp_codegen::rollout::{emit_rollout_shader, RolloutOptions};
+use ocp_dsl::cost::{cost_kernels, CostKernels};
+use ocp_dsl::ir::Problem;
+use ocp_dsl::kernels::{model_kernels, KernelOptions, ModelKernels};
+use std::sync::Arc;
+use std::time::Instant;
+
+const TOLERANCE: f64 = 1e-3;
+
+fn skip_gpu() -> bool {
+    std::env::var("OCP_SKIP_GPU").is_ok_and(|v| v == "1")
+}
+
+/// A small deterministic generator (xorshift), values in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// The model, its kernels for the shader (only what `xdot` needs), the named problem's cost and
+/// the problem itself, from a model file plus (optionally) extra problem text.
+fn load(file: &str, consts: &[(&str, f64)], extra: &str, problem: &str) -> (ModelKernels, CostKernels, Problem) {
+    let path = format!("{}/{file}", env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(&path).unwrap() + "\n" + extra;
+    let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
+    let checked = ocp_dsl::check_source_with(&text, &consts);
+    let mut program = checked.program.unwrap_or_else(|| panic!("{file}: {:?}", checked.diagnostics));
+    let index = program.problems.iter().position(|p| p.name == problem).unwrap_or_else(|| panic!("no {problem}"));
+    let pb = program.problems[index].clone();
+    let model = program.models[pb.model].clone();
+    let mechanical = matches!(model.dynamics, ocp_dsl::ir::Dynamics::Mechanical(_));
+    let only = if mechanical { KernelKind::DynamicsTerms } else { KernelKind::Xdot };
+    let options = KernelOptions { jacobians: false, regressor: false, only: Some(vec![only]), ..Default::default() };
+    let mk = model_kernels(&mut program.ctx, &model, &options).unwrap();
+    let cost = cost_kernels(&mut program, index).unwrap();
+    (mk, cost, pb)
+}
+
+/// The GPU engine for the model and cost, or `None` when `OCP_SKIP_GPU=1`.
+fn gpu(label: &str, mk: &ModelKernels, cost: &CostKernels) -> Option<GpuEngine> {
+    gpu_with(label, mk, cost, &RolloutOptions::default())
+}
+
+/// [`gpu`] with explicit emission options.
+fn gpu_with(label: &str, mk: &ModelKernels, cost: &CostKernels, options: &RolloutOptions) -> Option<GpuEngine> {
+    if skip_gpu() {
+        eprintln!("{label}: OCP_SKIP_GPU=1, GPU rollouts not tested");
+        return None;
+    }
+    let t = Instant::now();
+    let s = emit_rollout_shader(mk, cost, options).unwrap();
+    let emitted = t.elapsed();
+    let shader = GpuShader {
+        source: s.source,
+        nx: s.nx,
+        nu: s.nu,
+        np: s.np,
+        nr: s.nr,
+        model_entry: s.model_entry,
+        model_passes: s.model_passes,
+        affine_entry: s.affine_entry,
+        workgroup_size: s.workgroup_size,
+    };
+    let bytes = shader.source.len();
+    match GpuEngine::new(shader) {
+        Ok(e) => {
+            eprintln!(
+                "{label}: {} — shader {bytes} bytes emitted in {emitted:.2?}, set up (validation + driver compile) in {:.2?}",
+                e.describe(),
+                e.setup_time()
+            );
+            Some(e)
+        }
+        Err(e @ GpuError::NoAdapter(_)) => {
+            panic!("{label}: {e}. GPU tests fail without an adapter; set OCP_SKIP_GPU=1 to skip them explicitly")
+        }
+        Err(e) => panic!("{label}: {e}"),
+    }
+}
+
+/// A problem from the file's problem: horizon, step, bounds and the model's default parameters.
+fn problem_of(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, horizon: usize) -> NonlinearProblem {
+    let mut p = NonlinearProblem::new(
+        Arc::new(cost.clone()),
+        horizon,
+        pb.step,
+        mk.param_defaults.clone(),
+        mk.input_bounds.clone(),
+    );
+    for (b, &(lo, hi)) in p.input_bounds.iter_mut().zip(&pb.input_bounds) {
+        *b = (b.0.max(lo), b.1.min(hi));
+    }
+    p
+}
+
+/// A random population of `n` individuals with `knots` knots: uniform within the input bounds
+/// (or [-1, 1] where unbounded), about 15% of the values up to half a range outside them.
+fn population(p: &NonlinearProblem, knots: usize, n: usize, rng: &mut Rng) -> Vec<f64> {
+    let nu = p.nu();
+    let mut v = Vec::with_capacity(n * knots * nu);
+    for _ in 0..n * knots {
+        for &(lo, hi) in &p.input_bounds {
+            let (lo, hi) = if lo.is_finite() && hi.is_finite() { (lo, hi) } else { (-1.0, 1.0) };
+            let w = hi - lo;
+            let x = if rng.uniform() < 0.15 { lo - 0.5 * w + 2.0 * w * rng.uniform() } else { lo + w * rng.uniform() };
+            v.push(x);
+        }
+    }
+    v
+}
+
+/// Evaluates one batch on both engines; returns the worst relative difference and the number of
+/// infinite costs (which must agree exactly).
+fn compare<M: Model>(label: &str, cpu: &mut CpuEngine<M>, gpu: &mut GpuEngine, batch: &RolloutBatch<'_>) -> f64 {
+    let n = batch.size();
+    let (mut c, mut g) = (vec![0.0; n], vec![0.0; n]);
+    let t = Instant::now();
+    cpu.evaluate(batch, &mut c).unwrap();
+    let tc = t.elapsed();
+    let t = Instant::now();
+    gpu.evaluate(batch, &mut g).unwrap_or_else(|e| panic!("{label}: {e}"));
+    let tg = t.elapsed();
+    let mut worst = 0.0f64;
+    for (i, (&a, &b)) in c.iter().zip(&g).enumerate() {
+        if a.is_infinite() || b.is_infinite() {
+            assert_eq!(a, b, "{label}: individual {i}: cpu {a} gpu {b}");
+            continue;
+        }
+        let rel = (a - b).abs() / a.abs().max(1.0);
+        worst = worst.max(rel);
+        assert!(rel < TOLERANCE, "{label}: individual {i}: cpu {a} gpu {b} (relative {rel:e})");
+    }
+    let spread = c.iter().cloned().fold(f64::INFINITY, f64::min)..c.iter().cloned().fold(0.0, f64::max);
+    eprintln!(
+        "{label}: N = {n}, worst relative difference {worst:.1e}, costs {spread:.3?}, cpu {tc:.2?}, gpu {tg:.2?}"
+    );
+    worst
+}
+
+fn phi_of(pb: &Problem, horizon: usize) -> (Vec<f64>, usize) {
+    let phi = interpolation_matrix(pb.parameterization, horizon).unwrap();
+    let knots = phi.len() / horizon;
+    (phi, knots)
+}
+
+#[test]
+fn pendulum_gpu_matches_cpu_for_every_integrator_with_clamping_and_penalty() {
+    let (mk, cost, pb) = load("pendulum.ocp", &[], "", "swingup");
+    let Some(mut looped) = gpu("pendulum", &mk, &cost) else { return };
+    // the multi-pass model step (what large models get), forced on the small model
+    let forced = RolloutOptions { passes_above_ops: 0, ..Default::default() };
+    let Some(mut passes) = gpu_with("pendulum, multi-pass", &mk, &cost, &forced) else { return };
+    for g in [&mut looped, &mut passes] {
+        pendulum_checks(&mk, &cost, &pb, g);
+    }
+}
+
+fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut GpuEngine) {
+    let (mk, cost, pb) = (mk, cost, pb);
+    let mode = if g.shader().model_passes { "multi-pass" } else { "looped" };
+    let mut cpu = CpuEngine::new(Arc::new(ocp_models::pendulum::model()));
+    let mut rng = Rng(0x2545_f491_4f6c_dd1d);
+    let t = pb.horizon;
+    let (phi, knots) = phi_of(pb, t);
+    let mut p = problem_of(cost, pb, mk, t);
+    let pop = population(&p, knots, 256, &mut rng);
+    let (x0, up) = ([0.3, -0.5], [0.5]);
+    for (scheme, substeps) in [(Scheme::Rk4, 1), (Scheme::Euler, 1), (Scheme::SemiImplicitEuler, 3), (Scheme::Rk4, 2)] {
+        p.scheme = scheme;
+        p.substeps = substeps;
+        let b = RolloutBatch {
+            problem: &p,
+            phi: &phi,
+            knots,
+            dynamics: BatchDynamics::Model,
+            x0: &x0,
+            u_prev: &up,
+            population: &pop,
+        };
+        compare(&format!("pendulum {mode} {scheme:?} × {substeps}"), &mut cpu, g, &b);
+    }
+    // State bounds that most rollouts leave: the penalty dominates the cost.
+    p.scheme = Scheme::Rk4;
+    p.substeps = 1;
+    p.state_bounds = vec![(-0.4, 0.6), (-1.0, 1.0)];
+    p.state_penalty = 50.0;
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("pendulum {mode}, state-bound penalty"), &mut cpu, g, &b);
+    // A different horizon and population size with the same pipelines (buffers grow).
+    let t2 = 90;
+    let (phi2, k2) = phi_of(pb, t2);
+    let mut p2 = problem_of(cost, pb, mk, t2);
+    p2.references = vec![1.0];
+    let pop2 = population(&p2, k2, 700, &mut rng);
+    let b = RolloutBatch {
+        problem: &p2,
+        phi: &phi2,
+        knots: k2,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop2,
+    };
+    compare(&format!("pendulum {mode}, T = 90, N = 700, new reference"), &mut cpu, g, &b);
+    // A diverging rollout costs +∞ on both: an absurd step makes the Euler rollout overflow.
+    p2.scheme = Scheme::Euler;
+    p2.dt = 1e6;
+    let b = RolloutBatch {
+        problem: &p2,
+        phi: &phi2,
+        knots: k2,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop2[..k2 * 4],
+    };
+    let mut c = vec![0.0; 4];
+    g.evaluate(&b, &mut c).unwrap();
+    assert!(c.iter().all(|v| *v == f64::INFINITY), "diverging rollouts cost +inf, got {c:?}");
+
+    // Bad input is an error, not a panic, and leaves the engine usable.
+    let short = RolloutBatch { population: &pop[..5], ..b };
+    assert!(g.evaluate(&short, &mut [0.0; 1]).is_err());
+    let mut wrong = vec![0.0; 3];
+    assert!(g.evaluate(&b, &mut wrong).is_err());
+    let p_bad = NonlinearProblem { substeps: 0, ..p.clone() };
+    let bad = RolloutBatch {
+        problem: &p_bad,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    assert!(g.evaluate(&bad, &mut vec![0.0; 256]).is_err());
+    let ok = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("pendulum {mode}, after errors"), &mut cpu, g, &ok);
+}
+
+const PLANAR7_PROBLEM: &str = "
+problem hold for nlink_planar_gplane {
+  horizon 50
+  step 0.01
+  reference q_goal = [0.5, -0.3, 0.2, 0.1, -0.2, 0.3, 0.1]
+  let e_q = q_goal - q
+  minimize quad(e_q, 1) + quad(qd, 0.01) + quad(tau, 1e-3) + 0.01*|tau - prev(tau)|^2
+  terminal quad(e_q, 10) + quad(qd, 0.1)
+  subject to tau in [-4, 4]
+  inputs knots(5, linear)
+}
+";
+
+#[test]
+fn planar7_gpu_matches_cpu_nonlinear_affine_and_penalty() {
+    let (mk, cost, pb) = load("nlink_planar_gplane.ocp", &[("n", 7.0)], PLANAR7_PROBLEM, "hold");
+    let Some(mut looped) = gpu("planar7", &mk, &cost) else { return };
+    let forced = RolloutOptions { passes_above_ops: 0, ..Default::default() };
+    let Some(mut passes) = gpu_with("planar7, multi-pass", &mk, &cost, &forced) else { return };
+    for g in [&mut looped, &mut passes] {
+        planar7_checks(&cost, &pb, &mk, g);
+    }
+}
+
+fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut GpuEngine) {
+    let mode = if g.shader().model_passes { "multi-pass" } else { "looped" };
+    let model = Arc::new(ocp_models::planar7::model());
+    let mut cpu = CpuEngine::new(model.clone());
+    let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
+    let t = pb.horizon;
+    let (phi, knots) = phi_of(pb, t);
+    let mut p = problem_of(cost, pb, mk, t);
+    let pop = population(&p, knots, 256, &mut rng);
+    let x0: Vec<f64> = (0..14).map(|i| if i < 7 { 0.2 * (i as f64 - 3.0) / 3.0 } else { 0.1 }).collect();
+    let up = vec![0.5; 7];
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} RK4"), &mut cpu, g, &b);
+    p.scheme = Scheme::SemiImplicitEuler;
+    p.substeps = 2;
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} semi-implicit Euler × 2"), &mut cpu, g, &b);
+
+    // Joint limits |q_i| ≤ 0.3: the penalty term.
+    p.scheme = Scheme::Rk4;
+    p.substeps = 1;
+    for i in 0..7 {
+        p.state_bounds[i] = (-0.3, 0.3);
+    }
+    p.state_penalty = 100.0;
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} RK4, joint-limit penalty"), &mut cpu, g, &b);
+
+    // Affine dynamics (EMPC): the Euler discretization of the linearization at x0.
+    let (nx, nu) = (14, 7);
+    let info_p = model.info().param_defaults.clone();
+    let (mut a, mut bm) = (vec![0.0; nx * nx], vec![0.0; nx * nu]);
+    let mut ws = model.workspace();
+    let mut f = vec![0.0; nx];
+    model.jacobians(&x0, &up, &info_p, &mut f, &mut a, &mut bm, &mut ws).unwrap();
+    let dt = p.dt;
+    let mut ad =
+        AffineDynamics { nx, nu, a: vec![0.0; nx * nx], b: bm.iter().map(|v| dt * v).collect(), w: vec![0.0; nx] };
+    for r in 0..nx {
+        for c in 0..nx {
+            ad.a[r * nx + c] = f64::from(u8::from(r == c)) + dt * a[r * nx + c];
+        }
+        // w = dt (f(x0, u0) − A x0 − B u0)
+        let ax: f64 = (0..nx).map(|c| a[r * nx + c] * x0[c]).sum();
+        let bu: f64 = (0..nu).map(|c| bm[r * nu + c] * up[c]).sum();
+        ad.w[r] = dt * (f[r] - ax - bu);
+    }
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Affine(&ad),
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} affine, joint-limit penalty"), &mut cpu, g, &b);
+    p.state_bounds = vec![(f64::NEG_INFINITY, f64::INFINITY); nx];
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Affine(&ad),
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} affine"), &mut cpu, g, &b);
+    // and back to the model's step: the data buffer keeps its A, B, w, the pipeline switches.
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare(&format!("planar7 {mode} RK4 after affine"), &mut cpu, g, &b);
+}
+
+const ORANGE_PROBLEM: &str = "
+problem reach for orange_arm {
+  horizon 20
+  step 0.02
+  reference q_goal = [0.2, -0.1, 0.15, 0.1, -0.2, 0.05]
+  let e_q = q_goal - q
+  minimize quad(e_q, 10) + quad(qd, 0.1) + 1e-12*|p_ref - prev(p_ref)|^2
+  terminal quad(e_q, 100) + quad(qd, 1)
+  subject to p_ref in [0, 400e3]
+  inputs knots(3, linear)
+}
+";
+
+/// Ignored by default: on lavapipe (LLVM 15, Mesa 22.3, this machine) the orange arm's rollout
+/// shader does not finish compiling in reasonable time — LLVM's loop strength reduction runs
+/// over the 100k-instruction body inside llvmpipe's per-workgroup invocation loop. Measured: the
+/// looped shader had not finished after 14 minutes; the multi-pass one (the default for this
+/// model) with split or unsplit kernels and workgroups of 64 or 8 ran into the engine's 120 s
+/// wait after 23–36 s of set-up (the engine then reports the timeout as an error, no hang, no
+/// panic). Run it on a machine with a real GPU:
+/// `cargo test -p ocp-models --test gpu_rollouts -- --ignored`. The multi-pass entry point it
+/// uses is checked on the pendulum and the 7-link chain, whose shaders compile in well under a
+/// second.
+#[test]
+#[ignore = "the orange arm's shader does not compile within minutes on lavapipe; run with --ignored on a real GPU"]
+fn orange_arm_gpu_matches_cpu() {
+    let t0 = Instant::now();
+    let (mk, cost, pb) = load("orange_arm.ocp", &[], ORANGE_PROBLEM, "reach");
+    eprintln!("orange arm: kernels derived in {:.2?}", t0.elapsed());
+    // Workgroups of 8 (one SIMD row of llvmpipe): its per-workgroup invocation loop then runs
+    // once, which keeps LLVM's loop passes off the 100k-instruction body.
+    let options = RolloutOptions { workgroup_size: 8, ..Default::default() };
+    let Some(mut g) = gpu_with("orange arm", &mk, &cost, &options) else { return };
+    let mut cpu = CpuEngine::new(Arc::new(ocp_models::orange_arm::model()));
+    let mut rng = Rng(0xdead_beef_cafe_f00d);
+    let t = pb.horizon;
+    let (phi, knots) = phi_of(&pb, t);
+    let mut p = problem_of(&cost, &pb, &mk, t);
+    let pop = population(&p, knots, 16, &mut rng);
+    let mut x0 = vec![0.0; 24];
+    for (i, v) in x0.iter_mut().enumerate() {
+        *v = match i {
+            0..6 => 0.05 * (i as f64 - 2.5),
+            6..12 => 0.1,
+            _ => 2e5,
+        };
+    }
+    let up = vec![2e5; 12];
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare("orange arm RK4", &mut cpu, &mut g, &b);
+    p.state_bounds[0] = (-0.1, 0.1);
+    p.state_bounds[3] = (-0.1, 0.1);
+    p.state_penalty = 1e3;
+    let b = RolloutBatch {
+        problem: &p,
+        phi: &phi,
+        knots,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &up,
+        population: &pop,
+    };
+    compare("orange arm RK4, penalty", &mut cpu, &mut g, &b);
+}
