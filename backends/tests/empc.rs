@@ -32,9 +32,16 @@ fn load(src: &str, problem: &str) -> (Arc<impl Model>, NonlinearProblem, ocp_dsl
 
 #[test]
 fn affine_batches_equal_a_per_individual_loop() {
-    let (model, mut pb, quad) = load(include_str!("../../models/nlink_planar.ocp"), "reach");
+    // a diagonal Hessian (summed over its non-zeros) and, with the rate term (τ − prev τ)², one
+    // with off-diagonal entries (one dense product)
+    affine_case(include_str!("../../models/nlink_planar.ocp"), "reach");
+    affine_case(include_str!("../../models/pendulum.ocp"), "swingup");
+}
+
+fn affine_case(src: &str, problem: &str) {
+    let (model, mut pb, quad) = load(src, problem);
     let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
-    pb.references = (0..nu).map(|i| 0.3 * (i as f64 + 1.0)).collect();
+    pb.references = (0..pb.references.len()).map(|i| 0.3 * (i as f64 + 1.0)).collect();
     let x0: Vec<f64> = (0..nx).map(|i| 0.1 * (i as f64).sin()).collect();
     let u_prev = vec![0.5; nu];
     let mut ws = model.workspace();

@@ -127,10 +127,10 @@ fn affine_rollouts(c: &mut Criterion) {
     let mut engine = CpuEngine::new(model.clone()).with_quadratic_cost(Some(quad));
     let mut g = c.benchmark_group("empc_affine_rollouts");
     g.sample_size(30);
-    // flops per individual and step: A x (2 nx²), B u (2 nx nu), the quadratic form (2 nw² + 3 nw)
-    let nw = nx + 2 * nu;
-    let flops = (n * t * (2 * nx * nx + 2 * nx * nu + 2 * nw * nw + 3 * nw)) as f64;
-    eprintln!("empc_affine_rollouts/nlink7_t100_512: {:.1} MFLOP per batch", flops * 1e-6);
+    // the rollout arithmetic per individual and step: A x (2 nx²) and B u (2 nx nu) (the cost's
+    // diagonal quadratic form adds about 3 (nx + 2 nu) more)
+    let flops = (n * t * (2 * nx * nx + 2 * nx * nu)) as f64;
+    eprintln!("empc_affine_rollouts/nlink7_t100_512: {:.1} MFLOP of A x + B u per batch", flops * 1e-6);
     g.bench_function("nlink7_t100_512", |b| b.iter(|| engine.evaluate(black_box(&batch), &mut costs).unwrap()));
     g.finish();
 }

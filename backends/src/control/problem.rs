@@ -137,12 +137,19 @@ impl NonlinearProblem {
 
     /// Clamps `u` into the input bounds in place (NaN becomes the midpoint of finite bounds, else 0).
     pub fn clamp_input(&self, u: &mut [f64]) {
-        for (v, &(lo, hi)) in u.iter_mut().zip(&self.input_bounds) {
-            if v.is_nan() {
-                *v = if lo.is_finite() && hi.is_finite() { 0.5 * (lo + hi) } else { 0.0f64.clamp(lo, hi) };
-            }
-            *v = v.clamp(lo, hi);
+        for (l, v) in u.iter_mut().enumerate().take(self.input_bounds.len()) {
+            self.clamp_input_one(l, v);
         }
+    }
+
+    /// [`Self::clamp_input`] of input `l` alone.
+    #[inline]
+    pub fn clamp_input_one(&self, l: usize, v: &mut f64) {
+        let (lo, hi) = self.input_bounds[l];
+        if v.is_nan() {
+            *v = if lo.is_finite() && hi.is_finite() { 0.5 * (lo + hi) } else { 0.0f64.clamp(lo, hi) };
+        }
+        *v = v.clamp(lo, hi);
     }
 
     /// The squared state-bound violation of `x`, weighted by ρ.

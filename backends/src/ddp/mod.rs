@@ -225,7 +225,9 @@ impl<M: Model> DdpMpc<M> {
         let mut s = plan[nu.min(plan.len())..].to_vec();
         let last = plan[plan.len() - nu..].to_vec();
         s.extend_from_slice(&last);
-        self.problem.clamp_input(&mut s);
+        for u in s.chunks_mut(nu.max(1)) {
+            self.problem.clamp_input(u);
+        }
         Some(s)
     }
 

@@ -205,12 +205,12 @@ fn rollout_one<M: Model>(model: &M, b: &RolloutBatch<'_>, i: usize, s: &mut Scra
 /// Scratch of one column block of the affine (matrix-product) path.
 #[derive(Default)]
 struct AffineScratch {
+    knots: Vec<f64>,
     x: Vec<f64>,
     xn: Vec<f64>,
     u: Vec<f64>,
     hw: Vec<f64>,
     wm: Vec<f64>,
-    inputs: Vec<f64>,
 }
 
 /// The quadratic form `[c, g, H]` of the stage and terminal costs at this batch's parameters.
@@ -268,13 +268,34 @@ fn affine_block(
     s.x.resize(nx * n, 0.0);
     s.xn.resize(nx * n, 0.0);
     s.u.resize(nu * n * t, 0.0);
-    s.inputs.resize(t * nu, 0.0);
-    // inputs of every individual, stored per step as nu × n row-major blocks
+    // the knots as columns (knot j, input l in row j nu + l), then every step's inputs as a
+    // combination of knot rows (at most two for linear knots), clamped row by row
+    let p = b.knots;
+    s.knots.resize(p * nu * n, 0.0);
     for i in 0..n {
-        b.inputs_of(first + i, &mut s.inputs);
-        for k in 0..t {
-            for l in 0..nu {
-                s.u[k * nu * n + l * n + i] = s.inputs[k * nu + l];
+        let src = &b.population[(first + i) * p * nu..(first + i + 1) * p * nu];
+        for (jl, &v) in src.iter().enumerate() {
+            s.knots[jl * n + i] = v;
+        }
+    }
+    for k in 0..t {
+        let uk = &mut s.u[k * nu * n..(k + 1) * nu * n];
+        uk.fill(0.0);
+        for j in 0..p {
+            let c = b.phi[k * p + j];
+            if c != 0.0 {
+                for (o, &v) in uk.iter_mut().zip(&s.knots[j * nu * n..(j + 1) * nu * n]) {
+                    *o += c * v;
+                }
+            }
+        }
+        for l in 0..nu {
+            let (lo, hi) = pb.input_bounds[l];
+            for v in uk[l * n..(l + 1) * n].iter_mut() {
+                if v.is_nan() {
+                    pb.clamp_input_one(l, v);
+                }
+                *v = v.clamp(lo, hi);
             }
         }
     }
@@ -354,25 +375,55 @@ fn affine_block(
 }
 
 /// `costs[i] += c + gᵀ w_i + ½ w_iᵀ H w_i` for the columns `w_i` of the row-major `nw × n`
-/// matrix `w`, with `form = [c, g, H]` (H row-major `nw × nw`): one product `H W`, then
-/// contiguous row sweeps.
+/// matrix `w`, with `form = [c, g, H]` (H row-major `nw × nw`). A sparse H (tracking costs are
+/// mostly diagonal) is summed over its non-zeros, row sweeps over the population; a dense one is
+/// one product `H W` followed by row sweeps.
 fn quadratic_costs(form: &[f64], nw: usize, n: usize, w: &[f64], hw: &mut [f64], costs: &mut [f64]) {
     use faer::linalg::matmul::matmul;
     use faer::{Accum, MatMut, MatRef, Par};
     let (c, g, h) = (form[0], &form[1..1 + nw], &form[1 + nw..]);
+    for cost in costs.iter_mut() {
+        *cost += c;
+    }
+    for r in 0..nw {
+        if g[r] != 0.0 {
+            for (cost, &wi) in costs.iter_mut().zip(&w[r * n..(r + 1) * n]) {
+                *cost += g[r] * wi;
+            }
+        }
+    }
+    let nnz = h.iter().filter(|v| **v != 0.0).count();
+    if 4 * nnz <= nw * nw {
+        for r in 0..nw {
+            let wr = &w[r * n..(r + 1) * n];
+            // ½ (H_rr w_r² + 2 Σ_{c>r} H_rc w_r w_c), H symmetric
+            if h[r * nw + r] != 0.0 {
+                let d = 0.5 * h[r * nw + r];
+                for (cost, &wi) in costs.iter_mut().zip(wr) {
+                    *cost += d * wi * wi;
+                }
+            }
+            for cc in r + 1..nw {
+                let v = 0.5 * (h[r * nw + cc] + h[cc * nw + r]);
+                if v != 0.0 {
+                    for ((cost, &wi), &wj) in costs.iter_mut().zip(wr).zip(&w[cc * n..(cc + 1) * n]) {
+                        *cost += v * wi * wj;
+                    }
+                }
+            }
+        }
+        return;
+    }
     {
         let hm = MatRef::from_row_major_slice(h, nw, nw);
         let wm = MatRef::from_row_major_slice(w, nw, n);
         let out = MatMut::from_row_major_slice_mut(hw, nw, n);
         matmul(out, Accum::Replace, hm, wm, 1.0, Par::Seq);
     }
-    for cost in costs.iter_mut() {
-        *cost += c;
-    }
     for r in 0..nw {
-        let (wr, hr, gr) = (&w[r * n..(r + 1) * n], &hw[r * n..(r + 1) * n], g[r]);
+        let (wr, hr) = (&w[r * n..(r + 1) * n], &hw[r * n..(r + 1) * n]);
         for ((cost, &wi), &hi) in costs.iter_mut().zip(wr).zip(hr) {
-            *cost += wi * (gr + 0.5 * hi);
+            *cost += 0.5 * wi * hi;
         }
     }
 }
