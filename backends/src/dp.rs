@@ -615,17 +615,10 @@ impl<M: Model> Controller for DpController<M> {
     /// only the costs and the value iteration are redone). Wrong length or non-finite values
     /// are an error and leave everything as it was.
     fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
-        let nr = self.problem.references.len();
-        if r.len() != nr {
-            return Err(MpcError::Dimension { what: "references", expected: nr, found: r.len() });
-        }
-        if !r.iter().all(|v| v.is_finite()) {
-            return Err(MpcError::NotFinite("references"));
-        }
         if r == self.problem.references.as_slice() {
             return Ok(());
         }
-        self.problem.references.copy_from_slice(r);
+        self.problem.set_references(r)?;
         self.costs();
         self.iterate();
         Ok(())

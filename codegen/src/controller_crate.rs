@@ -144,7 +144,7 @@ edition = "2021"
 publish = false
 
 [dependencies]
-ocp-backends = {{ path = {backends:?} }}
+ocp-backends = {{ path = {backends:?}, default-features = false }}
 
 # Standalone: not a member of any enclosing workspace.
 [workspace]

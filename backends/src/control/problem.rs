@@ -135,6 +135,20 @@ impl NonlinearProblem {
         Ok(())
     }
 
+    /// Replaces the references (the goal); a wrong length or a non-finite value is an error and
+    /// leaves them unchanged.
+    pub fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
+        let nr = self.cost.nr;
+        if r.len() != nr {
+            return Err(MpcError::Dimension { what: "references", expected: nr, found: r.len() });
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("references"));
+        }
+        self.references.copy_from_slice(r);
+        Ok(())
+    }
+
     /// Clamps `u` into the input bounds in place (NaN becomes the midpoint of finite bounds, else 0).
     pub fn clamp_input(&self, u: &mut [f64]) {
         for (l, v) in u.iter_mut().enumerate().take(self.input_bounds.len()) {

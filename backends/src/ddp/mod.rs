@@ -338,15 +338,7 @@ impl<M: Model> Controller for DdpMpc<M> {
     }
 
     fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
-        let nr = self.problem.cost.nr;
-        if r.len() != nr {
-            return Err(MpcError::Dimension { what: "references", expected: nr, found: r.len() });
-        }
-        if r.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::NotFinite("references"));
-        }
-        self.problem.references.copy_from_slice(r);
-        Ok(())
+        self.problem.set_references(r)
     }
 
     fn reset(&mut self) {

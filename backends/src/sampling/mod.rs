@@ -5,11 +5,13 @@
 
 pub mod engine;
 pub mod evolution;
+#[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod mppi;
 pub mod rng;
 
 pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
+#[cfg(feature = "gpu")]
 pub use gpu::{GpuEngine, GpuError, GpuOptions, GpuShader};
 pub use mppi::{Mppi, MppiSettings};

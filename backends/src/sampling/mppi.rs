@@ -249,18 +249,7 @@ impl<M: Model> Controller for Mppi<M> {
     }
 
     fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
-        if r.len() != self.problem.references.len() {
-            return Err(MpcError::Dimension {
-                what: "references",
-                expected: self.problem.references.len(),
-                found: r.len(),
-            });
-        }
-        if r.iter().any(|v| !v.is_finite()) {
-            return Err(MpcError::NotFinite("references"));
-        }
-        self.problem.references.copy_from_slice(r);
-        Ok(())
+        self.problem.set_references(r)
     }
 
     fn set_last_input(&mut self, u: &[f64]) {
