@@ -546,17 +546,7 @@ impl<M: Model> DpController<M> {
     }
 
     fn failed(&self, why: String, t0: Instant) -> ControlStep {
-        ControlStep {
-            u: self.safe_input(),
-            status: MpcStatus::Failed(why),
-            plan: Vec::new(),
-            objective: f64::NAN,
-            linearize_time_s: 0.0,
-            assembly_time_s: 0.0,
-            solve_time_s: t0.elapsed().as_secs_f64(),
-            iterations: 0,
-            solution: None,
-        }
+        ControlStep::failed(self.safe_input(), why, t0.elapsed().as_secs_f64())
     }
 }
 

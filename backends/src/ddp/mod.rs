@@ -245,17 +245,7 @@ impl<M: Model> DdpMpc<M> {
             self.plan = shifted;
         }
         self.last_u.copy_from_slice(&u);
-        ControlStep {
-            u,
-            status: MpcStatus::Failed(reason),
-            plan: Vec::new(),
-            objective: f64::NAN,
-            linearize_time_s: 0.0,
-            assembly_time_s: 0.0,
-            solve_time_s: start.elapsed().as_secs_f64(),
-            iterations: 0,
-            solution: None,
-        }
+        ControlStep::failed(u, reason, start.elapsed().as_secs_f64())
     }
 }
 

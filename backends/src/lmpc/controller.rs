@@ -138,6 +138,24 @@ pub struct ControlStep {
     pub solution: Option<MpcSolution>,
 }
 
+impl ControlStep {
+    /// A failed step: the safe input `u` (the caller has made it finite and clamped), the reason,
+    /// no plan, a NaN objective and the time spent.
+    pub fn failed(u: Vec<f64>, why: String, solve_time_s: f64) -> ControlStep {
+        ControlStep {
+            u,
+            status: MpcStatus::Failed(why),
+            plan: Vec::new(),
+            objective: f64::NAN,
+            linearize_time_s: 0.0,
+            assembly_time_s: 0.0,
+            solve_time_s,
+            iterations: 0,
+            solution: None,
+        }
+    }
+}
+
 /// The controller.
 pub struct LinearMpc<M: Model> {
     model: M,

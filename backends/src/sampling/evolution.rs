@@ -438,17 +438,7 @@ impl<M: Model> Evolution<M> {
             self.plan.copy_within(nu.., 0);
         }
         self.last_u.copy_from_slice(&u);
-        ControlStep {
-            u,
-            status: MpcStatus::Failed(why),
-            plan: Vec::new(),
-            objective: f64::NAN,
-            linearize_time_s: 0.0,
-            assembly_time_s: 0.0,
-            solve_time_s: started.elapsed().as_secs_f64(),
-            iterations: 0,
-            solution: None,
-        }
+        ControlStep::failed(u, why, started.elapsed().as_secs_f64())
     }
 }
 

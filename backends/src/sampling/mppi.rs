@@ -205,17 +205,7 @@ impl<M: Model> Controller for Mppi<M> {
             let u = me.safe();
             me.nominal.copy_within(nu.., 0);
             me.last_u.copy_from_slice(&u);
-            ControlStep {
-                u,
-                status: MpcStatus::Failed(why),
-                plan: Vec::new(),
-                objective: f64::NAN,
-                linearize_time_s: 0.0,
-                assembly_time_s: 0.0,
-                solve_time_s: started.elapsed().as_secs_f64(),
-                iterations: 0,
-                solution: None,
-            }
+            ControlStep::failed(u, why, started.elapsed().as_secs_f64())
         };
         if x.len() != nx {
             return fail(self, format!("the state has {} values, the model {nx}", x.len()));
