@@ -29,6 +29,9 @@ fn main() {
             "orange_arm.ocp",
             ocp_codegen::Request {
                 kernels: ocp_dsl::kernels::KernelOptions { regressor: false, ..Default::default() },
+                // No generated QP assembly for its Table 4.2 problem (24 states, 12 inputs): the
+                // runtime formulation serves `ocp demo`.
+                qp: ocp_codegen::QpOptions { enabled: false, ..Default::default() },
                 ..Default::default()
             },
         )

@@ -25,6 +25,7 @@ pub mod parameterize;
 pub mod qp;
 pub mod runtime;
 pub mod sampling;
+pub mod sim;
 
 pub use interpreter::{interpret, TapeKernels};
 pub use model::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};

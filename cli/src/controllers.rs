@@ -8,13 +8,15 @@ use crate::Failure;
 use ocp_backends::control::{Controller, NonlinearProblem};
 use ocp_backends::ddp::{DdpConstraint, DdpMpc, DdpSettings};
 use ocp_backends::discretize::Scheme;
+use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
 use ocp_backends::lmpc::linearize::Discretization;
+use ocp_backends::lmpc::{Formulation, LinearMpc, LinearMpcController, LinearMpcSettings};
 use ocp_backends::parameterize::InputParameterization;
 use ocp_backends::sampling::{
-    CpuEngine, Crossover, Evolution, EvolutionDynamics, EvolutionSettings, GpuEngine, GpuShader, Mppi, MppiSettings,
-    RolloutEngine,
+    CpuEngine, Crossover, Evolution, EvolutionDynamics, EvolutionSettings, GpuEngine, GpuOptions, GpuShader, Mppi,
+    MppiSettings, RolloutEngine,
 };
-use ocp_backends::{CompiledModel, TapeKernels};
+use ocp_backends::{CompiledModel, Model, TapeKernels};
 use ocp_dsl::ir::{self, SettingValue};
 use ocp_dsl::kernels::{model_kernels, KernelOptions, ModelKernels};
 use std::sync::Arc;
@@ -33,12 +35,35 @@ pub struct Overrides {
     pub iterations: Option<usize>,
     /// Seed.
     pub seed: Option<u64>,
-    /// `cpu` or `gpu`.
+    /// `cpu`, `gpu` (any adapter, lavapipe included) or `auto` (a hardware GPU if there is one,
+    /// else the CPU without a notice).
     pub device: Option<String>,
     /// Horizon.
     pub horizon: Option<usize>,
     /// Knots (keeps the problem's kind).
     pub knots: Option<usize>,
+}
+
+/// The command-line flags of the sampling and DDP solvers (`ocp plan`, `ocp simulate`).
+#[derive(clap::Args, Clone, Debug, Default)]
+pub struct SamplingFlags {
+    /// Population (empc, nempc) or samples (mppi). Default: the problem's setting, else 512 / 500.
+    #[arg(long, value_name = "N")]
+    pub population: Option<usize>,
+    /// Generations per step (empc, nempc). Default: the problem's setting, else 1.
+    #[arg(long, value_name = "N")]
+    pub generations: Option<usize>,
+    /// Iterations per step (mppi, ddp). Default: the problem's setting, else 1 (mppi) or 100 (ddp, cold).
+    #[arg(long, value_name = "N")]
+    pub iterations: Option<usize>,
+    /// Seed of the random streams (empc, nempc, mppi). Default: the problem's, else 0.
+    #[arg(long, value_name = "N")]
+    pub seed: Option<u64>,
+    /// Where rollouts run: cpu (all cores), gpu (wgpu, lavapipe included; falls back to the CPU
+    /// with a notice when there is no adapter) or auto (a hardware GPU if there is one, else the
+    /// CPU). Default: the problem's, else cpu.
+    #[arg(long, value_name = "cpu|gpu|auto")]
+    pub device: Option<String>,
 }
 
 /// A built controller with what to report about it.
@@ -81,7 +106,21 @@ impl Settings<'_> {
     }
 }
 
-/// Builds the `kind` controller (one of [`NONLINEAR_SOLVERS`]) of problem `pi` of `program`.
+/// The model's kernels (without the regressor), compiled to Tapes.
+pub fn kernels_of(program: &mut ir::Program, model: usize) -> Result<ModelKernels, Failure> {
+    let model_ir = program.models[model].clone();
+    model_kernels(&mut program.ctx, &model_ir, &KernelOptions { regressor: false, ..KernelOptions::default() })
+        .map_err(|e| Failure::new(format!("model {}: {e}", model_ir.name)))
+}
+
+/// The model of problem `pi` through the Tape interpreter.
+pub fn interpreted(program: &mut ir::Program, pi: usize) -> Result<Arc<Interpreted>, Failure> {
+    let k = kernels_of(program, program.problems[pi].model)?;
+    Ok(Arc::new(CompiledModel::new(TapeKernels::new(k))))
+}
+
+/// Builds the `kind` controller (one of [`NONLINEAR_SOLVERS`]) of problem `pi` of `program`,
+/// with the model through the Tape interpreter.
 pub fn build(
     program: &mut ir::Program,
     pi: usize,
@@ -90,13 +129,24 @@ pub fn build(
     references: Vec<f64>,
     o: &Overrides,
 ) -> Result<Built, Failure> {
+    let model = interpreted(program, pi)?;
+    build_with(program, pi, kind, params, references, o, model)
+}
+
+/// [`build`] with a given implementation of the problem's model (generated Rust, say); the GPU
+/// shader is still generated from the file's kernels.
+pub fn build_with<M: Model + 'static>(
+    program: &mut ir::Program,
+    pi: usize,
+    kind: &str,
+    params: Vec<f64>,
+    references: Vec<f64>,
+    o: &Overrides,
+    model: Arc<M>,
+) -> Result<Built, Failure> {
     let pb = program.problems[pi].clone();
-    let model_ir = program.models[pb.model].clone();
     let cost =
         ocp_dsl::cost::cost_kernels(program, pi).map_err(|e| Failure::new(format!("problem {}: {e}", pb.name)))?;
-    let kernels =
-        model_kernels(&mut program.ctx, &model_ir, &KernelOptions { regressor: false, ..KernelOptions::default() })
-            .map_err(|e| Failure::new(format!("model {}: {e}", model_ir.name)))?;
     let own = if pb.solver.kind == kind { pb.solver.settings.as_slice() } else { &[] };
     let s = Settings { pairs: own };
     let horizon = o.horizon.unwrap_or(pb.horizon);
@@ -108,22 +158,15 @@ pub fn build(
     problem.state_bounds = pb.state_bounds.clone();
     problem.scheme = match s.word("integrator") {
         Some("euler") => Scheme::Euler,
+        Some("semi_implicit") => Scheme::SemiImplicitEuler,
         _ => Scheme::Rk4,
     };
-    let model = Arc::new(CompiledModel::new(TapeKernels::new(kernels.clone())));
-    let parameterization = match (o.knots, pb.parameterization) {
-        (None, p) => p,
-        (Some(k), InputParameterization::CubicKnots(_)) => InputParameterization::CubicKnots(k),
-        (Some(k), InputParameterization::Hold(_)) => InputParameterization::Hold(k),
-        (Some(k), _) => InputParameterization::LinearKnots(k),
-    };
-    if let Err(e) = ocp_backends::parameterize::interpolation_matrix(parameterization, horizon) {
-        return Err(Failure::new(format!("--knots/--horizon: {e}")));
-    }
+    problem.substeps = s.count("substeps").unwrap_or(1).max(1);
+    let parameterization = knots_override(pb.parameterization, o.knots, horizon)?;
     let seed = o.seed.or(s.count("seed").map(|v| v as u64)).unwrap_or(0);
     let device = o.device.clone().or(s.word("device").map(str::to_string)).unwrap_or_else(|| "cpu".into());
-    if device != "cpu" && device != "gpu" {
-        return Err(Failure::new(format!("--device: expected cpu or gpu, got `{device}`")));
+    if !["cpu", "gpu", "auto"].contains(&device.as_str()) {
+        return Err(Failure::new(format!("--device: expected cpu, gpu or auto, got `{device}`")));
     }
     let err = |e: ocp_backends::control::MpcError| Failure::new(format!("problem {}: {e}", pb.name));
     match kind {
@@ -135,6 +178,7 @@ pub fn build(
                 parents: s.count("parents").unwrap_or(d.parents.min(population.saturating_sub(1)).max(1)),
                 generations: o.generations.or(s.count("generations")).unwrap_or(d.generations),
                 sigma: s.number("sigma").unwrap_or(d.sigma),
+                sigma_min: s.number("sigma_min").unwrap_or(d.sigma_min),
                 crossover: match s.word("crossover") {
                     Some("per_dof") => Crossover::PerDof,
                     _ => Crossover::Uniform,
@@ -148,7 +192,7 @@ pub fn build(
                 },
                 ..d
             };
-            let (engine, device, notice) = engine(&model, &kernels, &problem, &device)?;
+            let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
             let c = Evolution::new(model, problem.clone(), settings, engine).map_err(err)?;
             Ok(Built { controller: Box::new(c), problem, device, notice, parameterization })
         }
@@ -161,7 +205,7 @@ pub fn build(
                 iterations: o.iterations.or(s.count("iterations")).unwrap_or(d.iterations),
                 seed,
             };
-            let (engine, device, notice) = engine(&model, &kernels, &problem, &device)?;
+            let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
             let c = Mppi::new(model, problem.clone(), settings, engine).map_err(err)?;
             Ok(Built {
                 controller: Box::new(c),
@@ -184,9 +228,7 @@ pub fn build(
             };
             let notice =
                 (device == "gpu").then(|| "ddp runs on the CPU (--device gpu applies to sampling solvers)".into());
-            drop(model);
-            let c =
-                DdpMpc::new(CompiledModel::new(TapeKernels::new(kernels)), problem.clone(), settings).map_err(err)?;
+            let c = DdpMpc::new(model, problem.clone(), settings).map_err(err)?;
             Ok(Built {
                 controller: Box::new(c),
                 problem,
@@ -204,20 +246,29 @@ pub fn build(
 /// An engine, where it runs, and the fallback notice if any.
 type EngineChoice = (Box<dyn RolloutEngine>, String, Option<String>);
 
-/// The rollout engine for `device`: the GPU when asked for and available, else the CPU.
-fn engine(
-    model: &Arc<Interpreted>,
-    kernels: &ModelKernels,
+/// The rollout engine for `device`: the GPU when asked for and available (for `auto`, only a
+/// hardware one), else the CPU.
+fn engine<M: Model + 'static>(
+    program: &mut ir::Program,
+    model_index: usize,
+    model: &Arc<M>,
     problem: &NonlinearProblem,
     device: &str,
 ) -> Result<EngineChoice, Failure> {
     let cpu = || -> Box<dyn RolloutEngine> { Box::new(CpuEngine::new(model.clone())) };
-    if device != "gpu" {
+    if device == "cpu" {
         let e = cpu();
         let d = e.describe();
         return Ok((e, d, None));
     }
-    let src = ocp_codegen::rollout::emit_rollout_shader(kernels, &problem.cost, &Default::default())
+    let auto = device == "auto";
+    if auto && GpuEngine::probe(&GpuOptions { hardware_only: true, ..GpuOptions::default() }).is_err() {
+        let e = cpu();
+        let d = e.describe();
+        return Ok((e, d, None));
+    }
+    let kernels = kernels_of(program, model_index)?;
+    let src = ocp_codegen::rollout::emit_rollout_shader(&kernels, &problem.cost, &Default::default())
         .map_err(|e| Failure::new(format!("the rollout shader could not be generated: {e}")))?;
     let shader = GpuShader {
         source: src.source,
@@ -230,7 +281,8 @@ fn engine(
         affine_entry: src.affine_entry,
         workgroup_size: src.workgroup_size,
     };
-    match GpuEngine::new(shader) {
+    let options = GpuOptions { hardware_only: auto, ..GpuOptions::default() };
+    match GpuEngine::with_options(shader, &options) {
         Ok(g) => {
             let d = g.describe();
             Ok((Box::new(g), d, None))
@@ -238,7 +290,150 @@ fn engine(
         Err(e) => {
             let c = cpu();
             let d = c.describe();
-            Ok((c, d, Some(format!("notice: {e}; running the rollouts on the CPU instead"))))
+            let notice = (!auto).then(|| format!("notice: {e}; running the rollouts on the CPU instead"));
+            Ok((c, d, notice))
         }
     }
+}
+
+/// Command-line overrides of a problem's QP (linear MPC) settings.
+#[derive(Clone, Debug, Default)]
+pub struct QpOverrides {
+    /// Horizon.
+    pub horizon: Option<usize>,
+    /// Knots (keeps the problem's kind).
+    pub knots: Option<usize>,
+    /// `sparse`, `dense` or `partial[:N]`.
+    pub formulation: Option<String>,
+    /// `clarabel`, `boxqp` or `auto`.
+    pub solver: Option<String>,
+    /// `zoh` or `euler` (default zoh).
+    pub discretization: Option<String>,
+}
+
+/// The problem's parameterization with `--knots` applied (keeping the kind), checked against the horizon.
+fn knots_override(
+    p: InputParameterization,
+    knots: Option<usize>,
+    horizon: usize,
+) -> Result<InputParameterization, Failure> {
+    let parameterization = match (knots, p) {
+        (None, p) => p,
+        (Some(k), InputParameterization::CubicKnots(_)) => InputParameterization::CubicKnots(k),
+        (Some(k), InputParameterization::Hold(_)) => InputParameterization::Hold(k),
+        (Some(k), _) => InputParameterization::LinearKnots(k),
+    };
+    ocp_backends::parameterize::interpolation_matrix(parameterization, horizon)
+        .map_err(|e| Failure::new(format!("--knots/--horizon: {e}")))?;
+    Ok(parameterization)
+}
+
+/// Linear-MPC settings of `problem`: its `solver qp(dense|sparse|partial, clarabel|box|auto) {
+/// block, tolerance, max_iter }` choices, with the overrides applied.
+pub fn qp_settings(problem: &ir::Problem, o: &QpOverrides) -> Result<LinearMpcSettings, Failure> {
+    let horizon = o.horizon.unwrap_or(problem.horizon);
+    if horizon == 0 {
+        return Err(Failure::new("--horizon: the horizon must have at least one step"));
+    }
+    let parameterization = knots_override(problem.parameterization, o.knots, horizon)?;
+    let (qp_args, qp_settings) = if problem.solver.kind == "qp" {
+        (problem.solver.args.clone(), problem.solver.settings.clone())
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let s = Settings { pairs: &qp_settings };
+    let formulation = match o.formulation.as_deref() {
+        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
+        None => match qp_args.iter().map(String::as_str).find(|a| ["dense", "sparse", "partial"].contains(a)) {
+            Some("sparse") => Formulation::Sparse,
+            Some("partial") => Formulation::Partial(s.count("block").unwrap_or(0)),
+            _ => Formulation::Condensed,
+        },
+    };
+    let solver = match &o.solver {
+        Some(s) => s.clone(),
+        None => match qp_args.iter().map(String::as_str).find(|a| ["clarabel", "box", "auto"].contains(a)) {
+            Some("box") => "boxqp".to_string(),
+            Some(other) => other.to_string(),
+            None => "auto".to_string(),
+        },
+    };
+    if ocp_backends::qp::solver_by_name(&solver).is_none() {
+        return Err(Failure::new(format!(
+            "--solver: unknown QP solver `{solver}` (use {})",
+            ocp_backends::qp::SOLVER_NAMES.join(", ")
+        )));
+    }
+    let solver_options = ocp_backends::qp::SolverOptions {
+        tolerance: s.number("tolerance"),
+        max_iter: s.number("max_iter").map(|m| m as u32),
+    };
+    let discretization: Discretization = o
+        .discretization
+        .as_deref()
+        .unwrap_or("zoh")
+        .parse()
+        .map_err(|e| Failure::new(format!("--discretization: {e}")))?;
+    Ok(LinearMpcSettings {
+        horizon,
+        dt: problem.step,
+        parameterization,
+        formulation,
+        solver,
+        solver_options,
+        discretization,
+        state_bounds: problem.state_bounds.clone(),
+        input_bounds: problem.input_bounds.clone(),
+        integral: None,
+        relinearize_every: 1,
+    })
+}
+
+/// Linear MPC of problem `pi` with explicit `settings` (from [`qp_settings`], possibly changed)
+/// and `model` implementing the problem's model, as a [`Controller`] steering towards
+/// `references`; the cost is the problem's, compiled by `ocp_dsl::quadratic`.
+pub fn linear_controller<M: Model + 'static>(
+    program: &mut ir::Program,
+    pi: usize,
+    params: Vec<f64>,
+    references: Vec<f64>,
+    settings: LinearMpcSettings,
+    model: M,
+) -> Result<Box<dyn Controller>, Failure> {
+    let name = program.problems[pi].name.clone();
+    let quad =
+        ocp_dsl::quadratic::quadratic_cost(program, pi).map_err(|e| Failure::new(format!("problem {name}: {e}")))?;
+    let source = CostSource::Compiled(CompiledCost {
+        stage: quad.stage,
+        terminal: quad.terminal,
+        params: params.clone(),
+        nr: quad.nr,
+    });
+    let mpc =
+        LinearMpc::new(model, params, source, settings).map_err(|e| Failure::new(format!("problem {name}: {e}")))?;
+    Ok(Box::new(LinearMpcController::new(mpc, references)))
+}
+
+/// Builds the QP (linear MPC) controller of problem `pi` with its settings and the overrides,
+/// steering towards `references`, with `model` implementing the problem's model; its `problem`
+/// carries the same cost for the actual-cost sums of a simulation.
+pub fn build_qp_with<M: Model + 'static>(
+    program: &mut ir::Program,
+    pi: usize,
+    params: Vec<f64>,
+    references: Vec<f64>,
+    o: &QpOverrides,
+    model: Arc<M>,
+) -> Result<Built, Failure> {
+    let pb = program.problems[pi].clone();
+    let settings = qp_settings(&pb, o)?;
+    let cost =
+        ocp_dsl::cost::cost_kernels(program, pi).map_err(|e| Failure::new(format!("problem {}: {e}", pb.name)))?;
+    let mut problem =
+        NonlinearProblem::new(Arc::new(cost), settings.horizon, pb.step, params.clone(), pb.input_bounds.clone());
+    problem.references = references.clone();
+    problem.state_bounds = pb.state_bounds.clone();
+    let parameterization = settings.parameterization;
+    let controller = linear_controller(program, pi, params, references, settings, model)?;
+    Ok(Built { controller, problem, device: "cpu".into(), notice: None, parameterization })
 }

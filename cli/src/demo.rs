@@ -1,78 +1,278 @@
-//! `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
+//! `ocp demo`: the built-in example. The 24-state orange arm (three pneumatic continuum joints
+//! with rigid links, `models/orange_arm.ocp`) follows the step commands of Table 4.2 in closed
+//! loop, once with parameterized QP MPC (re-linearized every step) and once with NEMPC (a GPU
+//! if there is a hardware one, else all CPU cores), and the Table 4.3 metrics of both are
+//! printed side by side; trajectories, summaries and plots go to the output folder.
+//!
+//! The model runs as Rust generated from the same file at build time (`ocp-models`), about five
+//! times faster than the Tape interpreter of `ocp simulate`. The dissertation holds each command
+//! 20 s; the demo holds it `--hold` seconds (4 by default) and integrates the plant at 200 Hz
+//! (RK4; `--plant-rate`), so that it finishes in under a minute on two cores.
 
-use ocp_cas::{Context, ExprId, Tape};
+use crate::closed_loop::{self, Outcome, RunOptions};
+use crate::controllers::Overrides;
+use crate::plots::{self, Panel, Series};
+use crate::source;
+use crate::Failure;
 use std::fmt::Write as _;
-use std::process::ExitCode;
+use std::path::PathBuf;
 
-/// Tip position of a constant-curvature segment in the coordinates (u, v) of chapter 3:
-/// p = h [u c₂(s), v c₂(s), c₁(s)] with s = u² + v² = φ², written with the smooth arc primitives
-/// so it is exact at the straight configuration.
-fn tip_position(c: &mut Context, u: ExprId, v: ExprId, h: ExprId) -> [ExprId; 3] {
-    let u2 = c.powi(u, 2);
-    let v2 = c.powi(v, 2);
-    let s = c.add2(u2, v2);
-    let c1 = c.arc_sinc(s);
-    let c2 = c.arc_versine(s);
-    let px = c.mul(&[h, u, c2]);
-    let py = c.mul(&[h, v, c2]);
-    let pz = c.mul2(h, c1);
-    [px, py, pz]
+/// The orange arm, its Table 4.2 scenario and the two problems.
+const ORANGE_ARM: &str = include_str!("../../models/orange_arm.ocp");
+
+/// Arguments of `ocp demo`.
+#[derive(clap::Args, Clone)]
+pub struct DemoArgs {
+    /// Seconds each command of Table 4.2 is held (the dissertation: 20).
+    #[arg(long, default_value_t = 4.0, value_name = "S")]
+    hold: f64,
+    /// Plant integration rate in Hz.
+    #[arg(long, default_value_t = 200.0, value_name = "HZ")]
+    plant_rate: f64,
+    /// The controllers, comma-separated: qp, nempc.
+    #[arg(long, default_value = "qp,nempc", value_name = "LIST")]
+    controllers: String,
+    /// Where NEMPC's rollouts run: auto (a hardware GPU if present, else the CPU), cpu or gpu.
+    #[arg(long, default_value = "auto", value_name = "auto|cpu|gpu")]
+    device: String,
+    /// Output folder.
+    #[arg(long, default_value = "ocp-out/demo", value_name = "DIR")]
+    out: PathBuf,
+    /// Read the problems and scenario (`table42`, `table42_nempc`) from this copy of
+    /// `models/orange_arm.ocp` instead of the built-in one, to try other weights and settings;
+    /// its model must be the built-in orange arm (it runs as the compiled model).
+    #[arg(long, value_name = "FILE")]
+    file: Option<PathBuf>,
 }
 
-/// Runs the demo for a segment of spine length `height` metres.
-pub fn run(height: f64) -> ExitCode {
-    if !(height.is_finite() && height > 0.0) {
-        eprintln!("error: --height must be a positive number of metres, got {height}");
-        return ExitCode::from(2);
+/// Runs the demo.
+pub fn run(args: &DemoArgs) -> Result<(), Failure> {
+    if !(args.hold.is_finite() && args.hold > 0.0) {
+        return Err(Failure::new(format!("--hold: expected a positive number of seconds, got {}", args.hold)));
     }
-    let mut out = String::new();
-    let mut c = Context::new();
-    let u = c.symbol("u");
-    let v = c.symbol("v");
-    let h = c.float(height);
-    let (us, vs) = (c.as_sym(u).expect("symbol"), c.as_sym(v).expect("symbol"));
-    let p = tip_position(&mut c, u, v, h);
-    let jac = c.jacobian(&p, &[us, vs]);
-    let mut outputs: Vec<ExprId> = p.to_vec();
-    outputs.extend(jac.iter().flatten().copied());
-    let tape = match Tape::compile(&c, &outputs, &[us, vs]) {
-        Ok(t) => t,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
+    let kinds: Vec<String> = args.controllers.split(',').map(|s| s.trim().to_string()).collect();
+    if let Some(k) = kinds.iter().find(|k| !["qp", "nempc"].contains(&k.as_str())) {
+        return Err(Failure::new(format!("--controllers: unknown `{k}` (use qp, nempc)")));
+    }
+    let mut program = match &args.file {
+        None => match ocp_dsl::check_source(ORANGE_ARM).program {
+            Some(p) => p,
+            None => return Err(Failure::new("the built-in orange arm model does not check (a bug)")),
+        },
+        Some(f) => {
+            let loaded = source::load(f)?;
+            let Some(p) = loaded.checked.program else {
+                return Err(Failure::new(format!("{} has errors; fix them first (see `ocp check`)", loaded.name)));
+            };
+            let builtin = ocp_models::orange_arm::info();
+            let same = p.models.iter().any(|m| {
+                m.name == "orange_arm"
+                    && m.states.vars.len() == builtin.nx()
+                    && m.inputs.vars.len() == builtin.nu()
+                    && m.param_defaults() == builtin.param_defaults
+            });
+            if !same {
+                return Err(Failure::new(format!(
+                    "{}: --file must keep the built-in orange_arm model unchanged (it runs compiled); change only \
+                     its problems and scenario",
+                    loaded.name
+                )));
+            }
+            p
         }
     };
-    let _ = writeln!(out, "Continuum segment, h = {height} m: tip position p(u, v) and Jacobian ∂p/∂(u, v)");
-    let _ = writeln!(out, "  p_x = {}", ocp_cas::print::sympy(&c, p[0]));
-    let _ = writeln!(out, "  tape: {}", tape.stats());
-    out.push('\n');
-    let _ = writeln!(out, "  {:>10} {:>10}   {:>12} {:>12} {:>12}   {:>12}", "u", "v", "p_x", "p_y", "p_z", "∂p_x/∂u");
-    let mut ws = tape.workspace();
-    let mut vals = vec![0.0; tape.n_outputs()];
-    for &(uu, vv) in &[(0.0, 0.0), (1e-9, 0.0), (1e-4, -2e-4), (0.3, 0.4), (1.2, -0.9)] {
-        if let Err(e) = tape.eval(&[uu, vv], &mut vals, &mut ws) {
-            eprintln!("error: {e}");
-            return ExitCode::FAILURE;
+    let find = |name: &str| program.problems.iter().position(|p| p.name == name);
+    let (Some(qp), Some(nempc), Some(si)) =
+        (find("table42"), find("table42_nempc"), program.scenarios.iter().position(|s| s.name == "table42"))
+    else {
+        return Err(Failure::new("the built-in orange arm model lacks its table42 problems (a bug)"));
+    };
+    let model = program.models[program.problems[qp].model].clone();
+    let params = model.param_defaults();
+    let scenario = program.scenarios[si].clone();
+    let scale = args.hold / 20.0;
+    println_flush(&format!(
+        "ocp demo: the orange arm ({} states, {} inputs) follows Table 4.2's step commands, {} s each, {} s \
+         simulated; plant RK4 at {} Hz, controllers at {} Hz\n",
+        model.states.vars.len(),
+        model.inputs.vars.len(),
+        args.hold,
+        scenario.duration * scale,
+        args.plant_rate,
+        scenario.control_rate
+    ));
+    let mut outcomes: Vec<Outcome> = Vec::new();
+    for kind in &kinds {
+        let pi = if kind == "qp" { qp } else { nempc };
+        let o = RunOptions {
+            controller: Some(kind.clone()),
+            overrides: Overrides { device: Some(args.device.clone()), ..Overrides::default() },
+            time_scale: scale,
+            plant_rate: Some(args.plant_rate),
+            progress: true,
+            ..RunOptions::default()
+        };
+        let model = std::sync::Arc::new(ocp_models::orange_arm::model());
+        let outcome = closed_loop::run_with(&mut program, pi, Some(si), params.clone(), &o, model)?;
+        for n in &outcome.notices {
+            source::eprint(&format!("{n}\n"));
         }
-        let _ = writeln!(
-            out,
-            "  {:>10.3e} {:>10.3e}   {:>12.9} {:>12.9} {:>12.9}   {:>12.9}",
-            uu, vv, vals[0], vals[1], vals[2], vals[3]
+        println_flush(&format!(
+            "  {:<6} {} on {}: {:.1} s wall\n",
+            kind,
+            if kind == "qp" {
+                "parameterized QP MPC (3 knots, T = 20)"
+            } else {
+                "NEMPC (32 rollouts, 2 knots, T = 10)"
+            },
+            outcome.device,
+            outcome.wall_s
+        ));
+        outcomes.push(outcome);
+    }
+    let mut warnings = std::collections::BTreeSet::new();
+    let mut files = 0;
+    for o in &outcomes {
+        let (f, w) = o.write(&args.out.join(&o.controller), "")?;
+        files += f.len();
+        warnings.extend(w);
+    }
+    // Both controllers' joint angles against the commands.
+    if let Some(first) = outcomes.first() {
+        let panels: Vec<Panel> = first
+            .channels
+            .iter()
+            .map(|c| {
+                let mut series: Vec<Series> = outcomes
+                    .iter()
+                    .map(|o| Series {
+                        name: o.controller.clone(),
+                        x: o.result.t.clone(),
+                        y: o.result.state(c.state),
+                        dashed: false,
+                    })
+                    .collect();
+                series.push(Series {
+                    name: "command".into(),
+                    x: first.result.t[..first.result.steps()].to_vec(),
+                    y: first.result.reference(c.reference),
+                    dashed: true,
+                });
+                Panel { title: c.name.clone(), y_label: "rad".into(), series }
+            })
+            .collect();
+        let out = plots::line_panels(
+            &args.out.join("joint_angles"),
+            "orange arm: Table 4.2 step commands",
+            "time (s)",
+            &panels,
         );
+        files += out.written.len();
+        warnings.extend(out.warnings);
     }
-    // The same quantity written naively has 0/0 at the straight configuration.
-    let naive = |uu: f64, vv: f64| {
-        let phi = (uu * uu + vv * vv).sqrt();
-        height * uu * (1.0 - phi.cos()) / (phi * phi)
+    for w in &warnings {
+        source::eprint(&format!("warning: {w}\n"));
+    }
+    let mut text = String::new();
+    text.push('\n');
+    text.push_str(&comparison_table(&outcomes));
+    let _ = writeln!(text, "\n  wrote {files} files to {}", args.out.display());
+    source::print(&text);
+    Ok(())
+}
+
+fn println_flush(s: &str) {
+    source::print(s);
+}
+
+/// Table 4.3's layout: steady-state error, 10–90 % rise time and percent overshoot per joint
+/// angle, one column per controller, plus the average row, then cost and solve times.
+fn comparison_table(outcomes: &[Outcome]) -> String {
+    let mut s = String::new();
+    let names: Vec<&str> = outcomes.iter().map(|o| o.controller.as_str()).collect();
+    let Some(first) = outcomes.first() else { return s };
+    let w = 9;
+    let header = |s: &mut String, title: &str| {
+        let _ = write!(s, "  {title:<24}");
+        for n in &names {
+            let _ = write!(s, "{n:>w$}");
+        }
+        s.push('\n');
     };
-    out.push('\n');
+    type Pick = fn(&ocp_backends::sim::metrics::ChannelSummary) -> f64;
+    let metrics: [(&str, Pick, usize); 4] = [
+        ("steady-state error (rad)", |c| c.steady_state_error, 3),
+        ("10-90 % rise time (s)", |c| c.rise_time, 2),
+        ("% overshoot", |c| c.overshoot_percent, 1),
+        ("2 % settling time (s)", |c| c.settling_time, 2),
+    ];
     let _ = writeln!(
-        out,
-        "  naive (1 − cos φ)/φ² form of p_x: {:e} at u = 1e-9 (true ≈ {:e}), {} at u = v = 0",
-        naive(1e-9, 0.0),
-        height * 1e-9 / 2.0,
-        naive(0.0, 0.0)
+        s,
+        "  Table 4.3's metrics (medians over the {} commands; an unreached 90 % counts the whole hold, no overshoot \
+         counts 0):",
+        first.windows.len()
     );
-    crate::source::print(&out);
-    ExitCode::SUCCESS
+    for (title, pick, prec) in metrics {
+        header(&mut s, title);
+        for (ci, c) in first.channels.iter().enumerate() {
+            let _ = write!(s, "    {:<22}", c.name);
+            for o in outcomes {
+                match o.channels.get(ci).and_then(|c| c.summary.as_ref()) {
+                    Some(sum) => {
+                        let _ = write!(s, "{:>w$.prec$}", pick(sum));
+                    }
+                    None => {
+                        let _ = write!(s, "{:>w$}", "-");
+                    }
+                }
+            }
+            s.push('\n');
+        }
+        let _ = write!(s, "    {:<22}", "average");
+        for o in outcomes {
+            match &o.average {
+                Some(a) => {
+                    let _ = write!(s, "{:>w$.prec$}", pick(a));
+                }
+                None => {
+                    let _ = write!(s, "{:>w$}", "-");
+                }
+            }
+        }
+        s.push('\n');
+    }
+    header(&mut s, "");
+    let _ = write!(s, "    {:<22}", "actual cost (eq. 5.4)");
+    for o in outcomes {
+        let _ = write!(s, "{:>w$.2}", o.actual_cost);
+    }
+    s.push('\n');
+    for (label, pick) in [
+        ("median solve (ms)", (|t: &ocp_backends::sim::metrics::SolveTimeStats| t.median) as fn(&_) -> f64),
+        ("max solve (ms)", |t| t.max),
+    ] {
+        let _ = write!(s, "    {label:<22}");
+        for o in outcomes {
+            match &o.solve {
+                Some(t) => {
+                    let _ = write!(s, "{:>w$.2}", pick(t) * 1e3);
+                }
+                None => {
+                    let _ = write!(s, "{:>w$}", "-");
+                }
+            }
+        }
+        s.push('\n');
+    }
+    let _ = write!(s, "    {:<22}", "steps over the period");
+    for o in outcomes {
+        let _ = write!(s, "{:>w$}", o.solve.as_ref().map_or(0, |t| t.overruns));
+    }
+    s.push('\n');
+    let _ = write!(s, "    {:<22}", "steps not solved");
+    for o in outcomes {
+        let _ = write!(s, "{:>w$}", o.result.failures());
+    }
+    s.push('\n');
+    s
 }

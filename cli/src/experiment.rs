@@ -23,12 +23,15 @@ const PYTHON_REFERENCE: &str = include_str!("../../bench/reference/qp_osqp.py");
 /// Arguments of `ocp experiment`.
 #[derive(clap::Args, Clone)]
 pub struct ExperimentArgs {
-    /// The study: qp-scaling.
+    /// The study: knots, horizon, robustness, scaling, swingup or qp-scaling.
     #[arg(value_name = "NAME")]
     name: String,
-    /// The dissertation's size: n = 1..13, T = 50 and 100, 10 random problems each.
+    /// The dissertation's size (default: a quick size that runs in seconds to a minute).
     #[arg(long)]
     full: bool,
+    /// Folder for the plots, CSV and JSON of the closed-loop studies (default `experiments/NAME`).
+    #[arg(long, value_name = "DIR")]
+    out: Option<std::path::PathBuf>,
     /// Numbers of links, comma-separated (default 1,4,7,10,13; --full: 1..13).
     #[arg(long, value_name = "N1,N2,...")]
     links: Option<String>,
@@ -123,7 +126,23 @@ fn parse_list(flag: &str, text: &str) -> Result<Vec<usize>, Failure> {
 pub fn run(args: &ExperimentArgs) -> Result<(), Failure> {
     match args.name.as_str() {
         "qp-scaling" => qp_scaling(args),
-        other => Err(Failure::new(format!("unknown experiment `{other}`; experiments: qp-scaling"))),
+        name @ ("knots" | "horizon" | "robustness" | "scaling" | "swingup") => {
+            let o = crate::studies::StudyOptions {
+                full: args.full,
+                out: args.out.clone().unwrap_or_else(|| Path::new("experiments").join(name)),
+                json: args.json,
+            };
+            match name {
+                "knots" => crate::studies::linear::knots(&o),
+                "horizon" => crate::studies::linear::horizon(&o),
+                "robustness" => crate::studies::linear::robustness(&o),
+                "scaling" => crate::studies::scaling::scaling(&o),
+                _ => crate::studies::swingup::swingup(&o),
+            }
+        }
+        other => Err(Failure::new(format!(
+            "unknown experiment `{other}`; experiments: knots, horizon, robustness, scaling, swingup, qp-scaling"
+        ))),
     }
 }
 

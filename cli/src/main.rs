@@ -14,15 +14,18 @@
 //!   discretize, formulate as a QP — dense, sparse or partially condensed — and solve), or with
 //!   `--solver empc|nempc|mppi|ddp` one step of that nonlinear controller (CPU or `--device gpu`);
 //! * `ocp experiment qp-scaling`: the chapter-5 solve-time study on n-link planar robots;
-//! * `ocp demo`: the symbolic layer end to end on a constant-curvature continuum segment.
-//!
-//! Later issues add `simulate` and more experiments.
+//! * `ocp simulate FILE`: a closed-loop run of a problem's controller against its scenario's
+//!   plant, with metrics, CSV, JSON and plots;
+//! * `ocp experiment knots|horizon|robustness|scaling|swingup`: the closed-loop studies of
+//!   chapters 5 and 6;
+//! * `ocp demo`: the orange arm following Table 4.2's step commands with QP MPC and NEMPC.
 //!
 //! Exit codes: 0 success, 1 invalid input (a file with errors, bad values, an unknown name),
 //! 2 usage error (from clap). No input makes the tool panic.
 
 mod build;
 mod check;
+mod closed_loop;
 mod controllers;
 mod demo;
 mod eval;
@@ -30,7 +33,10 @@ mod eval_mech;
 mod experiment;
 mod export;
 mod plan;
+mod plots;
+mod simulate;
 mod source;
+mod studies;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -76,15 +82,17 @@ JSON keys: model, problem, inputs, u0, plan (inputs per step), objective (for sa
 cost), status (solved, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, solver, horizon, \
 knots; QP solves add assembly_time_s and formulation, nonlinear ones device (where the rollouts ran).")]
     Plan(plan::PlanArgs),
-    /// Reproduce a study of the dissertation (qp-scaling: chapter 5's QP solve times on n-link
-    /// planar robots for the four formulations).
+    /// Simulate a problem's controller in closed loop against its scenario's plant (parameter
+    /// mismatch, disturbances, noise): metrics table (rise time, overshoot, settling, steady-state
+    /// error, ITAE, actual cost, solve times), trajectory CSV, JSON summary and plots.
+    Simulate(simulate::SimulateArgs),
+    /// Reproduce a study of the dissertation: knots (Fig. 5.2), horizon (Fig. 5.3), robustness
+    /// (Tables 5.1, 5.2), scaling (Figs. 5.12-5.14), swingup (Table 6.1), qp-scaling (chapter 5's
+    /// QP solve times on n-link planar robots for the four formulations).
     Experiment(experiment::ExperimentArgs),
-    /// Derive, differentiate, compile and evaluate the kinematics of a continuum segment.
-    Demo {
-        /// Spine length h of the segment in metres.
-        #[arg(long, default_value_t = 0.25)]
-        height: f64,
-    },
+    /// The built-in example: the 24-state orange arm follows Table 4.2's step commands with
+    /// parameterized QP MPC and with NEMPC; Table 4.3's metrics for both, trajectories and plots.
+    Demo(demo::DemoArgs),
 }
 
 /// A failure of a command that has not been reported yet: printed as `error: …`, exit code 1.
@@ -104,6 +112,12 @@ impl Failure {
 const WORK_STACK: usize = 512 << 20;
 
 fn main() -> ExitCode {
+    // Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" when the GPU
+    // engine probes for an adapter without one (CI, containers, ssh); give them a harmless value.
+    // Set before any thread exists.
+    if std::env::var_os("XDG_RUNTIME_DIR").is_none() {
+        std::env::set_var("XDG_RUNTIME_DIR", std::env::temp_dir());
+    }
     let cli = Cli::parse();
     match std::thread::Builder::new().name("ocp".into()).stack_size(WORK_STACK).spawn(move || execute(cli)) {
         Ok(handle) => match handle.join() {
@@ -122,8 +136,9 @@ fn execute(cli: Cli) -> ExitCode {
         Command::Export(args) => export::run(&args),
         Command::Build(args) => build::run(&args),
         Command::Plan(args) => plan::run(&args),
+        Command::Simulate(args) => simulate::run(&args),
         Command::Experiment(args) => experiment::run(&args),
-        Command::Demo { height } => return demo::run(height),
+        Command::Demo(args) => demo::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

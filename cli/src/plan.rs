@@ -8,13 +8,12 @@
 //! `q_goal`, `q_ref`, `q_des`, `q_cmd` or `goal_q` of a state group `q`'s length stands for that
 //! group) or as reference assignments (`--r name=v1,v2`).
 
-use crate::controllers::{self, Overrides, NONLINEAR_SOLVERS};
+use crate::controllers::{self, qp_settings, Overrides, QpOverrides, SamplingFlags, NONLINEAR_SOLVERS};
 use crate::eval::{load_with_consts, parameter_values, parse_values};
 use crate::source;
 use crate::Failure;
 use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
-use ocp_backends::lmpc::linearize::Discretization;
-use ocp_backends::lmpc::{Formulation, LinearMpc, LinearMpcSettings, MpcStatus};
+use ocp_backends::lmpc::{LinearMpc, LinearMpcSettings, MpcStatus};
 use ocp_backends::parameterize::InputParameterization;
 use ocp_backends::{interpret, Model};
 use ocp_dsl::ir;
@@ -61,22 +60,9 @@ pub struct PlanArgs {
     /// Default: the problem's `solver` choice.
     #[arg(long, value_name = "NAME")]
     solver: Option<String>,
-    /// Population (empc, nempc) or samples (mppi). Default: the problem's setting, else 512 / 500.
-    #[arg(long, value_name = "N")]
-    population: Option<usize>,
-    /// Generations per step (empc, nempc). Default: the problem's setting, else 1.
-    #[arg(long, value_name = "N")]
-    generations: Option<usize>,
-    /// Iterations per step (mppi, ddp). Default: the problem's setting, else 1 (mppi) or 100 (ddp, cold).
-    #[arg(long, value_name = "N")]
-    iterations: Option<usize>,
-    /// Seed of the random streams (empc, nempc, mppi). Default: the problem's, else 0.
-    #[arg(long, value_name = "N")]
-    seed: Option<u64>,
-    /// Where rollouts run: cpu (all cores) or gpu (wgpu; falls back to the CPU with a notice
-    /// when there is no adapter). Default: the problem's, else cpu.
-    #[arg(long, value_name = "cpu|gpu")]
-    device: Option<String>,
+    /// Settings of the sampling and DDP solvers.
+    #[command(flatten)]
+    sampling: SamplingFlags,
     /// Discretization of the linearized model: zoh (exact, default) or euler.
     #[arg(long, value_name = "KIND", default_value = "zoh")]
     discretization: String,
@@ -117,11 +103,11 @@ pub fn run(args: &PlanArgs) -> Result<(), Failure> {
     }
     if nonlinear.is_none() {
         for (flag, given) in [
-            ("--population", args.population.is_some()),
-            ("--generations", args.generations.is_some()),
-            ("--iterations", args.iterations.is_some()),
-            ("--seed", args.seed.is_some()),
-            ("--device", args.device.is_some()),
+            ("--population", args.sampling.population.is_some()),
+            ("--generations", args.sampling.generations.is_some()),
+            ("--iterations", args.sampling.iterations.is_some()),
+            ("--seed", args.sampling.seed.is_some()),
+            ("--device", args.sampling.device.is_some()),
         ] {
             if given {
                 return Err(Failure::new(format!(
@@ -178,7 +164,7 @@ pub fn run(args: &PlanArgs) -> Result<(), Failure> {
     Ok(())
 }
 
-fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&str>) -> Result<usize, Failure> {
+pub(crate) fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&str>) -> Result<usize, Failure> {
     let names: Vec<&str> = program.problems.iter().map(|p| p.name.as_str()).collect();
     match wanted {
         Some(w) => names.iter().position(|n| *n == w).ok_or_else(|| {
@@ -201,7 +187,7 @@ fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&str>) -> Resu
 }
 
 /// The state group a reference group tracks, by the naming rule of the module doc.
-fn tracked_group<'a>(reference: &ir::Group, states: &'a ir::VarList) -> Option<&'a ir::Group> {
+pub(crate) fn tracked_group<'a>(reference: &ir::Group, states: &'a ir::VarList) -> Option<&'a ir::Group> {
     let r = reference.name.as_str();
     states.groups.iter().find(|g| {
         let s = g.name.as_str();
@@ -264,76 +250,18 @@ fn reference_values(model: &ir::Model, problem: &ir::Problem, args: &PlanArgs) -
 }
 
 fn settings(problem: &ir::Problem, model: &ir::Model, args: &PlanArgs, refs: Vec<f64>) -> Result<Setup, Failure> {
-    let horizon = args.horizon.unwrap_or(problem.horizon);
-    if horizon == 0 {
-        return Err(Failure::new("--horizon: the horizon must have at least one step"));
-    }
-    let parameterization = match (args.knots, problem.parameterization) {
-        (None, p) => p,
-        (Some(k), InputParameterization::CubicKnots(_)) => InputParameterization::CubicKnots(k),
-        (Some(k), InputParameterization::Hold(_)) => InputParameterization::Hold(k),
-        (Some(k), _) => InputParameterization::LinearKnots(k),
+    let o = QpOverrides {
+        horizon: args.horizon,
+        knots: args.knots,
+        formulation: args.formulation.clone(),
+        solver: args.solver.clone(),
+        discretization: Some(args.discretization.clone()),
     };
-    if let Err(e) = ocp_backends::parameterize::interpolation_matrix(parameterization, horizon) {
-        return Err(Failure::new(format!("--knots/--horizon: {e}")));
-    }
-    // the problem's own choice: `solver qp(dense|sparse|partial, clarabel|box|auto) { block, tolerance, max_iter }`
-    let (qp_args, qp_settings) = if problem.solver.kind == "qp" {
-        (problem.solver.args.clone(), problem.solver.settings.clone())
-    } else {
-        (Vec::new(), Vec::new())
-    };
-    let number = |name: &str| {
-        qp_settings.iter().find(|(k, _)| k == name).and_then(|(_, v)| match v {
-            ir::SettingValue::Number(x) => Some(*x),
-            ir::SettingValue::Word(_) => None,
-        })
-    };
-    let formulation = match args.formulation.as_deref() {
-        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
-        None => match qp_args.iter().map(String::as_str).find(|a| ["dense", "sparse", "partial"].contains(a)) {
-            Some("sparse") => Formulation::Sparse,
-            Some("partial") => Formulation::Partial(number("block").map_or(0, |b| b as usize)),
-            _ => Formulation::Condensed,
-        },
-    };
-    let solver = match &args.solver {
-        Some(s) => s.clone(),
-        None => match qp_args.iter().map(String::as_str).find(|a| ["clarabel", "box", "auto"].contains(a)) {
-            Some("box") => "boxqp".to_string(),
-            Some(other) => other.to_string(),
-            None => "auto".to_string(),
-        },
-    };
-    if ocp_backends::qp::solver_by_name(&solver).is_none() {
-        return Err(Failure::new(format!(
-            "--solver: unknown QP solver `{solver}` (use {})",
-            ocp_backends::qp::SOLVER_NAMES.join(", ")
-        )));
-    }
-    let solver_options = ocp_backends::qp::SolverOptions {
-        tolerance: number("tolerance"),
-        max_iter: number("max_iter").map(|m| m as u32),
-    };
-    let discretization: Discretization =
-        args.discretization.parse().map_err(|e| Failure::new(format!("--discretization: {e}")))?;
     Ok(Setup {
         model_name: model.name.clone(),
         problem_name: problem.name.clone(),
         inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
-        settings: LinearMpcSettings {
-            horizon,
-            dt: problem.step,
-            parameterization,
-            formulation,
-            solver,
-            solver_options,
-            discretization,
-            state_bounds: problem.state_bounds.clone(),
-            input_bounds: problem.input_bounds.clone(),
-            integral: None,
-            relinearize_every: 1,
-        },
+        settings: qp_settings(problem, &o)?,
         refs,
     })
 }
@@ -442,11 +370,11 @@ fn run_nonlinear(
     u_prev: Vec<f64>,
 ) -> Result<(), Failure> {
     let overrides = Overrides {
-        population: args.population,
-        generations: args.generations,
-        iterations: args.iterations,
-        seed: args.seed,
-        device: args.device.clone(),
+        population: args.sampling.population,
+        generations: args.sampling.generations,
+        iterations: args.sampling.iterations,
+        seed: args.sampling.seed,
+        device: args.sampling.device.clone(),
         horizon: args.horizon,
         knots: args.knots,
     };

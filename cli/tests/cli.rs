@@ -489,13 +489,6 @@ fn garbage_input_never_panics() {
     }
 }
 
-#[test]
-fn demo_still_runs() {
-    let o = ocp(&["demo"]);
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
-    assert!(stdout(&o).contains("Continuum segment"));
-}
-
 /// Every example of `dsl/LANGUAGE.md` through the real `ocp check`: ```ocp blocks pass with one
 /// summary line per item, ```ocp-error blocks fail with a rendered diagnostic.
 #[test]

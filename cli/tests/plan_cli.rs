@@ -161,7 +161,7 @@ fn bad_arguments_are_errors_not_panics() {
     fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "partial:0"]), "unknown formulation");
     fails(
         &with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc", "--device", "tpu"]),
-        "--device: expected cpu or gpu",
+        "--device: expected cpu, gpu or auto",
     );
     fails(&with(&["--x0", X0, "--goal", GOAL, "--population", "64"]), "--population applies to the nonlinear solvers");
     fails(

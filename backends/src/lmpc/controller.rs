@@ -416,3 +416,53 @@ fn make_solver(s: &LinearMpcSettings) -> Result<Box<dyn QpSolver>, MpcError> {
         MpcError::Setting(format!("unknown QP solver `{}` (use {})", s.solver, crate::qp::SOLVER_NAMES.join(", ")))
     })
 }
+
+/// [`LinearMpc`] behind the [`Controller`](crate::control::Controller) interface: the goal of
+/// [`LinearMpc::step`] is held as the controller's references.
+pub struct LinearMpcController<M: Model> {
+    mpc: LinearMpc<M>,
+    goal: Vec<f64>,
+}
+
+impl<M: Model> LinearMpcController<M> {
+    /// `mpc` steering towards `goal` (see [`CostSource`] for its length).
+    pub fn new(mpc: LinearMpc<M>, goal: Vec<f64>) -> Self {
+        LinearMpcController { mpc, goal }
+    }
+
+    /// The wrapped controller.
+    pub fn mpc(&self) -> &LinearMpc<M> {
+        &self.mpc
+    }
+}
+
+impl<M: Model> crate::control::Controller for LinearMpcController<M> {
+    fn name(&self) -> &str {
+        "qp"
+    }
+
+    fn control(&mut self, x: &[f64]) -> ControlStep {
+        self.mpc.step(x, &self.goal)
+    }
+
+    fn set_references(&mut self, r: &[f64]) -> Result<(), MpcError> {
+        if let Some(n) = self.mpc.cost.goal_len() {
+            if r.len() != n {
+                return Err(MpcError::Dimension { what: "references", expected: n, found: r.len() });
+            }
+        }
+        if r.iter().any(|v| !v.is_finite()) {
+            return Err(MpcError::NotFinite("the references"));
+        }
+        self.goal = r.to_vec();
+        Ok(())
+    }
+
+    fn reset(&mut self) {
+        self.mpc.reset();
+    }
+
+    fn set_last_input(&mut self, u: &[f64]) {
+        self.mpc.set_last_input(u);
+    }
+}

@@ -20,7 +20,7 @@ pub mod linearize;
 pub mod problem;
 pub mod scaling;
 
-pub use controller::{ControlStep, LinearMpc, LinearMpcSettings, MpcStatus};
+pub use controller::{ControlStep, LinearMpc, LinearMpcController, LinearMpcSettings, MpcStatus};
 pub use problem::{diagonal, AffineDynamics, MpcError, MpcProblem, QuadraticCost, TrackingWeights};
 
 use crate::qp::{DenseQp, QpRef, QpSolution, QpSolver, QpStatus, SparseQp};

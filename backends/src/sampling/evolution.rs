@@ -91,6 +91,9 @@ pub struct EvolutionSettings {
     pub elitism: bool,
     /// Shift the parents by one step when a new state arrives.
     pub shift: bool,
+    /// A cold start also tries the last applied input held over the horizon (the "do nothing
+    /// new" individual, as MPPI and DDP start from a held input), besides the uniform draws.
+    pub hold_individual: bool,
     /// Seed of the random streams.
     pub seed: u64,
     /// The input parameterization (knots).
@@ -113,6 +116,7 @@ impl Default for EvolutionSettings {
             parents_per_child: 3,
             elitism: true,
             shift: true,
+            hold_individual: true,
             seed: 0,
             parameterization: InputParameterization::LinearKnots(3),
             dynamics: EvolutionDynamics::Nonlinear,
@@ -342,6 +346,14 @@ impl<M: Model> Evolution<M> {
                 }
                 next += 1;
             }
+        }
+        if np == 0 && s.hold_individual && next < s.population && self.last_u.len() == nu {
+            for j in 0..p {
+                for l in 0..nu {
+                    self.population[next * per + j * nu + l] = self.last_u[l].clamp(bounds[l].0, bounds[l].1);
+                }
+            }
+            next += 1;
         }
         for i in next..s.population {
             let rs = Stream::new(s.seed, self.generation, i as u64);

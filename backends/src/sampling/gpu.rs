@@ -81,11 +81,15 @@ pub struct GpuOptions {
     pub high_performance: bool,
     /// Longest wait for one batch before `evaluate` gives up with an error.
     pub timeout: Duration,
+    /// Refuse software adapters (lavapipe, WARP, SwiftShader) with [`GpuError::NoAdapter`]
+    /// before compiling anything: for large models they are slower than the CPU engine and can
+    /// take many minutes to compile the shader.
+    pub hardware_only: bool,
 }
 
 impl Default for GpuOptions {
     fn default() -> Self {
-        GpuOptions { high_performance: true, timeout: Duration::from_secs(120) }
+        GpuOptions { high_performance: true, timeout: Duration::from_secs(120), hardware_only: false }
     }
 }
 
@@ -188,7 +192,38 @@ fn data_len(nx: usize, nu: usize, np: usize, nr: usize) -> usize {
     4 * nx + 3 * nu + np + nr + nx * nx + nx * nu
 }
 
+/// The adapter for `options`: no DEBUG flag (wgpu sets it in debug builds; with it, naga writes
+/// SPIR-V line information, which costs time quadratic in the source length — minutes for the
+/// orange arm's 10 MB shader), no validation layer; software adapters refused when
+/// `options.hardware_only`.
+fn request_adapter(options: &GpuOptions) -> Result<wgpu::Adapter, GpuError> {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.flags = wgpu::InstanceFlags::empty();
+    let instance = wgpu::Instance::new(desc);
+    let power_preference =
+        if options.high_performance { wgpu::PowerPreference::HighPerformance } else { wgpu::PowerPreference::LowPower };
+    let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        ..Default::default()
+    }))
+    .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+    let info = adapter.get_info();
+    if options.hardware_only && info.device_type == wgpu::DeviceType::Cpu {
+        return Err(GpuError::NoAdapter(format!("only a software adapter ({}) is available", info.name)));
+    }
+    Ok(adapter)
+}
+
 impl GpuEngine {
+    /// The name of the adapter an engine with `options` would use, without compiling anything
+    /// ([`GpuError::NoAdapter`] when there is none, or only a software one and
+    /// `options.hardware_only`).
+    pub fn probe(options: &GpuOptions) -> Result<String, GpuError> {
+        Ok(request_adapter(options)?.get_info().name)
+    }
+
     /// An engine on the first adapter wgpu offers (default [`GpuOptions`]).
     pub fn new(shader: GpuShader) -> Result<GpuEngine, GpuError> {
         GpuEngine::with_options(shader, &GpuOptions::default())
@@ -208,24 +243,7 @@ impl GpuEngine {
                 return Err(GpuError::Invalid(format!("the source has no entry point `{e}`")));
             }
         }
-        // No DEBUG flag (wgpu sets it in debug builds): with it, naga writes SPIR-V line
-        // information, which costs time quadratic in the source length (minutes for the orange
-        // arm's 10 MB shader); no validation layer either.
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.flags = wgpu::InstanceFlags::empty();
-        let instance = wgpu::Instance::new(desc);
-        let power_preference = if options.high_performance {
-            wgpu::PowerPreference::HighPerformance
-        } else {
-            wgpu::PowerPreference::LowPower
-        };
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            ..Default::default()
-        }))
-        .map_err(|e| GpuError::NoAdapter(e.to_string()))?;
+        let adapter = request_adapter(options)?;
         let info = adapter.get_info();
         let limits = adapter.limits();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
