@@ -172,6 +172,9 @@ fn bad_setups_are_errors_and_a_diverging_plant_ends_the_run() {
     let (model, _) = model_and_cost();
     assert!(matches!(Plant::new(model_and_cost().0, vec![1.0], 1e-3), Err(SimError::Setup(_))));
     assert!(Plant::new(model_and_cost().0, vec![1.0, 1.0], 0.0).is_err());
+    // Joint torques need a chain.
+    let free = Plant::new(model_and_cost().0, vec![1.0, 1.0], 1e-3).unwrap();
+    assert!(matches!(free.with_joint_torque(Box::new(|_, _, _| {})), Err(SimError::Setup(_))));
     let mut plant = Plant::new(model, vec![-0.5, 2.0], 1e-3).unwrap();
     let mut c = Proportional { k: 1.0, r: 0.0 };
     for (sc, what) in [

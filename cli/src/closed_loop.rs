@@ -1,5 +1,6 @@
 //! One closed-loop run of a file's problem, shared by `ocp simulate` and `ocp demo`: the
-//! scenario's plant (the model with its `mismatch` factors, `disturbance` inputs, RK4 at the
+//! scenario's plant (the model with its `mismatch` factors, `disturbance` inputs and joint
+//! torques, RK4 at the
 //! `plant_rate`), its reference schedule and noise, a controller built from the problem (QP
 //! linear MPC or one of the nonlinear solvers), the run through `ocp_backends::sim`, the metrics
 //! (Table 4.3's step metrics per tracked channel, the actual cost of eq. 5.4, solve times) and
@@ -50,6 +51,8 @@ pub struct Channel {
     pub steps: Vec<StepMetrics>,
     /// Table 4.3's summary over the windows.
     pub summary: Option<ChannelSummary>,
+    /// Integrated tracking error ∫|r − y| dt over the whole run.
+    pub iae: f64,
 }
 
 /// A finished run with everything to report.
@@ -137,22 +140,24 @@ fn goal_state(nx: usize, tracked: &[(String, usize, usize)], refs: &[f64]) -> Ve
     g
 }
 
-/// The disturbance e(t) of a scenario as a plant disturbance (a Tape of t and the plant's parameters).
+/// Disturbances e(t) of a scenario (input or joint index, expression) as a plant disturbance: a
+/// Tape of t and the plant's parameters.
 fn disturbance(
     program: &ir::Program,
     model: &ir::Model,
     sc: &ir::Scenario,
+    terms: &[(usize, ocp_cas::ExprId)],
     plant_params: &[f64],
 ) -> Result<Option<Disturbance>, Failure> {
-    if sc.disturbances.is_empty() {
+    if terms.is_empty() {
         return Ok(None);
     }
     let mut inputs = vec![sc.time];
     inputs.extend(model.param_syms());
-    let outputs: Vec<_> = sc.disturbances.iter().map(|(_, e)| *e).collect();
+    let outputs: Vec<_> = terms.iter().map(|(_, e)| *e).collect();
     let tape = Tape::compile(&program.ctx, &outputs, &inputs)
         .map_err(|e| Failure::new(format!("scenario {}: the disturbance: {e}", sc.name)))?;
-    let which: Vec<usize> = sc.disturbances.iter().map(|(i, _)| *i).collect();
+    let which: Vec<usize> = terms.iter().map(|(i, _)| *i).collect();
     let params = plant_params.to_vec();
     let state = Mutex::new((tape.workspace(), vec![0.0; 1 + params.len()], vec![0.0; which.len()]));
     Ok(Some(Box::new(move |t: f64, _x: &[f64], u: &mut [f64]| {
@@ -221,7 +226,7 @@ pub fn run_with<M: Model + 'static>(
     }];
     let (mut duration, mut control_rate, mut plant_rate, x0, mut noise, seed, mut plant_params) =
         (5.0, 1.0 / pb.step, 1000.0, vec![0.0; nx], Vec::new(), 0, params.clone());
-    let mut dist = None;
+    let (mut dist, mut torque) = (None, None);
     if let Some(sc) = &sc_ir {
         duration = sc.duration * scale;
         control_rate = sc.control_rate;
@@ -243,7 +248,8 @@ pub fn run_with<M: Model + 'static>(
                 schedule.push(entry);
             }
         }
-        dist = disturbance(program, &model_ir, sc, &plant_params)?;
+        dist = disturbance(program, &model_ir, sc, &sc.disturbances, &plant_params)?;
+        torque = disturbance(program, &model_ir, sc, &sc.joint_torques, &plant_params)?;
     }
     let x0 = sc_ir.as_ref().map(|s| s.initial_state.clone()).unwrap_or(x0);
     let seed = sc_ir.as_ref().map(|s| s.seed).unwrap_or(seed);
@@ -281,6 +287,9 @@ pub fn run_with<M: Model + 'static>(
         Plant::new(model, plant_params, 1.0 / plant_rate).map_err(|e| Failure::new(format!("the plant: {e}")))?;
     if let Some(d) = dist {
         plant = plant.with_disturbance(d);
+    }
+    if let Some(d) = torque {
+        plant = plant.with_joint_torque(d).map_err(|e| Failure::new(format!("the plant: {e}")))?;
     }
     let scenario = Scenario {
         duration,
@@ -331,7 +340,9 @@ pub fn run_with<M: Model + 'static>(
                 .filter_map(|(&(t0, t1), e)| metrics::step_metrics(&result.t, &y, e.references[*r], t0, t1, &rules))
                 .collect();
             let summary = metrics::summarize_channel(&steps);
-            Channel { name: name.clone(), state: *s, reference: *r, steps, summary }
+            let n = result.steps();
+            let iae = metrics::integrated_abs_error(&result.t[..n], &y[..n], &result.reference(*r));
+            Channel { name: name.clone(), state: *s, reference: *r, steps, summary, iae }
         })
         .collect();
     let summaries: Vec<ChannelSummary> = channels.iter().filter_map(|c| c.summary.clone()).collect();
@@ -392,6 +403,7 @@ impl Outcome {
             "channels": self.channels.iter().map(|c| json!({
                 "name": c.name,
                 "summary": c.summary.as_ref().map(summary_json),
+                "iae": num(c.iae),
                 "steps": c.steps.iter().map(|s| json!({
                     "initial": num(s.initial), "target": num(s.target),
                     "rise_time_s": s.rise_time.map(num), "overshoot_percent": s.overshoot_percent.map(num),

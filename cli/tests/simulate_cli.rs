@@ -68,9 +68,9 @@ fn rk4_period(t0: f64, mut x: [f64; 2], tau: f64) -> [f64; 2] {
     for s in 0..10 {
         let t = t0 + s as f64 * h;
         let k1 = plant_xdot(t, x, tau);
-        let k2 = plant_xdot(t, [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]], tau);
-        let k3 = plant_xdot(t, [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]], tau);
-        let k4 = plant_xdot(t, [x[0] + h * k3[0], x[1] + h * k3[1]], tau);
+        let k2 = plant_xdot(t + 0.5 * h, [x[0] + 0.5 * h * k1[0], x[1] + 0.5 * h * k1[1]], tau);
+        let k3 = plant_xdot(t + 0.5 * h, [x[0] + 0.5 * h * k2[0], x[1] + 0.5 * h * k2[1]], tau);
+        let k4 = plant_xdot(t + h, [x[0] + h * k3[0], x[1] + h * k3[1]], tau);
         for i in 0..2 {
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
@@ -123,6 +123,14 @@ fn simulate_records_the_scenario_and_its_metrics() {
     let step0 = &j["channels"][0]["steps"][0];
     assert!((step0["overshoot_percent"].as_f64().unwrap() - overshoot).abs() < 1e-9, "{step0}");
     assert_eq!(j["channels"][0]["name"], "q");
+    // ∫|r − q| dt by the trapezoid rule over the control instants.
+    let iae: f64 = (0..199)
+        .map(|k| {
+            0.5 * (rows[k + 1][0] - rows[k][0])
+                * ((rows[k][4] - rows[k][1]).abs() + (rows[k + 1][4] - rows[k + 1][1]).abs())
+        })
+        .sum();
+    assert!((j["channels"][0]["iae"].as_f64().unwrap() - iae).abs() < 1e-9, "{iae}");
     assert!(j["solve_time_s"]["median"].as_f64().unwrap() > 0.0);
     assert_eq!(j["failures"], 0);
     // The table form.
@@ -191,4 +199,57 @@ fn demo_runs_both_controllers_on_the_orange_arm() {
     let j: Value = serde_json::from_str(&std::fs::read_to_string(out.join("qp/summary.json")).unwrap()).unwrap();
     assert_eq!(j["channels"].as_array().map(|c| c.len()), Some(6));
     assert_eq!(j["failures"], 0, "{j}");
+}
+
+/// A one-link arm (a chain, torque-driven) for the joint-torque disturbance.
+const ARM: &str = "
+model arm1 {
+  param m = 1 kg, l = 0.25 m, k = 4
+  input tau in [-2, 2]
+  gravity [0, -9.81, 0]
+  chain { revolute { a = l, mass = m, com = [-l/2, 0, 0], spring = k } }
+  actuator torque(tau)
+}
+problem reach for arm1 {
+  horizon 20
+  step 0.01
+  reference q_goal = [0.3]
+  minimize |q - q_goal|^2 + 0.01*|qd|^2 + 0.001*tau^2
+  inputs knots(3)
+  solver qp
+}
+scenario offset for reach {
+  duration 0.5
+  DISTURBANCE
+}
+";
+
+#[test]
+fn a_joint_torque_disturbance_acts_like_the_same_torque_on_a_torque_input() {
+    let d = dir("joint_torque");
+    let run = |name: &str, stmt: &str| {
+        let file = d.join(format!("{name}.ocp"));
+        std::fs::write(&file, ARM.replace("DISTURBANCE", stmt)).unwrap();
+        let out = d.join(name);
+        let o = ocp(&["simulate", file.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json"]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        csv(&out.join("trajectory.csv")).1
+    };
+    // A spring of stiffness k = 4 whose equilibrium is offset by 0.1 rad: k·q₀ on the joint.
+    let on_joint = run("joint", "disturbance q = k * 0.1 + 0.2*sin(3*t)");
+    let on_input = run("input", "disturbance tau = k * 0.1 + 0.2*sin(3*t)");
+    let none = run("none", "");
+    assert_eq!(on_joint.len(), on_input.len());
+    for (a, b) in on_joint.iter().zip(&on_input) {
+        for (x, y) in a[..3].iter().zip(&b[..3]) {
+            assert!((x - y).abs() < 1e-12, "{a:?} vs {b:?}");
+        }
+    }
+    assert!((on_joint[50][1] - none[50][1]).abs() > 1e-3, "the disturbance has an effect");
+    // A free-form model has no joints: `disturbance x` is an error naming the inputs.
+    let bad = d.join("bad.ocp");
+    std::fs::write(&bad, SRC.replace("  noise q = 0.0005\n", "  disturbance q = 1\n")).unwrap();
+    let o = ocp(&["simulate", bad.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("unknown input"), "{}", stderr(&o));
 }

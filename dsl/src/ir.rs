@@ -468,6 +468,10 @@ pub struct Scenario {
     pub mismatch: Vec<(usize, f64)>,
     /// Additive input disturbances: input index and an expression of time `t`.
     pub disturbances: Vec<(usize, ExprId)>,
+    /// Generalized-force disturbances on the joints of a mechanical model (`disturbance q = …`):
+    /// joint index and an expression of time `t` (an offset torque, or k·q₀ for a spring whose
+    /// equilibrium is offset by q₀).
+    pub joint_torques: Vec<(usize, ExprId)>,
     /// The symbol `t` used in disturbance expressions.
     pub time: SymId,
     /// Measurement noise standard deviation per state index.

@@ -37,6 +37,7 @@ impl<'a> Elab<'a> {
         let mut schedule = Vec::new();
         let mut mismatch = Vec::new();
         let mut disturbances = Vec::new();
+        let mut joint_torques = Vec::new();
         let mut noise = Vec::new();
         let mut control_rate = None;
         let mut plant_rate = None;
@@ -114,19 +115,36 @@ impl<'a> Elab<'a> {
                 }
                 ScenarioStmt::Disturbance(bs) => {
                     for b in bs {
-                        let Some(g) = model.inputs.group(&b.name.name).cloned() else {
-                            let known: Vec<&str> = model.inputs.groups.iter().map(|g| g.name.as_str()).collect();
-                            self.error(
-                                super::unknown("input", &b.name, &known)
-                                    .with_help("a disturbance is added to a model input"),
-                            );
-                            continue;
+                        // A mechanical model's joint positions (the first state group) take a
+                        // generalized-force disturbance; everything else names an input.
+                        let joints = match &model.dynamics {
+                            ir::Dynamics::Mechanical(_) => {
+                                model.states.groups.first().filter(|g| g.name == b.name.name).cloned()
+                            }
+                            ir::Dynamics::FreeForm { .. } => None,
+                        };
+                        let (g, on_joints) = match (model.inputs.group(&b.name.name).cloned(), joints) {
+                            (Some(g), _) => (g, false),
+                            (None, Some(g)) => (g, true),
+                            (None, None) => {
+                                let mut known: Vec<&str> =
+                                    model.inputs.groups.iter().map(|g| g.name.as_str()).collect();
+                                if let ir::Dynamics::Mechanical(_) = &model.dynamics {
+                                    known.extend(model.states.groups.first().map(|g| g.name.as_str()));
+                                }
+                                self.error(super::unknown("input", &b.name, &known).with_help(
+                                    "a disturbance is added to a model input, or (mechanical models) is a \
+                                     generalized force on the joints named by their position state",
+                                ));
+                                continue;
+                            }
                         };
                         let Some(v) = self.eval(&b.value, Mode::Time) else { continue };
                         let ok = v.shape() == Shape::Scalar || v.shape() == Shape::Vector(g.size());
                         if !ok {
+                            let what = if on_joints { "joint group" } else { "input" };
                             self.error(Diagnostic::error(
-                                format!("input `{}` has {} element(s), found {}", g.name, g.size(), v.shape()),
+                                format!("{what} `{}` has {} element(s), found {}", g.name, g.size(), v.shape()),
                                 b.value.span,
                                 "wrong shape",
                             ));
@@ -134,7 +152,11 @@ impl<'a> Elab<'a> {
                         }
                         for (k, i) in g.range().enumerate() {
                             let e = if v.elems().len() == 1 { v.elems()[0] } else { v.elems()[k] };
-                            disturbances.push((i, e));
+                            if on_joints {
+                                joint_torques.push((i, e));
+                            } else {
+                                disturbances.push((i, e));
+                            }
                         }
                     }
                 }
@@ -198,6 +220,7 @@ impl<'a> Elab<'a> {
             schedule,
             mismatch,
             disturbances,
+            joint_torques,
             time,
             noise,
             control_rate,
