@@ -3,6 +3,7 @@
 //! nonlinear step) — and MPPI, all evaluating populations through one [`RolloutEngine`]
 //! interface (CPU on all cores, or a GPU through wgpu).
 
+mod affine;
 pub mod engine;
 pub mod evolution;
 #[cfg(feature = "gpu")]
