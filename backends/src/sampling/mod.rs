@@ -4,6 +4,7 @@
 //! interface (CPU on all cores, or a GPU through wgpu).
 
 mod affine;
+mod affine_kernels;
 pub mod engine;
 pub mod evolution;
 #[cfg(feature = "gpu")]
