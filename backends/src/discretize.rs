@@ -7,6 +7,7 @@
 //! allocates nothing.
 
 use crate::model::{check_len, Model, ModelError};
+use crate::runtime::Real;
 
 /// A fixed-step integration scheme.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -57,47 +58,68 @@ impl Integrator {
         if self.y.len() != nx {
             *self = Integrator::new(self.scheme, nx);
         }
-        let [k1, k2, k3, k4] = &mut self.k;
-        match self.scheme {
-            Scheme::Euler => {
-                m.xdot(x, u, p, k1, ws)?;
-                for i in 0..nx {
-                    x_next[i] = x[i] + dt * k1[i];
-                }
-            }
-            Scheme::SemiImplicitEuler => {
-                m.xdot(x, u, p, k1, ws)?;
-                let n = m.info().dof.unwrap_or(0);
-                for i in 0..nx {
-                    x_next[i] = x[i] + dt * k1[i];
-                }
-                // q⁺ = q + dt q̇⁺ (k1[..n] is q̇ itself, the old velocity).
-                for i in 0..n {
-                    x_next[i] = x[i] + dt * x_next[n + i];
-                }
-            }
-            Scheme::Rk4 => {
-                let y = &mut self.y;
-                m.xdot(x, u, p, k1, ws)?;
-                for i in 0..nx {
-                    y[i] = x[i] + 0.5 * dt * k1[i];
-                }
-                m.xdot(y, u, p, k2, ws)?;
-                for i in 0..nx {
-                    y[i] = x[i] + 0.5 * dt * k2[i];
-                }
-                m.xdot(y, u, p, k3, ws)?;
-                for i in 0..nx {
-                    y[i] = x[i] + dt * k3[i];
-                }
-                m.xdot(y, u, p, k4, ws)?;
-                for i in 0..nx {
-                    x_next[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-                }
+        let dof = m.info().dof.unwrap_or(0);
+        advance(self.scheme, dof, x, dt, &mut self.k, &mut self.y, x_next, |y, out| m.xdot(y, u, p, out, ws))
+    }
+}
+
+/// One step of `scheme` in any [`Real`], with ẋ given by `f(x, ẋ)`: the integrators' arithmetic,
+/// shared by [`Integrator::step`] (`f64`) and the rollout engine's SIMD lanes. `dof` is the
+/// number of joint coordinates of a mechanical model (0 otherwise: semi-implicit is then Euler);
+/// `k` and `y` are scratch of `x`'s length.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn advance<R: Real>(
+    scheme: Scheme,
+    dof: usize,
+    x: &[R],
+    dt: R,
+    k: &mut [Vec<R>; 4],
+    y: &mut [R],
+    x_next: &mut [R],
+    mut f: impl FnMut(&[R], &mut [R]) -> Result<(), ModelError>,
+) -> Result<(), ModelError> {
+    let nx = x.len();
+    let [k1, k2, k3, k4] = k;
+    match scheme {
+        Scheme::Euler => {
+            f(x, k1)?;
+            for i in 0..nx {
+                x_next[i] = x[i] + dt * k1[i];
             }
         }
-        Ok(())
+        Scheme::SemiImplicitEuler => {
+            f(x, k1)?;
+            for i in 0..nx {
+                x_next[i] = x[i] + dt * k1[i];
+            }
+            // q⁺ = q + dt q̇⁺ (k1[..dof] is q̇ itself, the old velocity).
+            for i in 0..dof {
+                x_next[i] = x[i] + dt * x_next[dof + i];
+            }
+        }
+        Scheme::Rk4 => {
+            let half = R::lit(0.5);
+            f(x, k1)?;
+            for i in 0..nx {
+                y[i] = x[i] + half * dt * k1[i];
+            }
+            f(y, k2)?;
+            for i in 0..nx {
+                y[i] = x[i] + half * dt * k2[i];
+            }
+            f(y, k3)?;
+            for i in 0..nx {
+                y[i] = x[i] + dt * k3[i];
+            }
+            f(y, k4)?;
+            let (two, sixth) = (R::lit(2.0), dt / R::lit(6.0));
+            for i in 0..nx {
+                x_next[i] = x[i] + sixth * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+            }
+        }
     }
+    Ok(())
 }
 
 /// `e^A` of the row-major `n × n` matrix `a`, by scaling and squaring: `A / 2^s` with

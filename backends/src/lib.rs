@@ -18,6 +18,7 @@ pub mod ddp;
 pub mod discretize;
 pub mod dp;
 pub mod interpreter;
+pub mod lanes;
 pub mod linalg;
 pub mod lmpc;
 pub mod model;
@@ -26,6 +27,7 @@ pub mod qp;
 pub mod runtime;
 pub mod sampling;
 pub mod sim;
+pub mod tape_real;
 
 pub use interpreter::{interpret, TapeKernels};
 pub use model::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};

@@ -7,6 +7,7 @@
 //! controllers call (ẋ, A and B, forward dynamics, …); [`CompiledModel`] builds it once from any
 //! [`Kernels`], so the solve of `M q̈ = b` and the assembly of A and B exist once for both paths.
 
+use crate::lanes::Lanes;
 use crate::linalg::{cholesky_in_place, cholesky_solve};
 pub use ocp_dsl::kernels::KernelKind;
 use std::fmt;
@@ -127,6 +128,22 @@ pub trait Kernels: Send + Sync {
     ) -> Option<Result<(), ModelError>> {
         None
     }
+    /// Whether [`Kernels::xdot_lanes`] is provided.
+    fn has_lanes(&self) -> bool {
+        false
+    }
+    /// ẋ of [`LANES`](crate::lanes::LANES) states at once (see [`Model::xdot_lanes`]); `None`
+    /// when the kernels have no lane version.
+    fn xdot_lanes(
+        &self,
+        _x: &[Lanes],
+        _u: &[Lanes],
+        _p: &[Lanes],
+        _xdot: &mut [Lanes],
+        _ws: &mut Vec<Lanes>,
+    ) -> Option<Result<(), ModelError>> {
+        None
+    }
     /// Runs kernel `kind`: `inputs` and `outputs` are its argument groups in order, each of its
     /// declared length.
     fn run(
@@ -155,6 +172,25 @@ pub trait Model: Send + Sync {
         xdot: &mut [f64],
         ws: &mut Self::Workspace,
     ) -> Result<(), ModelError>;
+    /// Whether [`Model::xdot_lanes`] is provided (generated mechanical models).
+    fn has_lanes(&self) -> bool {
+        false
+    }
+    /// ẋ of [`LANES`](crate::lanes::LANES) states at once, one per SIMD lane: `x`, `u`, `p` and
+    /// `xdot` hold lane vectors of the usual lengths, `ws` is scratch the model sizes itself.
+    /// `None` when the model has no lane kernel; callers then evaluate lane by lane with
+    /// [`Model::xdot`]. An error (some lane's mass matrix is not positive definite) does not say
+    /// which lane: redo the lanes one by one.
+    fn xdot_lanes(
+        &self,
+        _x: &[Lanes],
+        _u: &[Lanes],
+        _p: &[Lanes],
+        _xdot: &mut [Lanes],
+        _ws: &mut Vec<Lanes>,
+    ) -> Option<Result<(), ModelError>> {
+        None
+    }
     /// ẋ, A = ∂f/∂x (`nx × nx`) and B = ∂f/∂u (`nx × nu`).
     #[allow(clippy::too_many_arguments)]
     fn jacobians(
@@ -223,6 +259,19 @@ impl<M: Model + ?Sized> Model for std::sync::Arc<M> {
         ws: &mut Self::Workspace,
     ) -> Result<(), ModelError> {
         (**self).xdot(x, u, p, xdot, ws)
+    }
+    fn has_lanes(&self) -> bool {
+        (**self).has_lanes()
+    }
+    fn xdot_lanes(
+        &self,
+        x: &[Lanes],
+        u: &[Lanes],
+        p: &[Lanes],
+        xdot: &mut [Lanes],
+        ws: &mut Vec<Lanes>,
+    ) -> Option<Result<(), ModelError>> {
+        (**self).xdot_lanes(x, u, p, xdot, ws)
     }
     fn jacobians(
         &self,
@@ -414,6 +463,21 @@ impl<K: Kernels> Model for CompiledModel<K> {
             fp: vec![0.0; nx],
             fm: vec![0.0; nx],
         }
+    }
+
+    fn has_lanes(&self) -> bool {
+        self.kernels.has_lanes()
+    }
+
+    fn xdot_lanes(
+        &self,
+        x: &[Lanes],
+        u: &[Lanes],
+        p: &[Lanes],
+        xdot: &mut [Lanes],
+        ws: &mut Vec<Lanes>,
+    ) -> Option<Result<(), ModelError>> {
+        self.kernels.xdot_lanes(x, u, p, xdot, ws)
     }
 
     fn xdot(

@@ -1,4 +1,5 @@
-//! The scalar runtime that generated Rust calls: a [`Real`] trait over `f64` and `f32` and the
+//! The scalar runtime that generated Rust calls: a [`Real`] trait over `f64`, `f32` and SIMD
+//! lanes ([`crate::lanes::Lanes`]) and the
 //! few operations whose semantics the CAS fixes (sign and NaN-propagating min/max, integer and
 //! general powers, Stumpff functions, comparisons and `select`).
 //!
@@ -9,7 +10,7 @@
 use crate::model::ModelError;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-/// A floating-point scalar generated code can run on (`f64` or `f32`).
+/// A floating-point scalar generated code can run on (`f64`, `f32`, or [`crate::lanes::Lanes`]).
 pub trait Real:
     Copy
     + PartialOrd
@@ -64,6 +65,94 @@ pub trait Real:
     fn fmax(self, x: Self) -> Self;
     /// Stumpff function c_n(self).
     fn stumpff(n: u32, s: Self) -> Self;
+
+    // The operations below branch on values. Their defaults are the semantics the CAS fixes
+    // (`ocp_cas::numeric`); SIMD lanes ([`crate::lanes::Lanes`]) override them lane by lane.
+
+    /// Sign: −1, 0, 1, or NaN for NaN.
+    #[inline(always)]
+    fn sign_of(self) -> Self {
+        if self > Self::ZERO {
+            Self::ONE
+        } else if self < Self::ZERO {
+            -Self::ONE
+        } else if self == Self::ZERO {
+            Self::ZERO
+        } else {
+            self
+        }
+    }
+    /// Minimum that propagates NaN.
+    #[inline(always)]
+    fn min_nan(self, b: Self) -> Self {
+        if self.is_nan() || b.is_nan() {
+            self + b
+        } else {
+            self.fmin(b)
+        }
+    }
+    /// Maximum that propagates NaN.
+    #[inline(always)]
+    fn max_nan(self, b: Self) -> Self {
+        if self.is_nan() || b.is_nan() {
+            self + b
+        } else {
+            self.fmax(b)
+        }
+    }
+    /// `self < b` as 1 or 0.
+    #[inline(always)]
+    fn truth_lt(self, b: Self) -> Self {
+        truth(self < b)
+    }
+    /// `self <= b` as 1 or 0.
+    #[inline(always)]
+    fn truth_le(self, b: Self) -> Self {
+        truth(self <= b)
+    }
+    /// `self > b` as 1 or 0.
+    #[inline(always)]
+    fn truth_gt(self, b: Self) -> Self {
+        truth(self > b)
+    }
+    /// `self >= b` as 1 or 0.
+    #[inline(always)]
+    fn truth_ge(self, b: Self) -> Self {
+        truth(self >= b)
+    }
+    /// `self == b` as 1 or 0.
+    #[inline(always)]
+    fn truth_eq(self, b: Self) -> Self {
+        truth(self == b)
+    }
+    /// `self != b` as 1 or 0.
+    #[inline(always)]
+    fn truth_ne(self, b: Self) -> Self {
+        truth(self != b)
+    }
+    /// `a` where `c ≠ 0`, else `b`.
+    #[inline(always)]
+    fn choose(c: Self, a: Self, b: Self) -> Self {
+        if c != Self::ZERO {
+            a
+        } else {
+            b
+        }
+    }
+    /// `self^e` for a general exponent, as `ocp_cas::numeric::pow`.
+    #[inline]
+    fn pow_general(self, e: Self) -> Self {
+        let ef = e.to_f64();
+        if ef == ef.trunc() && ef.abs() <= 64.0 {
+            powi(self, ef as i32)
+        } else if ef == 0.5 {
+            self.sqrt()
+        } else if ef == -0.5 {
+            Self::ONE / self.sqrt()
+        } else {
+            self.powf(e)
+        }
+    }
 }
 
 impl Real for f64 {
@@ -226,52 +315,27 @@ pub fn powi<R: Real>(b: R, n: i32) -> R {
 }
 
 /// `b^e` for a general exponent, as `ocp_cas::numeric::pow`.
-#[inline]
+#[inline(always)]
 pub fn pow<R: Real>(b: R, e: R) -> R {
-    let ef = e.to_f64();
-    if ef == ef.trunc() && ef.abs() <= 64.0 {
-        powi(b, ef as i32)
-    } else if ef == 0.5 {
-        b.sqrt()
-    } else if ef == -0.5 {
-        R::ONE / b.sqrt()
-    } else {
-        b.powf(e)
-    }
+    b.pow_general(e)
 }
 
 /// Sign: −1, 0, 1, or NaN for NaN.
 #[inline(always)]
 pub fn sign<R: Real>(x: R) -> R {
-    if x > R::ZERO {
-        R::ONE
-    } else if x < R::ZERO {
-        -R::ONE
-    } else if x == R::ZERO {
-        R::ZERO
-    } else {
-        x
-    }
+    x.sign_of()
 }
 
 /// Minimum that propagates NaN.
 #[inline(always)]
 pub fn min<R: Real>(a: R, b: R) -> R {
-    if a.is_nan() || b.is_nan() {
-        a + b
-    } else {
-        a.fmin(b)
-    }
+    a.min_nan(b)
 }
 
 /// Maximum that propagates NaN.
 #[inline(always)]
 pub fn max<R: Real>(a: R, b: R) -> R {
-    if a.is_nan() || b.is_nan() {
-        a + b
-    } else {
-        a.fmax(b)
-    }
+    a.max_nan(b)
 }
 
 /// Stumpff function `c_n(s)` (see `ocp_cas::arc`).
@@ -293,47 +357,43 @@ fn truth<R: Real>(c: bool) -> R {
 /// `a < b` as 1 or 0.
 #[inline(always)]
 pub fn lt<R: Real>(a: R, b: R) -> R {
-    truth(a < b)
+    a.truth_lt(b)
 }
 
 /// `a <= b` as 1 or 0.
 #[inline(always)]
 pub fn le<R: Real>(a: R, b: R) -> R {
-    truth(a <= b)
+    a.truth_le(b)
 }
 
 /// `a > b` as 1 or 0.
 #[inline(always)]
 pub fn gt<R: Real>(a: R, b: R) -> R {
-    truth(a > b)
+    a.truth_gt(b)
 }
 
 /// `a >= b` as 1 or 0.
 #[inline(always)]
 pub fn ge<R: Real>(a: R, b: R) -> R {
-    truth(a >= b)
+    a.truth_ge(b)
 }
 
 /// `a == b` as 1 or 0.
 #[inline(always)]
 pub fn eq<R: Real>(a: R, b: R) -> R {
-    truth(a == b)
+    a.truth_eq(b)
 }
 
 /// `a != b` as 1 or 0.
 #[inline(always)]
 pub fn ne<R: Real>(a: R, b: R) -> R {
-    truth(a != b)
+    a.truth_ne(b)
 }
 
 /// `a` where `c ≠ 0`, else `b`.
 #[inline(always)]
 pub fn select<R: Real>(c: R, a: R, b: R) -> R {
-    if c != R::ZERO {
-        a
-    } else {
-        b
-    }
+    R::choose(c, a, b)
 }
 
 /// `ẋ = [q̇, M⁻¹ b, ṙ]` from the outputs of a `dynamics_terms` kernel (M is overwritten by its

@@ -9,6 +9,7 @@
 //! model is neither re-derived nor rewritten (its modification time stays, and cargo does not
 //! recompile it).
 
+use crate::cost::emit_cost_modules;
 use crate::qp_assembly::{emit_problem_modules, QpOptions};
 use crate::rust::{emit_model, RustOptions};
 use ocp_dsl::check_source_with;
@@ -191,7 +192,8 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
         }
         let index = program.models.iter().position(|x| x.name == m.name).unwrap_or(usize::MAX);
         let qp = emit_problem_modules(&program, index, &kernels, &request.qp, &rust.runtime);
-        let code = format!("{key}\n{}{qp}", emit_model(&kernels, &rust));
+        let costs = emit_cost_modules(&program, index, &rust);
+        let code = format!("{key}\n{}{qp}{costs}", emit_model(&kernels, &rust));
         out.push(GeneratedModel { module, model: m.name.clone(), code });
     }
     Ok(out)

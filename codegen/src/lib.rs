@@ -9,6 +9,7 @@
 pub mod builder;
 pub mod c;
 pub mod controller_crate;
+pub mod cost;
 pub mod export;
 pub mod generate;
 pub mod qp_assembly;

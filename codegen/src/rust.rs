@@ -34,11 +34,16 @@ pub struct RustOptions {
     pub runtime: String,
     /// A line naming where the code came from (printed in the header comment).
     pub origin: String,
+    /// Mechanical models whose `dynamics_terms` has at most this many instructions also get
+    /// `Kernels::xdot_lanes`: ẋ of `ocp_backends::lanes::LANES` states at once on SIMD lanes (the
+    /// CPU rollout engine's batched path). Larger models leave it out, since the lane instance
+    /// of a huge kernel costs minutes of compile time.
+    pub lanes_max_ops: usize,
 }
 
 impl Default for RustOptions {
     fn default() -> Self {
-        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new() }
+        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new(), lanes_max_ops: 10_000 }
     }
 }
 
@@ -60,6 +65,8 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
     let _ = writeln!(s, "// Model `{}`: {}.", model.name, summary(model));
     s.push('\n');
     let _ = writeln!(s, "#[allow(unused_imports)]");
+    let _ = writeln!(s, "use {rt}::lanes::Lanes;");
+    let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::runtime::{{self as rt, Real}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::{{CompiledModel, KernelKind, ModelError, ModelInfo}};");
@@ -69,13 +76,15 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
         s.push('\n');
         kernel_fn(&mut s, k, plan);
     }
-    let assembled = model.dof.is_some() && model.kernel(KernelKind::DynamicsTerms).is_some();
+    let terms = model.kernel(KernelKind::DynamicsTerms).filter(|_| model.dof.is_some());
+    let assembled = terms.is_some();
+    let lanes = terms.is_some_and(|k| k.tape.ops().len() <= options.lanes_max_ops);
     if assembled {
         s.push('\n');
         assembled_xdot(&mut s);
     }
     s.push('\n');
-    kernels_impl(&mut s, model, rt, assembled);
+    kernels_impl(&mut s, model, rt, assembled, lanes);
     s
 }
 
@@ -98,15 +107,15 @@ pub fn xdot<R: Real>(
     rt::assemble_xdot(x, &mut m, &mut b, &rates, xdot)
 }
 
-/// [`xdot`] on slices (checked against the model's sizes).
-pub fn xdot_checked(
-    x: &[f64],
-    u: &[f64],
-    p: &[f64],
-    out: &mut [f64],
-    w: &mut [f64],
+/// [`xdot`] on slices (checked against the model's sizes), in any [`Real`].
+pub fn xdot_checked<R: Real>(
+    x: &[R],
+    u: &[R],
+    p: &[R],
+    out: &mut [R],
+    w: &mut [R],
 ) -> Result<(), ModelError> {
-    let w = rt::array_mut::<f64, WORKSPACE_LEN>(\"workspace\", w)?;
+    let w = rt::array_mut::<R, WORKSPACE_LEN>(\"workspace\", w)?;
     let (x, u, p) = (rt::array(\"x\", x)?, rt::array(\"u\", u)?, rt::array(\"p\", p)?);
     self::xdot(x, u, p, rt::array_mut(\"xdot\", out)?, w)
 }
@@ -345,7 +354,12 @@ fn call(s: &mut String, indent: &str, name: &str, args: &[String]) {
 }
 
 fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan) {
-    let name = k.kind.name();
+    function(s, k.kind.name(), describe(k.kind), k, plan);
+}
+
+/// The function `name` computing `k`'s Tape (`what` is its doc line); `k.kind` is not read, so
+/// other Tapes (a problem's cost) are emitted through it too.
+pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan: &SplitPlan) {
     let tape = &k.tape;
     let ops = Operands::new(k);
     let split = plan.is_split();
@@ -433,7 +447,7 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan) {
         "/// `{name}({}) → {}`: {} ({} instructions{}).",
         doc_args(&k.inputs),
         doc_args(&k.outputs),
-        describe(k.kind),
+        what,
         tape.ops().len(),
         if split { format!(", in {n_parts} parts") } else { String::new() }
     );
@@ -565,10 +579,12 @@ fn tail(s: &mut String, ops: &Operands, outs: &[(usize, usize, Reg)], consts: &[
 
 // ---------------------------------------------------------------- trait impl
 
-fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool) {
+fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool, lanes: bool) {
     let dof = if model.dof.is_some() { "Some(DOF)" } else { "None" };
-    let fast = if assembled {
-        "
+    let mut fast = String::new();
+    if assembled {
+        fast.push_str(
+            "
     fn xdot(
         &self,
         x: &[f64],
@@ -579,10 +595,30 @@ fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool)
     ) -> Option<Result<(), ModelError>> {
         Some(xdot_checked(x, u, p, xdot, ws))
     }
-"
-    } else {
-        ""
-    };
+",
+        );
+    }
+    if lanes {
+        fast.push_str(
+            "
+    fn has_lanes(&self) -> bool {
+        true
+    }
+
+    fn xdot_lanes(
+        &self,
+        x: &[Lanes],
+        u: &[Lanes],
+        p: &[Lanes],
+        xdot: &mut [Lanes],
+        ws: &mut Vec<Lanes>,
+    ) -> Option<Result<(), ModelError>> {
+        ws.resize(WORKSPACE_LEN, Lanes::ZERO);
+        Some(xdot_checked(x, u, p, xdot, ws))
+    }
+",
+        );
+    }
     let _ = write!(
         s,
         "/// Names, sizes and defaults of the model.

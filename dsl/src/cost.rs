@@ -74,6 +74,35 @@ impl fmt::Display for CostError {
 
 impl std::error::Error for CostError {}
 
+/// The stage and terminal cost Tapes alone (no derivatives), inputs `[x, u, u⁻, p, r]` and
+/// `[x, p, r]` as in [`CostKernels`]: what compiled code is generated from.
+pub fn cost_tapes(program: &Program, problem: usize) -> Result<(Tape, Tape), CostError> {
+    let pb = &program.problems[problem];
+    let stage = compile(program, &[pb.stage_cost], &stage_inputs(program, pb), "stage")?;
+    let terminal = compile(program, &[pb.terminal_cost], &terminal_inputs(program, pb), "terminal")?;
+    Ok((stage, terminal))
+}
+
+/// The stage cost's inputs: x, u, u⁻, p, r.
+fn stage_inputs(program: &Program, pb: &Problem) -> Vec<SymId> {
+    let model = &program.models[pb.model];
+    let mut v = model.states.syms();
+    v.extend(model.inputs.syms());
+    v.extend(pb.prev_inputs.iter().map(|v| v.sym));
+    v.extend(model.param_syms());
+    v.extend(pb.references.iter().map(|r| r.var.sym));
+    v
+}
+
+/// The terminal cost's inputs: x, p, r.
+fn terminal_inputs(program: &Program, pb: &Problem) -> Vec<SymId> {
+    let model = &program.models[pb.model];
+    let mut v = model.states.syms();
+    v.extend(model.param_syms());
+    v.extend(pb.references.iter().map(|r| r.var.sym));
+    v
+}
+
 fn compile(program: &Program, outs: &[ExprId], inputs: &[SymId], which: &'static str) -> Result<Tape, CostError> {
     let ctx = &program.ctx;
     if let Some(s) = ctx.free_symbols(outs).into_iter().find(|s| !inputs.contains(s)) {
@@ -113,13 +142,10 @@ pub fn cost_kernels(program: &mut Program, problem: usize) -> Result<CostKernels
     let xs = model.states.syms();
     let us = model.inputs.syms();
     let ps = model.param_syms();
-    let rs: Vec<SymId> = pb.references.iter().map(|r| r.var.sym).collect();
-    let ups: Vec<SymId> = pb.prev_inputs.iter().map(|v| v.sym).collect();
-    let (nx, nu, np, nr) = (xs.len(), us.len(), ps.len(), rs.len());
-    let stage_in: Vec<SymId> = xs.iter().chain(&us).chain(&ups).chain(&ps).chain(&rs).copied().collect();
-    let terminal_in: Vec<SymId> = xs.iter().chain(&ps).chain(&rs).copied().collect();
-    let stage = compile(program, &[pb.stage_cost], &stage_in, "stage")?;
-    let terminal = compile(program, &[pb.terminal_cost], &terminal_in, "terminal")?;
+    let (nx, nu, np, nr) = (xs.len(), us.len(), ps.len(), pb.references.len());
+    let (stage, terminal) = cost_tapes(program, problem)?;
+    let stage_in: Vec<SymId> = stage_inputs(program, &pb);
+    let terminal_in: Vec<SymId> = terminal_inputs(program, &pb);
     let z: Vec<SymId> = xs.iter().chain(&us).copied().collect();
     let outs = with_derivatives(program, pb.stage_cost, &z);
     let stage_derivatives =

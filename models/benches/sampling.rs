@@ -36,19 +36,28 @@ fn swingup(c: &mut Criterion) {
     let src = include_str!("../swingup3.ocp");
     let mut program = ocp_dsl::check_source(src).program.expect("valid");
     let cost = Arc::new(ocp_dsl::cost::cost_kernels(&mut program, 0).expect("cost"));
-    let pb = NonlinearProblem::new(cost, 25, 0.02, vec![], vec![(-10.0, 10.0); 3]);
+    let interpreted = NonlinearProblem::new(cost, 25, 0.02, vec![], vec![(-10.0, 10.0); 3]);
+    // the problem's cost compiled with the model (`cost_swingup`), as a compiled controller runs it
+    let pb = NonlinearProblem {
+        compiled_cost: Some(Arc::new(ocp_models::swingup3::cost_swingup::Cost)),
+        ..interpreted.clone()
+    };
     // a state mid-swing, after the controllers have been warm-started on it
     let x = [1.2, -0.8, 0.5, 3.0, -2.0, 1.0];
     let mut g = c.benchmark_group("swingup3_step");
     g.sample_size(30);
+    // the CPU engine's SIMD-lane path (four individuals per call, the default) with the compiled
+    // cost and, for the ratio, every individual alone with the interpreted cost Tapes
+    for (name, lanes, problem) in
+        [("nempc_500x25", true, &pb), ("nempc_500x25_one_by_one_interpreted_cost", false, &interpreted)]
     {
         let settings = EvolutionSettings { population: 500, parents: 20, ..EvolutionSettings::default() };
-        let mut nempc =
-            Evolution::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
+        let engine = Box::new(CpuEngine::new(model.clone()).with_lanes(lanes));
+        let mut nempc = Evolution::new(model.clone(), problem.clone(), settings, engine).unwrap();
         for _ in 0..3 {
             nempc.control(&x);
         }
-        g.bench_function("nempc_500x25", |b| b.iter(|| black_box(nempc.control(black_box(&x)))));
+        g.bench_function(name, |b| b.iter(|| black_box(nempc.control(black_box(&x)))));
     }
     {
         let settings = MppiSettings { samples: 500, ..MppiSettings::default() };
@@ -76,7 +85,8 @@ fn impedance_arm(c: &mut Criterion) {
     let pi = program.problems.iter().position(|p| p.name == "step_response").expect("problem");
     let cost = Arc::new(ocp_dsl::cost::cost_kernels(&mut program, pi).expect("cost"));
     let pbi = &program.problems[pi];
-    let pb = NonlinearProblem::new(cost, pbi.horizon, pbi.step, params, pbi.input_bounds.clone());
+    let mut pb = NonlinearProblem::new(cost, pbi.horizon, pbi.step, params, pbi.input_bounds.clone());
+    pb.compiled_cost = Some(Arc::new(ocp_models::arm7_impedance::cost_step_response::Cost));
     let x = [0.1, 0.2, 0.0, -0.5, 0.1, 1.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0];
     let mut g = c.benchmark_group("arm7_impedance_step_t150");
     g.sample_size(20);
@@ -127,12 +137,32 @@ fn affine_rollouts(c: &mut Criterion) {
     let mut engine = CpuEngine::new(model.clone()).with_quadratic_cost(Some(quad));
     let mut g = c.benchmark_group("empc_affine_rollouts");
     g.sample_size(30);
-    // the rollout arithmetic per individual and step: A x (2 nx²) and B u (2 nx nu) (the cost's
-    // diagonal quadratic form adds about 3 (nx + 2 nu) more)
+    // the rollout arithmetic per individual and step: A x (2 nx²) and B u (2 nx nu) only (the
+    // cost's diagonal quadratic form adds about 4 (nx + 2 nu) more, the inputs about 4 nu); the
+    // timed batch is everything `evaluate` does, cost included. Criterion's throughput is in
+    // these flops ("elem/s" = FLOP/s).
     let flops = (n * t * (2 * nx * nx + 2 * nx * nu)) as f64;
     eprintln!("empc_affine_rollouts/nlink7_t100_512: {:.1} MFLOP of A x + B u per batch", flops * 1e-6);
+    g.throughput(criterion::Throughput::Elements(flops as u64));
     g.bench_function("nlink7_t100_512", |b| b.iter(|| engine.evaluate(black_box(&batch), &mut costs).unwrap()));
     g.finish();
+    // the GFLOP/s figure: the median of 21 runs of 20 batches
+    let mut per_batch: Vec<f64> = (0..21)
+        .map(|_| {
+            let start = std::time::Instant::now();
+            for _ in 0..20 {
+                engine.evaluate(black_box(&batch), &mut costs).unwrap();
+            }
+            start.elapsed().as_secs_f64() / 20.0
+        })
+        .collect();
+    per_batch.sort_by(f64::total_cmp);
+    let median = per_batch[per_batch.len() / 2];
+    eprintln!(
+        "empc_affine_rollouts/nlink7_t100_512: median {:.3} ms per batch = {:.1} GFLOP/s (A x + B u)",
+        median * 1e3,
+        flops / median * 1e-9
+    );
 }
 
 criterion_group!(benches, swingup, impedance_arm, affine_rollouts);

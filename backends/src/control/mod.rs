@@ -6,10 +6,12 @@
 //! EMPC/NEMPC and MPPI (`sampling`), iLQR/DDP (`ddp`) and the grid DP baseline (`dp`) all take a
 //! [`NonlinearProblem`], so they optimize exactly the same thing.
 
+mod compiled_cost;
 mod problem;
 
 pub use crate::lmpc::controller::{ControlStep, MpcStatus};
 pub use crate::lmpc::MpcError;
+pub use compiled_cost::CompiledCost;
 pub use problem::{CostEvaluator, NonlinearProblem, Trajectory};
 
 /// A receding-horizon controller: called once per control period with the measured state.

@@ -14,7 +14,7 @@
 //! (worst), so a diverging rollout is never selected. Every rollout engine (CPU, GPU, linear)
 //! implements exactly this; [`NonlinearProblem::rollout`] is its `f64` reference.
 
-use super::MpcError;
+use super::{CompiledCost, MpcError};
 use crate::discretize::{Integrator, Scheme};
 use crate::model::Model;
 use ocp_cas::TapeWorkspace;
@@ -42,8 +42,11 @@ pub struct NonlinearProblem {
     pub state_bounds: Vec<(f64, f64)>,
     /// Weight ρ of the squared state-bound violation.
     pub state_penalty: f64,
-    /// The compiled cost.
+    /// The cost's Tapes (interpreted, and the derivative Tapes DDP uses).
     pub cost: Arc<CostKernels>,
+    /// The same cost compiled to Rust (a generated model's `cost_<problem>::Cost`), used in place
+    /// of the interpreted stage and terminal Tapes when present.
+    pub compiled_cost: Option<Arc<dyn CompiledCost>>,
 }
 
 /// A rolled-out trajectory.
@@ -79,6 +82,7 @@ impl NonlinearProblem {
             state_bounds: vec![(f64::NEG_INFINITY, f64::INFINITY); nx],
             state_penalty: 1e4,
             cost,
+            compiled_cost: None,
         }
     }
 
@@ -108,6 +112,16 @@ impl NonlinearProblem {
         for (what, expected, found) in dims {
             if expected != found {
                 return Err(MpcError::Dimension { what, expected, found });
+            }
+        }
+        if let Some(cc) = &self.compiled_cost {
+            let want = (c.stage_inputs(), c.terminal_inputs());
+            if cc.input_lengths() != want {
+                return Err(MpcError::Setting(format!(
+                    "the compiled cost of problem `{}` takes {:?} inputs, the problem's cost {want:?}",
+                    cc.problem(),
+                    cc.input_lengths()
+                )));
             }
         }
         if self.horizon == 0 {
@@ -310,6 +324,9 @@ impl CostEvaluator {
     /// ℓ(x, u, u⁻, p, r) (NaN when the Tape fails).
     pub fn stage(&mut self, x: &[f64], u: &[f64], u_prev: &[f64], pb: &NonlinearProblem) -> f64 {
         self.fill_stage(x, u, u_prev, pb);
+        if let Some(c) = &pb.compiled_cost {
+            return c.stage(&self.stage_in);
+        }
         let mut o = [0.0];
         match self.cost.stage.eval(&self.stage_in, &mut o, &mut self.ws_stage) {
             Ok(()) => o[0],
@@ -320,6 +337,9 @@ impl CostEvaluator {
     /// ℓ_T(x, p, r) (NaN when the Tape fails).
     pub fn terminal(&mut self, x: &[f64], pb: &NonlinearProblem) -> f64 {
         self.fill_terminal(x, pb);
+        if let Some(c) = &pb.compiled_cost {
+            return c.terminal(&self.terminal_in);
+        }
         let mut o = [0.0];
         match self.cost.terminal.eval(&self.terminal_in, &mut o, &mut self.ws_terminal) {
             Ok(()) => o[0],

@@ -3,15 +3,18 @@
 //! `u_k = clamp(Σ_j Φ_kj U_j)`, then the discrete step, stage cost, state penalty, terminal cost).
 //!
 //! [`RolloutEngine`] is the one interface; [`CpuEngine`] runs on all cores (rayon): the model's
-//! own nonlinear step per individual, or, for affine dynamics (EMPC, Algorithm 1), the whole
+//! own nonlinear step per individual — [`LANES`] individuals per call on SIMD lanes when the model
+//! has a lane ẋ (generated mechanical models; `super::batched`) — or, for affine dynamics (EMPC, Algorithm 1), the whole
 //! population as one matrix product per step (`X ← A X + B U + w 1ᵀ`, faer) with the cost as
 //! batched quadratic forms when the problem's cost is quadratic. The GPU engine
 //! (`crate::sampling::gpu`) implements the same trait with a generated WGSL shader.
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
+use super::batched::{rollout_lanes, LaneScratch};
 use crate::control::{CostEvaluator, MpcError, NonlinearProblem};
 use crate::discretize::Integrator;
+use crate::lanes::LANES;
 use crate::lmpc::AffineDynamics;
 use crate::model::Model;
 use ocp_dsl::quadratic::QuadraticCostKernels;
@@ -131,12 +134,13 @@ pub struct CpuEngine<M: Model> {
     model: Arc<M>,
     threads: usize,
     quadratic: Option<QuadraticCostKernels>,
+    lanes: bool,
 }
 
 impl<M: Model> CpuEngine<M> {
     /// An engine for `model` on rayon's global pool.
     pub fn new(model: Arc<M>) -> CpuEngine<M> {
-        CpuEngine { model, threads: rayon::current_num_threads(), quadratic: None }
+        CpuEngine { model, threads: rayon::current_num_threads(), quadratic: None, lanes: true }
     }
 
     /// Gives the problem's cost as an exact quadratic form (`ocp_dsl::quadratic`) so that affine
@@ -151,24 +155,57 @@ impl<M: Model> CpuEngine<M> {
         &self.model
     }
 
+    /// Whether nonlinear batches run [`LANES`] individuals at a time on SIMD lanes (the model
+    /// has a lane ẋ and the engine was not told otherwise).
+    pub fn batched(&self) -> bool {
+        self.lanes && self.model.has_lanes()
+    }
+
+    /// Turns the SIMD-lane path off (`false`) or back on: every individual then runs alone, in
+    /// exactly the `f64` arithmetic of `NonlinearProblem::rollout`.
+    pub fn with_lanes(mut self, on: bool) -> CpuEngine<M> {
+        self.lanes = on;
+        self
+    }
+
     fn nonlinear(&self, b: &RolloutBatch<'_>, costs: &mut [f64]) {
         let model = &*self.model;
         let pb = b.problem;
         let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
         let n = costs.len();
-        let chunk = n.div_ceil(4 * self.threads.max(1)).max(1);
+        let batched = self.batched();
+        let mut chunk = n.div_ceil(4 * self.threads.max(1)).max(1);
+        if batched {
+            chunk = chunk.next_multiple_of(LANES);
+        }
+        let scalar = || Scratch {
+            ws: model.workspace(),
+            integrator: Integrator::new(pb.scheme, nx),
+            eval: CostEvaluator::new(pb.cost.clone()),
+            inputs: vec![0.0; t * nu],
+            x: vec![0.0; nx],
+            xn: vec![0.0; nx],
+        };
         costs.par_chunks_mut(chunk).enumerate().for_each_init(
-            || Scratch {
-                ws: model.workspace(),
-                integrator: Integrator::new(pb.scheme, nx),
-                eval: CostEvaluator::new(pb.cost.clone()),
-                inputs: vec![0.0; t * nu],
-                x: vec![0.0; nx],
-                xn: vec![0.0; nx],
-            },
-            |s, (c, out)| {
-                for (o, cost) in out.iter_mut().enumerate() {
-                    *cost = rollout_one(model, b, c * chunk + o, s);
+            || (scalar(), batched.then(|| LaneScratch::new(b))),
+            |(s, lanes), (c, out)| {
+                let first = c * chunk;
+                match lanes {
+                    Some(ls) => {
+                        for (g, group) in out.chunks_mut(LANES).enumerate() {
+                            let at = first + g * LANES;
+                            if !rollout_lanes(model, b, at, group, ls) {
+                                for (o, cost) in group.iter_mut().enumerate() {
+                                    *cost = rollout_one(model, b, at + o, s);
+                                }
+                            }
+                        }
+                    }
+                    None => {
+                        for (o, cost) in out.iter_mut().enumerate() {
+                            *cost = rollout_one(model, b, first + o, s);
+                        }
+                    }
                 }
             },
         );

@@ -5,6 +5,7 @@
 
 mod affine;
 mod affine_kernels;
+mod batched;
 pub mod engine;
 pub mod evolution;
 #[cfg(feature = "gpu")]

@@ -1,0 +1,163 @@
+//! The CPU engine's batched nonlinear path: [`LANES`] individuals rolled out together on SIMD
+//! lanes ([`Lanes`]) — the model's lane ẋ ([`Model::xdot_lanes`]), the integrators' shared
+//! arithmetic ([`advance`]), and the problem's compiled cost on lanes, or else its cost Tapes
+//! interpreted once per instruction for all lanes ([`crate::tape_real`]). It computes the rollout cost of [`crate::control::NonlinearProblem`]
+//! exactly as the one-by-one path does, up to the rounding of the lane sin, cos and atan2 (a few
+//! ulp of the platform's). A group in which some lane's step fails (a mass matrix that is not
+//! positive definite, typically after a lane diverged) is redone one by one by the caller.
+
+use super::engine::RolloutBatch;
+use crate::discretize::advance;
+use crate::lanes::{Lanes, LANES};
+use crate::model::{Model, ModelError};
+use crate::runtime::Real;
+use crate::tape_real::{eval, Registers};
+
+/// Per-thread scratch of the batched path, for one batch's problem.
+pub(crate) struct LaneScratch {
+    k: [Vec<Lanes>; 4],
+    y: Vec<Lanes>,
+    x: Vec<Lanes>,
+    xn: Vec<Lanes>,
+    model_ws: Vec<Lanes>,
+    /// Clamped inputs of the group, `T × nu` lane vectors.
+    inputs: Vec<Lanes>,
+    /// One individual's inputs (`T × nu`).
+    one: Vec<f64>,
+    params: Vec<Lanes>,
+    u_prev: Vec<Lanes>,
+    /// `[x, u, u⁻, p, r]` and `[x, p, r]`, the cost Tapes' inputs (p and r filled once).
+    stage_in: Vec<Lanes>,
+    terminal_in: Vec<Lanes>,
+    stage_regs: Registers<Lanes>,
+    terminal_regs: Registers<Lanes>,
+}
+
+impl LaneScratch {
+    /// Scratch for `b`'s problem (parameters, references and u₋₁ filled in).
+    pub(crate) fn new(b: &RolloutBatch<'_>) -> LaneScratch {
+        let pb = b.problem;
+        let c = &pb.cost;
+        let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
+        let splat = |v: &[f64]| v.iter().map(|&v| Lanes::splat(v)).collect::<Vec<_>>();
+        let pr = splat(&[pb.params.as_slice(), pb.references.as_slice()].concat());
+        let mut stage_in = vec![Lanes::ZERO; nx + 2 * nu];
+        stage_in.extend_from_slice(&pr);
+        let mut terminal_in = vec![Lanes::ZERO; nx];
+        terminal_in.extend_from_slice(&pr);
+        LaneScratch {
+            k: std::array::from_fn(|_| vec![Lanes::ZERO; nx]),
+            y: vec![Lanes::ZERO; nx],
+            x: vec![Lanes::ZERO; nx],
+            xn: vec![Lanes::ZERO; nx],
+            model_ws: Vec::new(),
+            inputs: vec![Lanes::ZERO; t * nu],
+            one: vec![0.0; t * nu],
+            params: splat(&pb.params),
+            u_prev: splat(b.u_prev),
+            stage_in,
+            terminal_in,
+            stage_regs: Registers::new(&c.stage),
+            terminal_regs: Registers::new(&c.terminal),
+        }
+    }
+}
+
+/// Writes the costs of individuals `first..first + out.len()` (at most [`LANES`]) of `b` into
+/// `out`; `false` when a lane's step failed (then nothing is written: redo them one by one).
+/// The model must have [`Model::has_lanes`].
+pub(crate) fn rollout_lanes<M: Model>(
+    model: &M,
+    b: &RolloutBatch<'_>,
+    first: usize,
+    out: &mut [f64],
+    s: &mut LaneScratch,
+) -> bool {
+    let pb = b.problem;
+    let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
+    let count = out.len();
+    debug_assert!((1..=LANES).contains(&count));
+    // the group's inputs, lane l = individual first + l (the last one repeated to fill the lanes)
+    for l in 0..LANES {
+        b.inputs_of(first + l.min(count - 1), &mut s.one);
+        for (v, &u) in s.inputs.iter_mut().zip(&s.one) {
+            v.0[l] = u;
+        }
+    }
+    for (x, &v) in s.x.iter_mut().zip(b.x0) {
+        *x = Lanes::splat(v);
+    }
+    let dof = model.info().dof.unwrap_or(0);
+    let h = Lanes::splat(pb.dt / pb.substeps as f64);
+    let bounded = pb.state_bounds.iter().any(|&(lo, hi)| lo.is_finite() || hi.is_finite());
+    let mut j = Lanes::ZERO;
+    let mut o = [Lanes::ZERO];
+    for k in 0..t {
+        let u = &s.inputs[k * nu..(k + 1) * nu];
+        let up = if k == 0 { &s.u_prev[..] } else { &s.inputs[(k - 1) * nu..k * nu] };
+        s.stage_in[..nx].copy_from_slice(&s.x);
+        s.stage_in[nx..nx + nu].copy_from_slice(u);
+        s.stage_in[nx + nu..nx + 2 * nu].copy_from_slice(up);
+        j += match &pb.compiled_cost {
+            Some(c) => c.stage_lanes(&s.stage_in),
+            None => {
+                eval(&pb.cost.stage, &s.stage_in, &mut o, &mut s.stage_regs);
+                o[0]
+            }
+        };
+        for sub in 0..pb.substeps {
+            if sub > 0 {
+                std::mem::swap(&mut s.x, &mut s.xn);
+            }
+            let (params, ws) = (&s.params, &mut s.model_ws);
+            let step = advance(pb.scheme, dof, &s.x, h, &mut s.k, &mut s.y, &mut s.xn, |y, dx| {
+                model
+                    .xdot_lanes(y, u, params, dx, ws)
+                    .unwrap_or(Err(ModelError::Unsupported { model: model.info().name.clone(), what: "lane ẋ" }))
+            });
+            if step.is_err() {
+                return false;
+            }
+        }
+        if bounded {
+            j += violation(pb, &s.xn);
+        }
+        std::mem::swap(&mut s.x, &mut s.xn);
+        if !j.0.iter().any(|v| v.is_finite()) {
+            break;
+        }
+    }
+    if j.0.iter().any(|v| v.is_finite()) {
+        s.terminal_in[..nx].copy_from_slice(&s.x);
+        j += match &pb.compiled_cost {
+            Some(c) => c.terminal_lanes(&s.terminal_in),
+            None => {
+                eval(&pb.cost.terminal, &s.terminal_in, &mut o, &mut s.terminal_regs);
+                o[0]
+            }
+        };
+    }
+    for (l, c) in out.iter_mut().enumerate() {
+        let v = j.0[l];
+        *c = if v.is_finite() { v } else { f64::INFINITY };
+    }
+    true
+}
+
+/// ρ ‖viol(x)‖² of every lane (see `NonlinearProblem::state_violation`).
+fn violation(pb: &crate::control::NonlinearProblem, x: &[Lanes]) -> Lanes {
+    let mut s = Lanes::ZERO;
+    for (v, &(lo, hi)) in x.iter().zip(&pb.state_bounds) {
+        let d = v.map(|v| {
+            if v < lo {
+                lo - v
+            } else if v > hi {
+                v - hi
+            } else {
+                0.0
+            }
+        });
+        s += d * d;
+    }
+    Lanes::splat(pb.state_penalty) * s
+}

@@ -1,0 +1,219 @@
+//! The CPU engine's SIMD-lane path (`Model::xdot_lanes` of generated models, four individuals a
+//! call) against its one-by-one `f64` path and against `NonlinearProblem::rollout`, the reference
+//! definition of a rollout's cost: the 3-link swing-up (RK4, wrapped-angle cost through atan2)
+//! and the 7-DoF impedance arm (semi-implicit Euler with substeps, state bounds as penalties),
+//! populations that do not fill the last group of lanes, knots far outside the bounds (clamped),
+//! and a diverging individual (+∞ on both paths, its group redone one by one); and the problems'
+//! generated costs (`cost_<problem>::Cost`) against their interpreted Tapes.
+
+use ocp_backends::control::{CompiledCost, CostEvaluator, NonlinearProblem};
+use ocp_backends::discretize::Scheme;
+use ocp_backends::lanes::Lanes;
+use ocp_backends::parameterize::{interpolation_matrix, InputParameterization};
+use ocp_backends::runtime::Real;
+use ocp_backends::sampling::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
+use ocp_backends::Model;
+use std::sync::Arc;
+
+/// xorshift, values in [0, 1).
+struct Rng(u64);
+impl Rng {
+    fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+fn problem(src: &str, name: &str, params: Vec<f64>) -> NonlinearProblem {
+    let mut program = ocp_dsl::check_source(src).program.expect("valid");
+    let pi = program.problems.iter().position(|p| p.name == name).expect("problem");
+    let cost = Arc::new(ocp_dsl::cost::cost_kernels(&mut program, pi).expect("cost"));
+    let pb = &program.problems[pi];
+    let mut p = NonlinearProblem::new(cost, pb.horizon, pb.step, params, pb.input_bounds.clone());
+    p.state_bounds = pb.state_bounds.clone();
+    p
+}
+
+/// Costs of `pop` by the lane path, the one-by-one path and `NonlinearProblem::rollout`.
+fn three_ways<M: Model + 'static>(
+    model: Arc<M>,
+    pb: &NonlinearProblem,
+    knots: InputParameterization,
+    x0: &[f64],
+    pop: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let t = pb.horizon;
+    let phi = interpolation_matrix(knots, t).unwrap();
+    let p = phi.len() / t;
+    let u_prev = vec![0.3; pb.nu()];
+    let batch = RolloutBatch {
+        problem: pb,
+        phi: &phi,
+        knots: p,
+        dynamics: BatchDynamics::Model,
+        x0,
+        u_prev: &u_prev,
+        population: pop,
+    };
+    let n = batch.size();
+    let mut lanes = CpuEngine::new(model.clone());
+    assert!(lanes.batched(), "{} has no lane ẋ", model.info().name);
+    let mut one = CpuEngine::new(model.clone()).with_lanes(false);
+    assert!(!one.batched());
+    let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+    lanes.evaluate(&batch, &mut a).unwrap();
+    one.evaluate(&batch, &mut b).unwrap();
+    let mut eval = CostEvaluator::new(pb.cost.clone());
+    let mut inputs = vec![0.0; t * pb.nu()];
+    let reference = (0..n)
+        .map(|i| {
+            batch.inputs_of(i, &mut inputs);
+            pb.rollout(&*model, x0, &u_prev, &inputs, &mut eval).map(|tr| tr.cost).unwrap_or(f64::INFINITY)
+        })
+        .collect();
+    (a, b, reference)
+}
+
+fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
+    let mut worst = 0.0f64;
+    for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
+        if w.is_infinite() || g.is_infinite() {
+            assert_eq!(g, w, "{what}: individual {i}");
+            continue;
+        }
+        let rel = (g - w).abs() / w.abs().max(1.0);
+        worst = worst.max(rel);
+        assert!(rel <= tol, "{what}: individual {i}: {g} vs {w} ({rel:.1e})");
+    }
+    eprintln!("{what}: worst relative difference {worst:.1e} over {} individuals", got.len());
+}
+
+#[test]
+fn lanes_agree_with_one_by_one_rollouts_on_the_three_link_swing_up() {
+    let model = Arc::new(ocp_models::swingup3::model());
+    let pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    assert_eq!(pb.scheme, Scheme::Rk4);
+    let knots = InputParameterization::LinearKnots(3);
+    let mut rng = Rng(0x5eed);
+    let n = 37; // nine groups of four and one lane
+                // Moderate torques: with |τ| near 10 N m throughout, RK4 at dt = 0.02 s spins the arm up to
+                // thousands of rad/s within the horizon, where the last steps amplify rounding differences
+                // of 1e-16 to percent (a property of the set-up, seen on both paths alike).
+    let mut pop: Vec<f64> = (0..n * 3 * 3).map(|_| 8.0 * rng.uniform() - 4.0).collect();
+    // individual 5 (group 1, lane 1): one knot of 1e30 and one of −1e30, clamped to ±10
+    pop[5 * 9] = 1e30;
+    pop[5 * 9 + 4] = -1e30;
+    let x0 = [0.4, -0.3, 0.2, 1.0, -2.0, 0.5];
+    let (lanes, one, reference) = three_ways(model, &pb, knots, &x0, &pop);
+    assert_close("swingup3 lanes vs one by one", &lanes, &one, 1e-12);
+    assert_close("swingup3 lanes vs NonlinearProblem::rollout", &lanes, &reference, 1e-12);
+    assert!(
+        one.iter().zip(&reference).all(|(a, b)| a.to_bits() == b.to_bits()),
+        "the one-by-one path is the reference"
+    );
+}
+
+#[test]
+fn lanes_agree_on_the_impedance_arm_with_substeps_and_state_penalties() {
+    let model = Arc::new(ocp_models::arm7_impedance::model());
+    let params = model.info().param_defaults.clone();
+    let mut pb = problem(include_str!("../arm7_impedance.ocp"), "step_response", params);
+    pb.scheme = Scheme::SemiImplicitEuler;
+    pb.substeps = 3;
+    pb.horizon = 40;
+    // tight bounds on two joint angles, so the penalty is active for most individuals
+    pb.state_bounds[0] = (-0.05, 0.05);
+    pb.state_bounds[8] = (-0.2, 0.2);
+    let nu = pb.nu();
+    let knots = InputParameterization::CubicKnots(4);
+    let mut rng = Rng(0xa11);
+    let n = 14;
+    let (lo, hi): (Vec<f64>, Vec<f64>) = pb.input_bounds.iter().copied().unzip();
+    let mut pop = Vec::with_capacity(n * 4 * nu);
+    for _ in 0..n * 4 {
+        for l in 0..nu {
+            let (a, b) = (lo[l].max(-3.0), hi[l].min(3.0));
+            pop.push(a + (b - a) * (1.4 * rng.uniform() - 0.2));
+        }
+    }
+    let x0 = [0.1, 0.2, 0.0, -0.5, 0.1, 1.0, 0.2, 0.0, 0.3, 0.0, -0.4, 0.0, 0.0, 0.1];
+    let (lanes, one, reference) = three_ways(model, &pb, knots, &x0, &pop);
+    assert_close("arm7 lanes vs one by one", &lanes, &one, 1e-11);
+    assert_close("arm7 lanes vs NonlinearProblem::rollout", &lanes, &reference, 1e-11);
+}
+
+#[test]
+fn a_diverging_lane_costs_infinity_and_its_group_is_redone_one_by_one() {
+    let model = Arc::new(ocp_models::swingup3::model());
+    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    pb.input_bounds = vec![(-1e12, 1e12); 3];
+    pb.horizon = 60;
+    let knots = InputParameterization::LinearKnots(2);
+    let n = 8;
+    let mut pop = vec![0.5; n * 2 * 3];
+    // individual 2: torques of 1e12 N m blow the arm up within the horizon
+    pop[2 * 6..3 * 6].copy_from_slice(&[1e12, -1e12, 1e12, -1e12, 1e12, -1e12]);
+    let x0 = [0.0; 6];
+    let (lanes, one, reference) = three_ways(model.clone(), &pb, knots, &x0, &pop);
+    assert_eq!(one[2], f64::INFINITY, "the diverging individual is +inf on the reference path");
+    assert_close("divergent lanes vs one by one", &lanes, &one, 1e-12);
+    assert_close("divergent lanes vs rollout", &lanes, &reference, 1e-12);
+    // the lane ẋ itself reports a NaN state as an error, not a wrong value
+    let x = [Lanes([0.0, f64::NAN, 0.0, 0.0]); 6];
+    let u = [Lanes::ZERO; 3];
+    let mut dx = [Lanes::ZERO; 6];
+    let r = model.xdot_lanes(&x, &u, &[], &mut dx, &mut Vec::new()).expect("a lane ẋ");
+    assert!(r.is_err(), "NaN in one lane fails the group: {r:?}");
+}
+
+#[test]
+fn generated_costs_round_as_the_interpreted_tapes_and_drive_the_same_rollouts() {
+    let model = Arc::new(ocp_models::swingup3::model());
+    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let compiled = ocp_models::swingup3::cost_swingup::Cost;
+    assert_eq!(compiled.problem(), "swingup");
+    assert_eq!(compiled.input_lengths(), (pb.cost.stage_inputs(), pb.cost.terminal_inputs()));
+    let mut rng = Rng(0xc057);
+    let (mut ws, mut wt) = (pb.cost.stage.workspace(), pb.cost.terminal.workspace());
+    for _ in 0..500 {
+        let z: Vec<f64> = (0..pb.cost.stage_inputs()).map(|_| 40.0 * rng.uniform() - 20.0).collect();
+        let mut want = [0.0];
+        pb.cost.stage.eval(&z, &mut want, &mut ws).unwrap();
+        assert_eq!(compiled.stage(&z).to_bits(), want[0].to_bits(), "stage at {z:?}");
+        let zt = &z[..pb.cost.terminal_inputs()];
+        pb.cost.terminal.eval(zt, &mut want, &mut wt).unwrap();
+        assert_eq!(compiled.terminal(zt).to_bits(), want[0].to_bits(), "terminal at {zt:?}");
+        let lanes: Vec<Lanes> = z.iter().map(|&v| Lanes([v, -v, 0.5 * v, v + 1.0])).collect();
+        let got = compiled.stage_lanes(&lanes);
+        for l in 0..4 {
+            let zl: Vec<f64> = lanes.iter().map(|v| v.0[l]).collect();
+            pb.cost.stage.eval(&zl, &mut want, &mut ws).unwrap();
+            assert!((got.0[l] - want[0]).abs() <= 1e-14 * want[0].abs().max(1.0), "lane {l}");
+        }
+    }
+    assert!(compiled.stage(&[1.0, 2.0]).is_nan(), "a wrong length is NaN, not a panic");
+    // attached to the problem: the same rollouts, bit for bit on the one-by-one path
+    let knots = InputParameterization::LinearKnots(3);
+    let pop: Vec<f64> = (0..21 * 9).map(|_| 8.0 * rng.uniform() - 4.0).collect();
+    let x0 = [0.4, -0.3, 0.2, 1.0, -2.0, 0.5];
+    let (lanes_tape, one_tape, _) = three_ways(model.clone(), &pb, knots, &x0, &pop);
+    pb.compiled_cost = Some(Arc::new(compiled));
+    pb.validate(&*model).unwrap();
+    let (lanes_gen, one_gen, reference) = three_ways(model, &pb, knots, &x0, &pop);
+    assert!(one_gen.iter().zip(&one_tape).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert!(one_gen.iter().zip(&reference).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert_close("generated cost on lanes vs Tapes on lanes", &lanes_gen, &lanes_tape, 1e-13);
+    assert_close("generated cost on lanes vs one by one", &lanes_gen, &one_gen, 1e-13);
+}
+
+#[test]
+fn a_compiled_cost_of_another_size_is_refused() {
+    let model = ocp_models::swingup3::model();
+    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    pb.validate(&model).unwrap();
+    pb.compiled_cost = Some(Arc::new(ocp_models::pendulum::cost_swingup_limited::Cost));
+    let e = pb.validate(&model).unwrap_err().to_string();
+    assert!(e.contains("compiled cost of problem `swingup_limited`"), "{e}");
+}
