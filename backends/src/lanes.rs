@@ -375,10 +375,11 @@ pub fn atan2(y: Lanes, x: Lanes) -> Lanes {
         let (yv, xv) = (y.0[i], x.0[i]);
         let (ay, ax) = (yv.abs(), xv.abs());
         let (num, den) = if ay > ax { (ax, ay) } else { (ay, ax) };
-        let t = if den == 0.0 { 0.0 } else { num / den };
-        // atan t = π/4 + atan((t − 1) / (t + 1)) above tan(π/8)
-        let big = t > TAN_PI_8;
-        let tr = if big { (t - 1.0) / (t + 1.0) } else { t };
+        // t = num / den ∈ [0, 1]; above tan(π/8), atan t = π/4 + atan((t − 1) / (t + 1)), whose
+        // argument is (num − den) / (num + den): one division either way
+        let big = num > TAN_PI_8 * den;
+        let (a, b) = if big { (num - den, num + den) } else { (num, den) };
+        let tr = if den == 0.0 { 0.0 } else { a / b };
         let base = if big { std::f64::consts::FRAC_PI_4 } else { 0.0 };
         let a0 = base + tr * horner(tr * tr, &ATAN_C);
         let a1 = if ay > ax { std::f64::consts::FRAC_PI_2 - a0 } else { a0 };

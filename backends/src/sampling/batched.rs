@@ -22,8 +22,8 @@ pub(crate) struct LaneScratch {
     model_ws: Vec<Lanes>,
     /// Clamped inputs of the group, `T × nu` lane vectors.
     inputs: Vec<Lanes>,
-    /// One individual's inputs (`T × nu`).
-    one: Vec<f64>,
+    /// The group's knots, `knots × nu` lane vectors.
+    knots: Vec<Lanes>,
     params: Vec<Lanes>,
     u_prev: Vec<Lanes>,
     /// `[x, u, u⁻, p, r]` and `[x, p, r]`, the cost Tapes' inputs (p and r filled once).
@@ -52,7 +52,7 @@ impl LaneScratch {
             xn: vec![Lanes::ZERO; nx],
             model_ws: Vec::new(),
             inputs: vec![Lanes::ZERO; t * nu],
-            one: vec![0.0; t * nu],
+            knots: vec![Lanes::ZERO; b.knots * nu],
             params: splat(&pb.params),
             u_prev: splat(b.u_prev),
             stage_in,
@@ -77,11 +77,28 @@ pub(crate) fn rollout_lanes<M: Model>(
     let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
     let count = out.len();
     debug_assert!((1..=LANES).contains(&count));
-    // the group's inputs, lane l = individual first + l (the last one repeated to fill the lanes)
+    // the group's knots, lane l = individual first + l (the last one repeated to fill the lanes),
+    // then its inputs u_k = clamp(Σ_j Φ_kj U_j) as `RolloutBatch::inputs_of` forms them
+    let p = b.knots;
     for l in 0..LANES {
-        b.inputs_of(first + l.min(count - 1), &mut s.one);
-        for (v, &u) in s.inputs.iter_mut().zip(&s.one) {
+        let i = first + l.min(count - 1);
+        for (v, &u) in s.knots.iter_mut().zip(&b.population[i * p * nu..(i + 1) * p * nu]) {
             v.0[l] = u;
+        }
+    }
+    for k in 0..t {
+        for m in 0..nu {
+            let mut acc = Lanes::ZERO;
+            for j in 0..p {
+                let c = b.phi[k * p + j];
+                if c != 0.0 {
+                    acc += Lanes::splat(c) * s.knots[j * nu + m];
+                }
+            }
+            for v in acc.0.iter_mut() {
+                pb.clamp_input_one(m, v);
+            }
+            s.inputs[k * nu + m] = acc;
         }
     }
     for (x, &v) in s.x.iter_mut().zip(b.x0) {
