@@ -4,10 +4,10 @@
 //!
 //! [`RolloutEngine`] is the one interface; [`CpuEngine`] runs on all cores (rayon): the model's
 //! own nonlinear step per individual — [`LANES`] individuals per call on SIMD lanes when the model
-//! has a lane ẋ (generated mechanical models; `super::batched`) — or, for affine dynamics (EMPC, Algorithm 1), the whole
-//! population as one matrix product per step (`X ← A X + B U + w 1ᵀ`, faer) with the cost as
-//! batched quadratic forms when the problem's cost is quadratic. The GPU engine
-//! (`crate::sampling::gpu`) implements the same trait with a generated WGSL shader.
+//! has a lane ẋ (generated mechanical models; `super::batched`) — or, for affine dynamics (EMPC,
+//! Algorithm 1), `X ← A X + B U + w` over chunks of individuals with register-blocked kernels and
+//! the cost as quadratic forms when the problem's cost is quadratic (`super::affine`). The GPU
+//! engine (`crate::sampling::gpu`) implements the same trait with a generated WGSL shader.
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
