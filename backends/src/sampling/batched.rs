@@ -22,8 +22,10 @@ pub(crate) struct LaneScratch {
     model_ws: Vec<Lanes>,
     /// Clamped inputs of the group, `T × nu` lane vectors.
     inputs: Vec<Lanes>,
-    /// The group's knots, `knots × nu` lane vectors.
-    knots: Vec<Lanes>,
+    /// One individual's inputs (`T × nu`).
+    one: Vec<f64>,
+    /// One lane's state.
+    lane_x: Vec<f64>,
     params: Vec<Lanes>,
     u_prev: Vec<Lanes>,
     /// `[x, u, u⁻, p, r]` and `[x, p, r]`, the cost Tapes' inputs (p and r filled once).
@@ -52,7 +54,8 @@ impl LaneScratch {
             xn: vec![Lanes::ZERO; nx],
             model_ws: Vec::new(),
             inputs: vec![Lanes::ZERO; t * nu],
-            knots: vec![Lanes::ZERO; b.knots * nu],
+            one: vec![0.0; t * nu],
+            lane_x: vec![0.0; nx],
             params: splat(&pb.params),
             u_prev: splat(b.u_prev),
             stage_in,
@@ -77,28 +80,11 @@ pub(crate) fn rollout_lanes<M: Model>(
     let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
     let count = out.len();
     debug_assert!((1..=LANES).contains(&count));
-    // the group's knots, lane l = individual first + l (the last one repeated to fill the lanes),
-    // then its inputs u_k = clamp(Σ_j Φ_kj U_j) as `RolloutBatch::inputs_of` forms them
-    let p = b.knots;
+    // the group's inputs, lane l = individual first + l (the last one repeated to fill the lanes)
     for l in 0..LANES {
-        let i = first + l.min(count - 1);
-        for (v, &u) in s.knots.iter_mut().zip(&b.population[i * p * nu..(i + 1) * p * nu]) {
+        b.inputs_of(first + l.min(count - 1), &mut s.one);
+        for (v, &u) in s.inputs.iter_mut().zip(&s.one) {
             v.0[l] = u;
-        }
-    }
-    for k in 0..t {
-        for m in 0..nu {
-            let mut acc = Lanes::ZERO;
-            for j in 0..p {
-                let c = b.phi[k * p + j];
-                if c != 0.0 {
-                    acc += Lanes::splat(c) * s.knots[j * nu + m];
-                }
-            }
-            for v in acc.0.iter_mut() {
-                pb.clamp_input_one(m, v);
-            }
-            s.inputs[k * nu + m] = acc;
         }
     }
     for (x, &v) in s.x.iter_mut().zip(b.x0) {
@@ -137,7 +123,12 @@ pub(crate) fn rollout_lanes<M: Model>(
             }
         }
         if bounded {
-            j += violation(pb, &s.xn);
+            for l in 0..LANES {
+                for (v, x) in s.lane_x.iter_mut().zip(&s.xn) {
+                    *v = x.0[l];
+                }
+                j.0[l] += pb.state_violation(&s.lane_x);
+            }
         }
         std::mem::swap(&mut s.x, &mut s.xn);
         if !j.0.iter().any(|v| v.is_finite()) {
@@ -159,22 +150,4 @@ pub(crate) fn rollout_lanes<M: Model>(
         *c = if v.is_finite() { v } else { f64::INFINITY };
     }
     true
-}
-
-/// ρ ‖viol(x)‖² of every lane (see `NonlinearProblem::state_violation`).
-fn violation(pb: &crate::control::NonlinearProblem, x: &[Lanes]) -> Lanes {
-    let mut s = Lanes::ZERO;
-    for (v, &(lo, hi)) in x.iter().zip(&pb.state_bounds) {
-        let d = v.map(|v| {
-            if v < lo {
-                lo - v
-            } else if v > hi {
-                v - hi
-            } else {
-                0.0
-            }
-        });
-        s += d * d;
-    }
-    Lanes::splat(pb.state_penalty) * s
 }
