@@ -1,8 +1,9 @@
-//! `ocp_macros::model!` end to end: the generated pendulum against its closed form, and a const
+//! `ocp_macros::model!` end to end (here rather than in `ocp-macros`, whose trybuild tests would
+//! rebuild this runtime): the generated pendulum against its closed form, and a const
 //! override producing a different chain.
 
-ocp_macros::model!("../models/pendulum.ocp");
-ocp_macros::model!("../models/nlink_planar.ocp", module = "planar5", n = 5);
+ocp_macros::model!("pendulum.ocp");
+ocp_macros::model!("nlink_planar.ocp", module = "planar5", n = 5);
 
 use ocp_backends::Model;
 
