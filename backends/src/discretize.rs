@@ -68,7 +68,7 @@ impl Integrator {
 /// number of joint coordinates of a mechanical model (0 otherwise: semi-implicit is then Euler);
 /// `k` and `y` are scratch of `x`'s length.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub fn advance<R: Real>(
     scheme: Scheme,
     dof: usize,

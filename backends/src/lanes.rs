@@ -294,6 +294,49 @@ const COS_C: [f64; 8] = [
     -1.135_337_963_829_757_5e-11,
 ];
 
+/// Work to run with the CPU's vector features (see [`accelerated`]). Implement [`Job::run`] as
+/// `#[inline(always)]`, and everything it calls on [`Lanes`] likewise (or small enough for LLVM
+/// to inline): code reached through a call LLVM does not inline is compiled without the features.
+/// (A closure cannot carry `#[inline(always)]`, and LLVM declines to inline a large closure body,
+/// so the work is a type of its own.)
+pub trait Job {
+    /// What the work returns.
+    type Output;
+    /// Does the work.
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `job` with the CPU's 256-bit vector instructions (AVX2) enabled, where it has them: the
+/// generated lane kernels and the batched rollouts run through this, so that LLVM compiles a
+/// [`Lanes`] operation inlined into the job to one ymm instruction instead of two SSE2 ones.
+/// Elsewhere (no AVX2, not x86_64) it runs `job` directly. The arithmetic is the same either way
+/// (no contraction into fused multiply-adds), so results are bit-identical on both paths.
+///
+/// The feature switch is pulp's safe `V3::vectorize` (through faer): a cached CPU check, then one
+/// call of a function compiled with the features, into which the job is inlined.
+#[inline(always)]
+pub fn accelerated<J: Job>(job: J) -> J::Output {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(simd) = faer::traits::pulp::x86::V3::try_new() {
+        return simd.vectorize(InFeatures(job));
+    }
+    job.run()
+}
+
+/// A [`Job`] as pulp's operation, inlined into pulp's function with the target features.
+#[cfg(target_arch = "x86_64")]
+struct InFeatures<J>(J);
+
+#[cfg(target_arch = "x86_64")]
+impl<J: Job> faer::traits::pulp::NullaryFnOnce for InFeatures<J> {
+    type Output = J::Output;
+
+    #[inline(always)]
+    fn call(self) -> J::Output {
+        self.0.run()
+    }
+}
+
 /// `a b + c`, fused where the target has FMA (one instruction), else as two roundings.
 #[inline(always)]
 fn mul_add(a: f64, b: f64, c: f64) -> f64 {

@@ -10,7 +10,7 @@ use crate::runtime::Real;
 /// reciprocals `1 / L_jj`, so that [`cholesky_solve`] multiplies instead of dividing (divisions
 /// on the dependency chain dominate small solves). Fails when a pivot is not positive
 /// and finite (the matrix is not positive definite, or holds NaN).
-#[inline]
+#[inline(always)]
 pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositiveDefinite> {
     if a.len() != n * n {
         return Err(NotPositiveDefinite { pivot: 0 });
@@ -39,7 +39,7 @@ pub fn cholesky_in_place<R: Real>(a: &mut [R], n: usize) -> Result<(), NotPositi
 
 /// Solves `L Lᵀ x = b` in place (`b` becomes `x`) with the factor from [`cholesky_in_place`]
 /// (reciprocal diagonal).
-#[inline]
+#[inline(always)]
 pub fn cholesky_solve<R: Real>(l: &[R], n: usize, b: &mut [R]) {
     for i in 0..n {
         let mut s = b[i];

@@ -399,7 +399,7 @@ pub fn select<R: Real>(c: R, a: R, b: R) -> R {
 /// `ẋ = [q̇, M⁻¹ b, ṙ]` from the outputs of a `dynamics_terms` kernel (M is overwritten by its
 /// Cholesky factor, b by q̈): the assembly generated mechanical models use, with the one Cholesky
 /// of [`crate::linalg`].
-#[inline]
+#[inline(always)]
 pub fn assemble_xdot<R: Real>(
     x: &[R],
     m: &mut [R],

@@ -43,7 +43,7 @@ fn emit_module(s: &mut String, problem: &str, stage: Tape, terminal: Tape, optio
     let mut body = String::new();
     let _ = write!(
         body,
-        "use {rt}::lanes::Lanes;
+        "use {rt}::lanes::{{self, Lanes}};
 #[allow(unused_imports)]
 use {rt}::runtime::{{self as rt, Real}};
 
@@ -61,13 +61,16 @@ pub const TERMINAL_INPUTS: usize = {nt};
         ns = ks.tape.n_inputs(),
         nt = kt.tape.n_inputs(),
     );
-    function(&mut body, "stage", "the stage cost ℓ(x, u, u⁻, p, r)", &ks, &ps);
+    // inlined into `lanes::accelerated` (AVX2) on lanes, up to the model's lane budget
+    let inline = |k: &Kernel| k.tape.ops().len() <= options.lanes_max_ops;
+    function(&mut body, "stage", "the stage cost ℓ(x, u, u⁻, p, r)", &ks, &ps, inline(&ks));
     body.push('\n');
-    function(&mut body, "terminal", "the terminal cost ℓ_T(x, p, r)", &kt, &pt);
+    function(&mut body, "terminal", "the terminal cost ℓ_T(x, p, r)", &kt, &pt, inline(&kt));
     let _ = write!(
         body,
         "
 /// ℓ at `z` in any [`Real`] (NaN for a slice of the wrong length).
+#[inline(always)]
 pub fn stage_of<R: Real>(z: &[R]) -> R {{
     let mut l = [R::ZERO];
     let mut w = [R::ZERO; WORKSPACE_LEN];
@@ -81,6 +84,7 @@ pub fn stage_of<R: Real>(z: &[R]) -> R {{
 }}
 
 /// ℓ_T at `z` in any [`Real`] (NaN for a slice of the wrong length).
+#[inline(always)]
 pub fn terminal_of<R: Real>(z: &[R]) -> R {{
     let mut l = [R::ZERO];
     let mut w = [R::ZERO; WORKSPACE_LEN];
@@ -115,11 +119,36 @@ impl {rt}::control::CompiledCost for Cost {{
     }}
 
     fn stage_lanes(&self, z: &[Lanes]) -> Lanes {{
-        stage_of(z)
+        lanes::accelerated(StageLanes(z))
     }}
 
     fn terminal_lanes(&self, z: &[Lanes]) -> Lanes {{
-        terminal_of(z)
+        lanes::accelerated(TerminalLanes(z))
+    }}
+}}
+
+/// [`stage_of`] on lanes as work for `lanes::accelerated` (compiled with the CPU's vector
+/// features).
+struct StageLanes<'a>(&'a [Lanes]);
+
+impl lanes::Job for StageLanes<'_> {{
+    type Output = Lanes;
+
+    #[inline(always)]
+    fn run(self) -> Lanes {{
+        stage_of(self.0)
+    }}
+}}
+
+/// [`terminal_of`] on lanes as work for `lanes::accelerated`.
+struct TerminalLanes<'a>(&'a [Lanes]);
+
+impl lanes::Job for TerminalLanes<'_> {{
+    type Output = Lanes;
+
+    #[inline(always)]
+    fn run(self) -> Lanes {{
+        terminal_of(self.0)
     }}
 }}
 "

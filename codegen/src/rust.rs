@@ -65,62 +65,64 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
     let _ = writeln!(s, "// Model `{}`: {}.", model.name, summary(model));
     s.push('\n');
     let _ = writeln!(s, "#[allow(unused_imports)]");
-    let _ = writeln!(s, "use {rt}::lanes::Lanes;");
+    let _ = writeln!(s, "use {rt}::lanes::{{self, Lanes}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::runtime::{{self as rt, Real}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::{{CompiledModel, KernelKind, ModelError, ModelInfo}};");
     s.push('\n');
     constants(&mut s, model, workspace_len);
-    for (k, plan) in model.kernels.iter().zip(plans.iter_mut()) {
-        s.push('\n');
-        kernel_fn(&mut s, k, plan);
-    }
     let terms = model.kernel(KernelKind::DynamicsTerms).filter(|_| model.dof.is_some());
     let assembled = terms.is_some();
     let lanes = terms.is_some_and(|k| k.tape.ops().len() <= options.lanes_max_ops);
+    for (k, plan) in model.kernels.iter().zip(plans.iter_mut()) {
+        s.push('\n');
+        kernel_fn(&mut s, k, plan, lanes);
+    }
     if assembled {
         s.push('\n');
-        assembled_xdot(&mut s);
+        assembled_xdot(&mut s, lanes);
     }
     s.push('\n');
     kernels_impl(&mut s, model, rt, assembled, lanes);
     s
 }
 
-/// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_backends`.
-fn assembled_xdot(s: &mut String) {
-    s.push_str(
+/// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_backends`
+/// (`#[inline(always)]` with `lanes`, as they are then compiled inside `lanes::accelerated`).
+fn assembled_xdot(s: &mut String, lanes: bool) {
+    let inline = if lanes { "#[inline(always)]\n" } else { "" };
+    s.push_str(&format!(
         "/// `ẋ = [q̇, M⁻¹ b, ṙ]`: `dynamics_terms`, then `M q̈ = b` solved by Cholesky in fixed-size
 /// arrays. Fails only when M is not positive definite at this state (or holds NaN).
-pub fn xdot<R: Real>(
+{inline}pub fn xdot<R: Real>(
     x: &[R; NX],
     u: &[R; NU],
     p: &[R; NP],
     xdot: &mut [R; NX],
     w: &mut [R; WORKSPACE_LEN],
-) -> Result<(), ModelError> {
+) -> Result<(), ModelError> {{
     let mut m = [R::ZERO; DOF * DOF];
     let mut b = [R::ZERO; DOF];
     let mut rates = [R::ZERO; NX - 2 * DOF];
     dynamics_terms(x, u, p, &mut m, &mut b, &mut rates, w);
     rt::assemble_xdot(x, &mut m, &mut b, &rates, xdot)
-}
+}}
 
 /// [`xdot`] on slices (checked against the model's sizes), in any [`Real`].
-pub fn xdot_checked<R: Real>(
+{inline}pub fn xdot_checked<R: Real>(
     x: &[R],
     u: &[R],
     p: &[R],
     out: &mut [R],
     w: &mut [R],
-) -> Result<(), ModelError> {
+) -> Result<(), ModelError> {{
     let w = rt::array_mut::<R, WORKSPACE_LEN>(\"workspace\", w)?;
     let (x, u, p) = (rt::array(\"x\", x)?, rt::array(\"u\", u)?, rt::array(\"p\", p)?);
     self::xdot(x, u, p, rt::array_mut(\"xdot\", out)?, w)
-}
-",
-    );
+}}
+"
+    ));
 }
 
 fn summary(model: &ModelKernels) -> String {
@@ -353,16 +355,25 @@ fn call(s: &mut String, indent: &str, name: &str, args: &[String]) {
     let _ = writeln!(s, "{indent});");
 }
 
-fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan) {
-    function(s, k.kind.name(), describe(k.kind), k, plan);
+fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan, lanes: bool) {
+    let inline = lanes && k.kind == KernelKind::DynamicsTerms;
+    function(s, k.kind.name(), describe(k.kind), k, plan, inline);
 }
 
 /// The function `name` computing `k`'s Tape (`what` is its doc line); `k.kind` is not read, so
 /// other Tapes (a problem's cost) are emitted through it too.
-pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan: &SplitPlan) {
+///
+/// `inline`: the function is called on lanes inside `lanes::accelerated` (AVX2) and should be
+/// compiled there, so it is `#[inline(always)]` — unless it is split into parts (more than
+/// `RustOptions::chunk_ops` instructions), which stay `#[inline(never)]` to bound LLVM's work
+/// per function (and so run without the vector features).
+pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan: &SplitPlan, inline: bool) {
     let tape = &k.tape;
     let ops = Operands::new(k);
     let split = plan.is_split();
+    // a split function stays split, parts `#[inline(never)]`: inlining its parts into one lane
+    // function multiplied the release build time of the models crate
+    let inline = inline && !split;
     // Which input groups and which constants each part reads.
     let n_parts = plan.parts();
     let mut group_used = vec![vec![false; k.inputs.len()]; n_parts + 1];
@@ -501,6 +512,9 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         for (u, t) in consts.iter_mut().zip(&const_used[1]) {
             *u |= *t;
         }
+        if inline {
+            let _ = writeln!(s, "#[inline(always)]");
+        }
         signature(s, "", &format!("pub fn {name}<R: Real>"), &params(&in_used, &out_used, false), "");
         body(s, &ops, plan, 0, &consts, tape, k, &op_outputs[0]);
         tail(s, &ops, &tail_outputs, &[], tape, k);
@@ -614,8 +628,30 @@ fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool,
         ws: &mut Vec<Lanes>,
     ) -> Option<Result<(), ModelError>> {
         ws.resize(WORKSPACE_LEN, Lanes::ZERO);
-        Some(xdot_checked(x, u, p, xdot, ws))
+        Some(lanes::accelerated(XdotLanes { x, u, p, xdot, ws }))
     }
+",
+        );
+        s.push_str(
+            "/// [`xdot_checked`] on lanes as work for `lanes::accelerated`, which compiles it with the
+/// CPU's vector features (everything it calls is `#[inline(always)]`).
+struct XdotLanes<'a> {
+    x: &'a [Lanes],
+    u: &'a [Lanes],
+    p: &'a [Lanes],
+    xdot: &'a mut [Lanes],
+    ws: &'a mut [Lanes],
+}
+
+impl lanes::Job for XdotLanes<'_> {
+    type Output = Result<(), ModelError>;
+
+    #[inline(always)]
+    fn run(self) -> Result<(), ModelError> {
+        xdot_checked(self.x, self.u, self.p, self.xdot, self.ws)
+    }
+}
+
 ",
         );
     }

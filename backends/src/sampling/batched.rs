@@ -68,8 +68,39 @@ impl LaneScratch {
 
 /// Writes the costs of individuals `first..first + out.len()` (at most [`LANES`]) of `b` into
 /// `out`; `false` when a lane's step failed (then nothing is written: redo them one by one).
-/// The model must have [`Model::has_lanes`].
+/// The model must have [`Model::has_lanes`]. Runs with AVX2 where the CPU has it
+/// ([`crate::lanes::accelerated`]).
 pub(crate) fn rollout_lanes<M: Model>(
+    model: &M,
+    b: &RolloutBatch<'_>,
+    first: usize,
+    out: &mut [f64],
+    s: &mut LaneScratch,
+) -> bool {
+    crate::lanes::accelerated(Group { model, b, first, out, s })
+}
+
+/// [`rollout_lanes`]' arguments, as work for [`crate::lanes::accelerated`].
+struct Group<'a, 'b, M> {
+    model: &'a M,
+    b: &'a RolloutBatch<'b>,
+    first: usize,
+    out: &'a mut [f64],
+    s: &'a mut LaneScratch,
+}
+
+impl<M: Model> crate::lanes::Job for Group<'_, '_, M> {
+    type Output = bool;
+
+    #[inline(always)]
+    fn run(self) -> bool {
+        rollout_group(self.model, self.b, self.first, self.out, self.s)
+    }
+}
+
+/// [`rollout_lanes`]' body, inlined into its vector-feature context.
+#[inline(always)]
+fn rollout_group<M: Model>(
     model: &M,
     b: &RolloutBatch<'_>,
     first: usize,
