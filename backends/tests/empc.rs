@@ -60,6 +60,7 @@ fn affine_case(src: &str, problem: &str) {
         x0: &x0,
         u_prev: &u_prev,
         population: &pop,
+        feedback: None,
     };
     let mut fast = vec![0.0; n];
     CpuEngine::new(model.clone()).with_quadratic_cost(Some(quad)).evaluate(&batch, &mut fast).unwrap();

@@ -6,6 +6,9 @@
 //! * the 3-link swing-up of section 6.3.2 (`models/swingup3.ocp`, the set-up of
 //!   `shared/refs/ANCHORS.md`): a study (`--ignored`, it takes minutes interpreted) printing NEMPC's
 //!   and MPPI's actual cost against the box-constrained DDP anchor 467.6;
+//! * NEMPC with feedback rollouts (`EvolutionSettings::feedback`) balances the 3-link arm near
+//!   upright where open-loop NEMPC lets it fall, and the plan it returns scores, replayed open
+//!   loop, exactly the objective it reports;
 //! * bad input: a NaN or wrong-length state gives a failed status with a finite clamped input.
 
 use ocp_backends::control::{Controller, MpcStatus, NonlinearProblem};
@@ -67,9 +70,25 @@ fn swing_up<M: Model, C: Controller>(
     steps: usize,
     hold: f64,
 ) -> Run {
+    swing_up_from(model, pb, c, &vec![0.0; pb.nx()], weights, goal, input_weight, steps, hold)
+}
+
+/// [`swing_up`] from `x0`.
+#[allow(clippy::too_many_arguments)]
+fn swing_up_from<M: Model, C: Controller>(
+    model: &M,
+    pb: &NonlinearProblem,
+    c: &mut C,
+    x0: &[f64],
+    weights: &[f64],
+    goal: &[f64],
+    input_weight: f64,
+    steps: usize,
+    hold: f64,
+) -> Run {
     let nx = pb.nx();
     let dof = weights.len();
-    let (mut x, mut xn) = (vec![0.0; nx], vec![0.0; nx]);
+    let (mut x, mut xn) = (x0.to_vec(), vec![0.0; nx]);
     let mut integ = Integrator::new(pb.scheme, nx);
     let mut ws = model.workspace();
     let (mut cost, mut upright_from, mut time, mut hold_error) = (0.0, None, 0.0, 0.0f64);
@@ -163,14 +182,88 @@ fn bad_states_give_a_failed_status_and_a_safe_input() {
     }
 }
 
+/// NEMPC on the 3-link arm with one knot per step and, optionally, feedback rollouts with
+/// four iLQR-step individuals.
+fn three_link_nempc<M: Model + 'static>(
+    model: &Arc<M>,
+    pb: &NonlinearProblem,
+    population: usize,
+    feedback: bool,
+    seed: u64,
+) -> Evolution<M> {
+    let settings = EvolutionSettings {
+        population,
+        parents: (population / 25).max(4),
+        seed,
+        parameterization: InputParameterization::LinearKnots(pb.horizon),
+        feedback,
+        ilqr_steps: if feedback { 4 } else { 0 },
+        cold_generations: 20,
+        ..Default::default()
+    };
+    let mut c = Evolution::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
+    c.set_goal_state(Some(vec![PI, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+    c.set_periodic_states(vec![true, true, true, false, false, false]).unwrap();
+    c
+}
+
+#[test]
+fn feedback_rollouts_let_nempc_balance_the_three_link_arm() {
+    let (model, pb, _) = load(include_str!("../../models/swingup3.ocp"), "swingup");
+    let (goal, w) = ([PI, 0.0, 0.0], [3.0, 2.0, 1.0]);
+    let x0 = [PI + 0.05, -0.05, 0.05, 0.0, 0.0, 0.0];
+    // the plan returned is the closed-loop inputs that were scored: replayed open loop it gives
+    // the reported objective (one knot per step, so the knots hold them exactly)
+    let mut c = three_link_nempc(&model, &pb, 64, true, 3);
+    let mut eval = ocp_backends::control::CostEvaluator::new(pb.cost.clone());
+    let (mut x, mut u_prev) = (x0.to_vec(), vec![0.0; 3]);
+    let mut integ = Integrator::new(pb.scheme, 6);
+    let mut ws = model.workspace();
+    for k in 0..10 {
+        let s = c.control(&x);
+        assert_eq!(s.status, MpcStatus::Solved);
+        let replay = pb.rollout(&*model, &x, &u_prev, &s.plan, &mut eval).expect("rollout").cost;
+        assert!((replay - s.objective).abs() <= 1e-9 * s.objective.max(1.0), "step {k}: {replay} vs {}", s.objective);
+        let mut xn = vec![0.0; 6];
+        pb.step(&*model, &mut integ, &x, &s.u, &mut xn, &mut ws).unwrap();
+        x = xn;
+        u_prev = s.u;
+    }
+    let steps = 50;
+    let mut with = three_link_nempc(&model, &pb, 64, true, 1);
+    let f = swing_up_from(&*model, &pb, &mut with, &x0, &w, &goal, 1e-4, steps, 0.5);
+    let mut without = three_link_nempc(&model, &pb, 64, false, 1);
+    let o = swing_up_from(&*model, &pb, &mut without, &x0, &w, &goal, 1e-4, steps, 0.5);
+    println!(
+        "3-link arm from 0.05 rad off upright, 1 s, 64 individuals: with feedback cost {:.2}, largest error in \
+         the last 0.5 s {:.3} rad; open loop cost {:.2}, {:.3} rad",
+        f.cost, f.hold_error, o.cost, o.hold_error
+    );
+    assert!(f.hold_error < 0.05, "feedback NEMPC does not balance: {:.3} rad", f.hold_error);
+    assert!(o.hold_error > 0.1 && o.cost > 10.0 * f.cost, "open-loop NEMPC balanced too: {:.3} rad", o.hold_error);
+}
+
 /// The 3-link swing-up study: run with `cargo test --release -p ocp-backends --test nempc -- --ignored
-/// --nocapture`. Neither sampling controller reaches upright on this set-up so far (the ANCHORS
-/// note the same of pytorch_mppi); the DDP baseline does (tests/ddp.rs).
+/// --nocapture`. Open-loop NEMPC and MPPI do not reach upright on this set-up (the ANCHORS note
+/// the same of pytorch_mppi); NEMPC with feedback rollouts does, as the DDP baseline (tests/ddp.rs).
 #[test]
 #[ignore = "a study of minutes (interpreted models); prints the costs against the DDP anchor"]
 fn three_link_swing_up_study() {
     let (model, pb, ip) = load(include_str!("../../models/swingup3.ocp"), "swingup");
     let goal = [PI, 0.0, 0.0];
+    for seed in 1..=3 {
+        let mut c = three_link_nempc(&model, &pb, 500, true, seed);
+        let r = swing_up(&*model, &pb, &mut c, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0);
+        println!(
+            "NEMPC with feedback, seed {seed}: actual cost {:.1} ({:.3} × the DDP anchor 467.6), upright from {:?} s, \
+             largest error in the last second {:.2} rad, {:.2} ms/step",
+            r.cost,
+            r.cost / 467.6,
+            r.upright_from,
+            r.hold_error,
+            r.mean_step_s * 1e3
+        );
+    }
     let settings =
         EvolutionSettings { population: 500, parents: 20, seed: 1, parameterization: ip, ..Default::default() };
     let mut nempc =

@@ -185,12 +185,25 @@ pub fn build_with<M: Model + 'static>(
                 },
                 seed,
                 parameterization,
+                feedback: s.word("feedback") == Some("on"),
+                ilqr_steps: s.count("ilqr_steps").unwrap_or(if s.word("feedback") == Some("on") { 4 } else { 0 }),
+                cold_generations: s.count("cold_generations").unwrap_or(d.cold_generations),
                 dynamics: if kind == "empc" {
                     EvolutionDynamics::Linearized(Discretization::ZeroOrderHold)
                 } else {
                     EvolutionDynamics::Nonlinear
                 },
                 ..d
+            };
+            let device = match (settings.feedback, device.as_str()) {
+                (true, "gpu") => {
+                    return Err(Failure::new(format!(
+                        "problem {}: feedback = on runs on the CPU engine only; use --device cpu",
+                        pb.name
+                    )))
+                }
+                (true, _) => "cpu".to_string(),
+                _ => device,
             };
             let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
             let c = Evolution::new(model, problem.clone(), settings, engine).map_err(err)?;

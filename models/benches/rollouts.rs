@@ -147,6 +147,7 @@ fn run<M: Model>(c: &mut Criterion, label: &str, model: M, mut case: Case, n: us
         x0: &case.x0,
         u_prev: &case.u_prev,
         population: &case.population,
+        feedback: None,
     };
     group.bench_function(cpu.describe(), |b| b.iter(|| cpu.evaluate(&batch, &mut costs).unwrap()));
     if let Some(g) = case.gpu.as_mut() {

@@ -59,6 +59,26 @@ fn swingup(c: &mut Criterion) {
         }
         g.bench_function(name, |b| b.iter(|| black_box(nempc.control(black_box(&x)))));
     }
+    // the set-up that balances the arm: one knot per step, feedback rollouts around the best
+    // parent (one iLQR backward pass per step) and four iLQR-step individuals; with 500 and with
+    // 50 individuals (which also balances it, see the example `swingup_closed_loop`)
+    for (population, parents) in [(500, 20), (50, 5)] {
+        let settings = EvolutionSettings {
+            population,
+            parents,
+            parameterization: InputParameterization::LinearKnots(25),
+            feedback: true,
+            ilqr_steps: 4,
+            ..EvolutionSettings::default()
+        };
+        let engine = Box::new(CpuEngine::new(model.clone()));
+        let mut nempc = Evolution::new(model.clone(), pb.clone(), settings, engine).unwrap();
+        for _ in 0..3 {
+            nempc.control(&x);
+        }
+        let name = format!("nempc_feedback_{population}x25");
+        g.bench_function(name.as_str(), |b| b.iter(|| black_box(nempc.control(black_box(&x)))));
+    }
     {
         let settings = MppiSettings { samples: 500, ..MppiSettings::default() };
         let mut mppi = Mppi::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
@@ -132,6 +152,7 @@ fn affine_rollouts(c: &mut Criterion) {
         x0: &x0,
         u_prev: &u_prev,
         population: &pop,
+        feedback: None,
     };
     let mut costs = vec![0.0; n];
     let mut engine = CpuEngine::new(model.clone()).with_quadratic_cost(Some(quad));

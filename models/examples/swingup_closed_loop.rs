@@ -7,8 +7,10 @@
 //!
 //! Run: `cargo run --release -p ocp-models --example swingup_closed_loop -- [nempc|mppi|ddp]
 //! [key=value ...]`, with keys `population`, `parents`, `generations`, `sigma`, `sigma_min`,
-//! `knots`, `seed`, `steps`, `mutation_rate` and `crossover=uniform|perdof` (NEMPC),
-//! `samples`, `lambda`, `sigma`, `iterations`, `seed`, `steps` (MPPI); `trace=1` prints the state
+//! `knots`, `seed`, `steps`, `mutation_rate`, `crossover=uniform|perdof`, `feedback=0|1`,
+//! `ilqr_steps` and `cold_generations` (NEMPC; `feedback=1` rolls out under iLQR feedback around
+//! the best parent: `nempc knots=25 feedback=1 ilqr_steps=4 cold_generations=20` balances the arm),
+//! `samples`, `lambda`, `sigma`, `iterations`, `seed`, `steps` (MPPI), `iterations` (DDP); `trace=1` prints the state
 //! every 0.1 s.
 
 use ocp_backends::control::{Controller, NonlinearProblem};
@@ -44,7 +46,7 @@ fn main() -> ExitCode {
             }
         }
     }
-    const KEYS: [&str; 14] = [
+    const KEYS: [&str; 17] = [
         "population",
         "parents",
         "generations",
@@ -59,6 +61,9 @@ fn main() -> ExitCode {
         "lambda",
         "iterations",
         "trace",
+        "feedback",
+        "ilqr_steps",
+        "cold_generations",
     ];
     if let Some(k) = kv.keys().find(|k| !KEYS.contains(&k.as_str())) {
         eprintln!("unknown key `{k}` (known: {})", KEYS.join(", "));
@@ -93,6 +98,9 @@ fn main() -> ExitCode {
                 },
                 seed: num("seed", 1.0) as u64,
                 parameterization: InputParameterization::LinearKnots(num("knots", 3.0) as usize),
+                feedback: num("feedback", 0.0) != 0.0,
+                ilqr_steps: num("ilqr_steps", 0.0) as usize,
+                cold_generations: num("cold_generations", 1.0) as usize,
                 ..d
             };
             let engine = Box::new(CpuEngine::new(model.clone()));
@@ -109,11 +117,13 @@ fn main() -> ExitCode {
                 sigma: num("sigma", d.sigma),
                 iterations: num("iterations", 1.0) as usize,
                 seed: num("seed", 1.0) as u64,
-                ..d
             };
             Box::new(Mppi::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap())
         }
-        "ddp" => Box::new(DdpMpc::new(model.clone(), pb.clone(), DdpSettings::default()).unwrap()),
+        "ddp" => {
+            let settings = DdpSettings { iterations: num("iterations", 10.0) as usize, ..DdpSettings::default() };
+            Box::new(DdpMpc::new(model.clone(), pb.clone(), settings).unwrap())
+        }
         other => {
             eprintln!("unknown controller `{other}` (nempc, mppi or ddp)");
             return ExitCode::FAILURE;

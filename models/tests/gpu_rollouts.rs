@@ -208,6 +208,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
             x0: &x0,
             u_prev: &up,
             population: &pop,
+            feedback: None,
         };
         compare(&format!("pendulum {mode} {scheme:?} × {substeps}"), &mut cpu, g, &b);
     }
@@ -224,6 +225,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("pendulum {mode}, state-bound penalty"), &mut cpu, g, &b);
     // A different horizon and population size with the same pipelines (buffers grow).
@@ -240,6 +242,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         x0: &x0,
         u_prev: &up,
         population: &pop2,
+        feedback: None,
     };
     compare(&format!("pendulum {mode}, T = 90, N = 700, new reference"), &mut cpu, g, &b);
     // A diverging rollout costs +∞ on both: an absurd step makes the Euler rollout overflow.
@@ -253,6 +256,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         x0: &x0,
         u_prev: &up,
         population: &pop2[..k2 * 4],
+        feedback: None,
     };
     let mut c = vec![0.0; 4];
     g.evaluate(&b, &mut c).unwrap();
@@ -272,6 +276,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     assert!(g.evaluate(&bad, &mut vec![0.0; 256]).is_err());
     let ok = RolloutBatch {
@@ -282,6 +287,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("pendulum {mode}, after errors"), &mut cpu, g, &ok);
 }
@@ -329,6 +335,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} RK4"), &mut cpu, g, &b);
     p.scheme = Scheme::SemiImplicitEuler;
@@ -341,6 +348,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} semi-implicit Euler × 2"), &mut cpu, g, &b);
 
@@ -359,6 +367,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} RK4, joint-limit penalty"), &mut cpu, g, &b);
 
@@ -389,6 +398,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} affine, joint-limit penalty"), &mut cpu, g, &b);
     p.state_bounds = vec![(f64::NEG_INFINITY, f64::INFINITY); nx];
@@ -400,6 +410,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} affine"), &mut cpu, g, &b);
     // and back to the model's step: the data buffer keeps its A, B, w, the pipeline switches.
@@ -411,6 +422,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare(&format!("planar7 {mode} RK4 after affine"), &mut cpu, g, &b);
 }
@@ -471,6 +483,7 @@ fn orange_arm_gpu_matches_cpu() {
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare("orange arm RK4", &mut cpu, &mut g, &b);
     p.state_bounds[0] = (-0.1, 0.1);
@@ -484,6 +497,7 @@ fn orange_arm_gpu_matches_cpu() {
         x0: &x0,
         u_prev: &up,
         population: &pop,
+        feedback: None,
     };
     compare("orange arm RK4, penalty", &mut cpu, &mut g, &b);
 }

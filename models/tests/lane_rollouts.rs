@@ -56,6 +56,7 @@ fn three_ways<M: Model + 'static>(
         x0,
         u_prev: &u_prev,
         population: pop,
+        feedback: None,
     };
     let n = batch.size();
     let mut lanes = CpuEngine::new(model.clone());
@@ -216,4 +217,79 @@ fn a_compiled_cost_of_another_size_is_refused() {
     pb.compiled_cost = Some(Arc::new(ocp_models::pendulum::cost_swingup_limited::Cost));
     let e = pb.validate(&model).unwrap_err().to_string();
     assert!(e.contains("compiled cost of problem `swingup_limited`"), "{e}");
+}
+
+/// Feedback rollouts (`RolloutBatch::feedback`): `u_k = clamp(ū_k + K_k (x_k − x̄_k))` on the
+/// lane path and one by one, against a loop written out here from `NonlinearProblem::step` and
+/// the cost Tapes; the individual whose inputs made x̄ rolls out exactly as without feedback.
+#[test]
+fn feedback_rollouts_agree_on_both_paths_and_with_a_written_out_loop() {
+    use ocp_backends::discretize::Integrator;
+    use ocp_backends::sampling::RolloutFeedback;
+    let model = Arc::new(ocp_models::swingup3::model());
+    let pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
+    let phi = interpolation_matrix(InputParameterization::LinearKnots(3), t).unwrap();
+    let mut rng = Rng(0xfeed);
+    let n = 23;
+    let pop: Vec<f64> = (0..n * 3 * nu).map(|_| 6.0 * rng.uniform() - 3.0).collect();
+    let x0 = [0.4, -0.3, 0.2, 1.0, -2.0, 0.5];
+    let u_prev = vec![0.3; nu];
+    let open = RolloutBatch {
+        problem: &pb,
+        phi: &phi,
+        knots: 3,
+        dynamics: BatchDynamics::Model,
+        x0: &x0,
+        u_prev: &u_prev,
+        population: &pop,
+        feedback: None,
+    };
+    // x̄: the trajectory of individual 0; K: moderate gains of both signs
+    let mut inputs = vec![0.0; t * nu];
+    open.inputs_of(0, &mut inputs);
+    let mut eval = CostEvaluator::new(pb.cost.clone());
+    let nominal = pb.rollout(&*model, &x0, &u_prev, &inputs, &mut eval).unwrap();
+    let states = nominal.states[..t * nx].to_vec();
+    let gains: Vec<f64> = (0..t * nu * nx).map(|_| 2.0 * rng.uniform() - 1.0).collect();
+    let batch = RolloutBatch { feedback: Some(RolloutFeedback { states: &states, gains: &gains }), ..open };
+    let (mut lanes, mut one) = (vec![0.0; n], vec![0.0; n]);
+    CpuEngine::new(model.clone()).evaluate(&batch, &mut lanes).unwrap();
+    CpuEngine::new(model.clone()).with_lanes(false).evaluate(&batch, &mut one).unwrap();
+    let mut ws = model.workspace();
+    let mut integ = Integrator::new(pb.scheme, nx);
+    let written: Vec<f64> = (0..n)
+        .map(|i| {
+            batch.inputs_of(i, &mut inputs);
+            let (mut x, mut xn) = (x0.to_vec(), vec![0.0; nx]);
+            let (mut j, mut up) = (0.0, u_prev.clone());
+            for k in 0..t {
+                let mut u = inputs[k * nu..(k + 1) * nu].to_vec();
+                for a in 0..nu {
+                    for b in 0..nx {
+                        u[a] += gains[(k * nu + a) * nx + b] * (x[b] - states[k * nx + b]);
+                    }
+                    u[a] = u[a].clamp(-10.0, 10.0);
+                }
+                j += eval.stage(&x, &u, &up, &pb);
+                pb.step(&*model, &mut integ, &x, &u, &mut xn, &mut ws).unwrap();
+                std::mem::swap(&mut x, &mut xn);
+                up = u;
+            }
+            j + eval.terminal(&x, &pb)
+        })
+        .collect();
+    assert_close("feedback: lanes vs one by one", &lanes, &one, 1e-12);
+    assert_close("feedback: one by one vs the written-out loop", &one, &written, 1e-12);
+    assert_eq!(one[0].to_bits(), nominal.cost.to_bits(), "the nominal individual is unchanged by its own feedback");
+    let mut open_costs = vec![0.0; n];
+    CpuEngine::new(model.clone()).with_lanes(false).evaluate(&open, &mut open_costs).unwrap();
+    assert!((1..n).any(|i| (open_costs[i] - one[i]).abs() > 1e-6 * open_costs[i]), "the feedback changed nothing");
+    // wrong lengths and non-finite gains are errors, and affine batches refuse feedback
+    let short = RolloutBatch { feedback: Some(RolloutFeedback { states: &states[1..], gains: &gains }), ..open };
+    assert!(CpuEngine::new(model.clone()).evaluate(&short, &mut one).is_err());
+    let mut bad = gains.clone();
+    bad[7] = f64::NAN;
+    let nan = RolloutBatch { feedback: Some(RolloutFeedback { states: &states, gains: &bad }), ..open };
+    assert!(CpuEngine::new(model.clone()).evaluate(&nan, &mut one).is_err());
 }

@@ -41,7 +41,7 @@ pub use jacobian::{discrete_jacobians, StepJacobianScratch};
 
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
 use crate::model::Model;
-use solver::DdpCore;
+pub(crate) use solver::DdpCore;
 use std::time::Instant;
 
 /// How input bounds enter the DDP iteration.

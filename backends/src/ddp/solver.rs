@@ -252,6 +252,49 @@ impl DdpCore {
         self.cost
     }
 
+    /// Feedback gains around the nominal inputs in `us`: their rollout from `x0` (into `xs` and
+    /// `cost`), the derivatives along it and one backward pass with `s.constraint`, μ raised
+    /// from `s.regularization` until Q_uu is positive definite; the gains are then in
+    /// [`Self::gains`]. `Ok(false)` when the rollout is not finite or μ would pass
+    /// `s.regularization_max`; `Err` when the model fails along the trajectory.
+    #[allow(clippy::too_many_arguments)]
+    pub fn feedback_gains<M: Model>(
+        &mut self,
+        model: &M,
+        pb: &NonlinearProblem,
+        eval: &mut CostEvaluator,
+        ws: &mut M::Workspace,
+        x0: &[f64],
+        u_prev: &[f64],
+        s: &DdpSettings,
+    ) -> Result<bool, String> {
+        if !self.rollout_nominal(model, pb, eval, ws, x0, u_prev).is_finite() {
+            return Ok(false);
+        }
+        self.derivatives(model, pb, eval, ws, u_prev)?;
+        let mut mu = s.regularization;
+        loop {
+            self.kff.fill(0.0);
+            if self.backward(pb, mu, s.constraint).is_some() {
+                return Ok(true);
+            }
+            mu = (mu * s.regularization_factor).max(s.regularization_min);
+            if mu > s.regularization_max {
+                return Ok(false);
+            }
+        }
+    }
+
+    /// The feedback gains K_0..K_{T−1} of the last backward pass (`T × nu × nx`).
+    pub fn gains(&self) -> &[f64] {
+        &self.kfb
+    }
+
+    /// The feedforward steps k_0..k_{T−1} of the last backward pass (`T × nu`).
+    pub fn steps(&self) -> &[f64] {
+        &self.kff
+    }
+
     /// Cost and dynamics derivatives along the nominal trajectory.
     fn derivatives<M: Model>(
         &mut self,

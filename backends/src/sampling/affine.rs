@@ -290,6 +290,7 @@ problem p for m {
             x0: &x0,
             u_prev: &u_prev,
             population: &pop,
+            feedback: None,
         };
         // the reference: one individual at a time, straight from the definitions
         let mut expected = vec![0.0; n];
@@ -375,6 +376,7 @@ problem p for m {
             x0: &x0,
             u_prev: &u_prev,
             population: &pop,
+            feedback: None,
         };
         for isa in [Isa::Portable, Isa::detect()] {
             let mut costs = vec![0.0; n];

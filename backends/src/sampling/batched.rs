@@ -24,8 +24,11 @@ pub(crate) struct LaneScratch {
     inputs: Vec<Lanes>,
     /// One individual's inputs (`T × nu`).
     one: Vec<f64>,
-    /// One lane's state.
+    /// Φ's row bands.
+    bands: Vec<(usize, usize)>,
+    /// One lane's state and input.
     lane_x: Vec<f64>,
+    lane_u: Vec<f64>,
     params: Vec<Lanes>,
     u_prev: Vec<Lanes>,
     /// `[x, u, u⁻, p, r]` and `[x, p, r]`, the cost Tapes' inputs (p and r filled once).
@@ -55,7 +58,9 @@ impl LaneScratch {
             model_ws: Vec::new(),
             inputs: vec![Lanes::ZERO; t * nu],
             one: vec![0.0; t * nu],
+            bands: super::engine::phi_bands(b.phi, b.knots),
             lane_x: vec![0.0; nx],
+            lane_u: vec![0.0; nu],
             params: splat(&pb.params),
             u_prev: splat(b.u_prev),
             stage_in,
@@ -113,7 +118,7 @@ fn rollout_group<M: Model>(
     debug_assert!((1..=LANES).contains(&count));
     // the group's inputs, lane l = individual first + l (the last one repeated to fill the lanes)
     for l in 0..LANES {
-        b.inputs_of(first + l.min(count - 1), &mut s.one);
+        b.inputs_in_bands(first + l.min(count - 1), &s.bands, &mut s.one);
         for (v, &u) in s.inputs.iter_mut().zip(&s.one) {
             v.0[l] = u;
         }
@@ -127,6 +132,21 @@ fn rollout_group<M: Model>(
     let mut j = Lanes::ZERO;
     let mut o = [Lanes::ZERO];
     for k in 0..t {
+        if let Some(fb) = &b.feedback {
+            for l in 0..LANES {
+                for (v, x) in s.lane_x.iter_mut().zip(&s.x) {
+                    *v = x.0[l];
+                }
+                for (v, u) in s.lane_u.iter_mut().zip(&s.inputs[k * nu..(k + 1) * nu]) {
+                    *v = u.0[l];
+                }
+                fb.apply(k, &s.lane_x, &mut s.lane_u);
+                pb.clamp_input(&mut s.lane_u);
+                for (u, &v) in s.inputs[k * nu..(k + 1) * nu].iter_mut().zip(&s.lane_u) {
+                    u.0[l] = v;
+                }
+            }
+        }
         let u = &s.inputs[k * nu..(k + 1) * nu];
         let up = if k == 0 { &s.u_prev[..] } else { &s.inputs[(k - 1) * nu..k * nu] };
         s.stage_in[..nx].copy_from_slice(&s.x);

@@ -47,6 +47,35 @@ pub struct RolloutBatch<'a> {
     pub u_prev: &'a [f64],
     /// The population, individual-major: individual i, knot j, input l at `(i knots + j) nu + l`.
     pub population: &'a [f64],
+    /// Feedback in the rollouts (`None`: the inputs are the knots' open-loop inputs).
+    pub feedback: Option<RolloutFeedback<'a>>,
+}
+
+/// Time-varying linear feedback around a nominal trajectory, applied in every rollout of a
+/// batch: `u_k = clamp(ū_k + K_k (x_k − x̄_k))`, where `ū_k` is the individual's clamped knot
+/// input. The rollout of the nominal inputs themselves reproduces x̄ and so is unchanged.
+#[derive(Clone, Copy, Debug)]
+pub struct RolloutFeedback<'a> {
+    /// x̄_0..x̄_{T−1}, row-major `T × nx`.
+    pub states: &'a [f64],
+    /// K_0..K_{T−1}, each `nu × nx` row-major, `T × nu × nx` in all.
+    pub gains: &'a [f64],
+}
+
+impl RolloutFeedback<'_> {
+    /// Adds `K_k (x − x̄_k)` to `u` (the caller clamps).
+    #[inline]
+    pub fn apply(&self, k: usize, x: &[f64], u: &mut [f64]) {
+        let (nx, nu) = (x.len(), u.len());
+        let gains = &self.gains[k * nu * nx..(k + 1) * nu * nx];
+        let nominal = &self.states[k * nx..(k + 1) * nx];
+        for (a, v) in u.iter_mut().enumerate() {
+            let row = &gains[a * nx..(a + 1) * nx];
+            for j in 0..nx {
+                *v += row[j] * (x[j] - nominal[j]);
+            }
+        }
+    }
 }
 
 impl RolloutBatch<'_> {
@@ -70,6 +99,23 @@ impl RolloutBatch<'_> {
                 return Err(MpcError::Dimension { what, expected, found });
             }
         }
+        if let Some(fb) = &self.feedback {
+            if matches!(self.dynamics, BatchDynamics::Affine(_)) {
+                return Err(MpcError::Setting(
+                    "feedback rollouts need the model's own dynamics, not affine ones".into(),
+                ));
+            }
+            for (what, expected, found) in
+                [("feedback states", t * nx, fb.states.len()), ("feedback gains", t * nu * nx, fb.gains.len())]
+            {
+                if expected != found {
+                    return Err(MpcError::Dimension { what, expected, found });
+                }
+            }
+            if fb.states.iter().chain(fb.gains).any(|v| !v.is_finite()) {
+                return Err(MpcError::NotFinite("the feedback states or gains"));
+            }
+        }
         if let BatchDynamics::Affine(d) = self.dynamics {
             if d.nx != nx || d.nu != nu || d.a.len() != nx * nx || d.b.len() != nx * nu || d.w.len() != nx {
                 return Err(MpcError::Dimension { what: "affine dynamics", expected: nx, found: d.nx });
@@ -83,10 +129,15 @@ impl RolloutBatch<'_> {
 
     /// The clamped input sequence (`T × nu`) of individual `i`.
     pub fn inputs_of(&self, i: usize, out: &mut [f64]) {
+        self.inputs_in_bands(i, &phi_bands(self.phi, self.knots), out);
+    }
+
+    /// [`Self::inputs_of`] with Φ's row bands ([`phi_bands`]) computed once per batch.
+    pub(crate) fn inputs_in_bands(&self, i: usize, bands: &[(usize, usize)], out: &mut [f64]) {
         let pb = self.problem;
         let (nu, p) = (pb.nu(), self.knots);
         let knots = &self.population[i * p * nu..(i + 1) * p * nu];
-        interpolate(self.phi, p, nu, knots, out);
+        interpolate_in_bands(self.phi, bands, p, nu, knots, out);
         for k in 0..pb.horizon {
             pb.clamp_input(&mut out[k * nu..(k + 1) * nu]);
         }
@@ -95,11 +146,27 @@ impl RolloutBatch<'_> {
 
 /// `out[k] = Σ_j Φ_kj knots[j]` for every step k (rows of `nu`).
 pub fn interpolate(phi: &[f64], p: usize, nu: usize, knots: &[f64], out: &mut [f64]) {
-    let t = phi.len() / p.max(1);
-    for k in 0..t {
+    interpolate_in_bands(phi, &phi_bands(phi, p), p, nu, knots, out);
+}
+
+/// For each row k of Φ (`T × p`), the columns `lo..hi` outside which it is zero (`(0, 0)` for a
+/// zero row): linear and cubic knots touch two to four columns of each row.
+pub(crate) fn phi_bands(phi: &[f64], p: usize) -> Vec<(usize, usize)> {
+    phi.chunks(p.max(1))
+        .map(|row| match row.iter().position(|&c| c != 0.0) {
+            Some(lo) => (lo, row.iter().rposition(|&c| c != 0.0).map_or(lo, |h| h) + 1),
+            None => (0, 0),
+        })
+        .collect()
+}
+
+/// [`interpolate`] over the band of each row only; the same sums in the same order (zeros are
+/// skipped either way), so the same bits.
+fn interpolate_in_bands(phi: &[f64], bands: &[(usize, usize)], p: usize, nu: usize, knots: &[f64], out: &mut [f64]) {
+    for (k, &(lo, hi)) in bands.iter().enumerate() {
         let o = &mut out[k * nu..(k + 1) * nu];
         o.fill(0.0);
-        for j in 0..p {
+        for j in lo..hi {
             let c = phi[k * p + j];
             if c != 0.0 {
                 for l in 0..nu {
@@ -122,6 +189,7 @@ pub trait RolloutEngine: Send {
 /// Per-thread scratch of the CPU engine.
 struct Scratch<W> {
     ws: W,
+    bands: Vec<(usize, usize)>,
     integrator: Integrator,
     eval: CostEvaluator,
     inputs: Vec<f64>,
@@ -180,6 +248,7 @@ impl<M: Model> CpuEngine<M> {
         }
         let scalar = || Scratch {
             ws: model.workspace(),
+            bands: phi_bands(b.phi, b.knots),
             integrator: Integrator::new(pb.scheme, nx),
             eval: CostEvaluator::new(pb.cost.clone()),
             inputs: vec![0.0; t * nu],
@@ -215,10 +284,15 @@ impl<M: Model> CpuEngine<M> {
 fn rollout_one<M: Model>(model: &M, b: &RolloutBatch<'_>, i: usize, s: &mut Scratch<M::Workspace>) -> f64 {
     let pb = b.problem;
     let (nu, t) = (pb.nu(), pb.horizon);
-    b.inputs_of(i, &mut s.inputs);
+    b.inputs_in_bands(i, &s.bands, &mut s.inputs);
     s.x.copy_from_slice(b.x0);
     let mut j = 0.0;
     for k in 0..t {
+        if let Some(fb) = &b.feedback {
+            let u = &mut s.inputs[k * nu..(k + 1) * nu];
+            fb.apply(k, &s.x, u);
+            pb.clamp_input(u);
+        }
         let u = &s.inputs[k * nu..(k + 1) * nu];
         let up = if k == 0 { b.u_prev } else { &s.inputs[(k - 1) * nu..k * nu] };
         j += s.eval.stage(&s.x, u, up, pb);

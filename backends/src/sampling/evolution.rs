@@ -21,14 +21,27 @@
 //! * every child is clamped into the input bounds, evaluated by the [`RolloutEngine`], and the
 //!   `parents` lowest costs survive. The best individual's first input is applied.
 //!
+//! **Feedback rollouts** (NEMPC, [`EvolutionSettings::feedback`], CPU engine): open-loop plans
+//! cannot hold an unstable equilibrium under sampling — near the upright 3-link arm almost every
+//! perturbed plan falls within the horizon, so the population's costs say little and NEMPC lets
+//! the arm fall (3.9× the DDP anchor's closed-loop cost). With feedback, each step first runs one
+//! iLQR backward pass (the DDP baseline's, box-constrained) along the best parent's trajectory x̄
+//! and every individual is rolled out as `u_k = clamp(ū_k + K_k (x_k − x̄_k))`; after selection
+//! the parents keep the closed-loop inputs they were scored with (projected onto the knots by
+//! least squares, exact with one knot per step), so the plan that is applied and shifted is the
+//! one that was scored. [`EvolutionSettings::ilqr_steps`] adds the best parent moved along the
+//! same pass's step `α Φ⁺ k` (iLQR's line-search trials) as individuals, and
+//! [`EvolutionSettings::cold_generations`] gives the first step (no parents) more generations.
+//!
 //! All random numbers come from [`Stream`] keyed by (seed, generation, individual), so a run is
 //! reproducible and independent of threads and devices.
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
-use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine};
+use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine, RolloutFeedback};
 use super::rng::Stream;
-use crate::control::{ControlStep, Controller, MpcError, MpcStatus, NonlinearProblem};
+use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
+use crate::ddp::{DdpCore, DdpSettings};
 use crate::lmpc::linearize::{linearize, Discretization};
 use crate::model::Model;
 use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
@@ -75,6 +88,10 @@ pub struct EvolutionSettings {
     pub parents: usize,
     /// Generations per control step.
     pub generations: usize,
+    /// Generations of a cold-started step (no parents yet: the first step and after a reset),
+    /// where the whole plan is found from scratch (DDP's `cold_iterations`); at least
+    /// `generations` are run.
+    pub cold_generations: usize,
     /// Mutation scale per unit distance to the goal (relative to each input's half range).
     pub sigma: f64,
     /// Mutation scale added at the goal (relative to each input's half range).
@@ -100,6 +117,16 @@ pub struct EvolutionSettings {
     pub parameterization: InputParameterization,
     /// NEMPC or EMPC.
     pub dynamics: EvolutionDynamics,
+    /// NEMPC only: roll every individual out under time-varying feedback around the best
+    /// parent, `u_k = clamp(ū_k + K_k (x_k − x̄_k))`, K from one iLQR backward pass along the
+    /// best parent's trajectory (box-constrained, so no feedback on inputs at a bound). The
+    /// best parent itself rolls out unchanged; perturbed children are held near its
+    /// trajectory, which keeps their costs telling on unstable systems. CPU engine only.
+    pub feedback: bool,
+    /// With `feedback`: this many individuals are the best parent moved along the iLQR step of
+    /// the same backward pass, `U + α Φ⁺ k` for α = 1, ½, ¼, … (k projected onto the knots by
+    /// least squares, clamped; under the feedback each is a trial of iLQR's line search). 0: none.
+    pub ilqr_steps: usize,
 }
 
 impl Default for EvolutionSettings {
@@ -108,6 +135,7 @@ impl Default for EvolutionSettings {
             population: 512,
             parents: 16,
             generations: 1,
+            cold_generations: 1,
             sigma: 0.1,
             sigma_min: 0.02,
             norm: Norm::L2,
@@ -120,6 +148,8 @@ impl Default for EvolutionSettings {
             seed: 0,
             parameterization: InputParameterization::LinearKnots(3),
             dynamics: EvolutionDynamics::Nonlinear,
+            feedback: false,
+            ilqr_steps: 0,
         }
     }
 }
@@ -147,6 +177,12 @@ impl EvolutionSettings {
         }
         if !(0.0..=1.0).contains(&self.mutation_rate) {
             return bad(format!("the mutation rate must be in [0, 1], not {}", self.mutation_rate));
+        }
+        if self.feedback && self.dynamics != EvolutionDynamics::Nonlinear {
+            return bad("feedback rollouts are for NEMPC (nonlinear dynamics), not EMPC".into());
+        }
+        if self.ilqr_steps > 0 && !self.feedback {
+            return bad("iLQR-step individuals need the feedback pass (set feedback)".into());
         }
         if self.crossover == Crossover::PerDof && (self.parents_per_child == 0 || self.parents_per_child > self.parents)
         {
@@ -180,6 +216,41 @@ pub struct Evolution<M: Model> {
     goal_input: Option<Vec<f64>>,
     periodic: Vec<bool>,
     ws: M::Workspace,
+    feedback: Option<FeedbackGains>,
+}
+
+/// The iLQR pass that gives the feedback of [`EvolutionSettings::feedback`].
+struct FeedbackGains {
+    core: DdpCore,
+    eval: CostEvaluator,
+    settings: DdpSettings,
+    /// Whether `core` holds gains for this control step.
+    ready: bool,
+    /// Φ⁺ = (ΦᵀΦ)⁻¹Φᵀ, `knots × T` (`None`: Φ has dependent columns).
+    phi_pinv: Option<Vec<f64>>,
+    /// Φ⁺ k of this control step (`knots × nu`).
+    step: Vec<f64>,
+}
+
+/// (ΦᵀΦ)⁻¹Φᵀ of a `t × p` Φ, or `None` when ΦᵀΦ is singular.
+fn pseudo_inverse(phi: &[f64], t: usize, p: usize) -> Option<Vec<f64>> {
+    let mut m = vec![0.0; p * p];
+    for a in 0..p {
+        for b in 0..p {
+            m[a * p + b] = (0..t).map(|k| phi[k * p + a] * phi[k * p + b]).sum();
+        }
+    }
+    crate::linalg::cholesky_in_place(&mut m, p).ok()?;
+    let mut out = vec![0.0; p * t];
+    let mut col = vec![0.0; p];
+    for k in 0..t {
+        col.copy_from_slice(&phi[k * p..(k + 1) * p]);
+        crate::linalg::cholesky_solve(&m, p, &mut col);
+        for a in 0..p {
+            out[a * t + k] = col[a];
+        }
+    }
+    Some(out)
 }
 
 impl<M: Model> Evolution<M> {
@@ -204,7 +275,16 @@ impl<M: Model> Evolution<M> {
         let mut last_u = vec![0.0; nu];
         problem.clamp_input(&mut last_u);
         let ws = model.workspace();
+        let feedback = settings.feedback.then(|| FeedbackGains {
+            core: DdpCore::new(problem.nx(), nu, t, &problem),
+            eval: CostEvaluator::new(problem.cost.clone()),
+            settings: DdpSettings::default(),
+            ready: false,
+            phi_pinv: pseudo_inverse(&phi, t, knots),
+            step: vec![0.0; knots * nu],
+        });
         Ok(Evolution {
+            feedback,
             model,
             phi,
             knots,
@@ -355,6 +435,18 @@ impl<M: Model> Evolution<M> {
             }
             next += 1;
         }
+        if let Some(fb) = self.feedback.as_ref().filter(|f| f.ready && f.phi_pinv.is_some() && np > 0) {
+            let mut alpha = 1.0;
+            for _ in 0..s.ilqr_steps.min(s.population - next) {
+                for v in 0..per {
+                    let l = v % nu;
+                    self.population[next * per + v] =
+                        (self.parents[v] + alpha * fb.step[v]).clamp(bounds[l].0, bounds[l].1);
+                }
+                next += 1;
+                alpha *= 0.5;
+            }
+        }
         for i in next..s.population {
             let rs = Stream::new(s.seed, self.generation, i as u64);
             let child = &mut self.population[i * per..(i + 1) * per];
@@ -438,6 +530,43 @@ impl<M: Model> Evolution<M> {
         }
     }
 
+    /// After feedback rollouts, each parent's cost is that of its closed-loop inputs
+    /// `clamp(ū_k + K_k (x_k − x̄_k))`, not of its knots ū: replaces the knots by the
+    /// closed-loop inputs (projected onto the knots by least squares, clamped), so the plan
+    /// that is applied and shifted is the one that was scored.
+    fn adopt_closed_loop_inputs(&mut self, x0: &[f64]) {
+        let Some(fb) = self.feedback.as_mut().filter(|f| f.ready) else { return };
+        let Some(pinv) = &fb.phi_pinv else { return };
+        let (nx, nu, t, p) = (self.problem.nx(), self.problem.nu(), self.problem.horizon, self.knots);
+        let per = p * nu;
+        let feedback = RolloutFeedback { states: &fb.core.xs[..t * nx], gains: fb.core.gains() };
+        let mut inputs = vec![0.0; t * nu];
+        let (mut x, mut xn) = (x0.to_vec(), vec![0.0; nx]);
+        let mut integrator = crate::discretize::Integrator::new(self.problem.scheme, nx);
+        for r in 0..self.parent_costs.len() {
+            let knots = &mut self.parents[r * per..(r + 1) * per];
+            interpolate(&self.phi, p, nu, knots, &mut inputs);
+            x.copy_from_slice(x0);
+            for k in 0..t {
+                let u = &mut inputs[k * nu..(k + 1) * nu];
+                self.problem.clamp_input(u);
+                feedback.apply(k, &x, u);
+                self.problem.clamp_input(u);
+                if self.problem.step(&*self.model, &mut integrator, &x, u, &mut xn, &mut self.ws).is_err() {
+                    break;
+                }
+                std::mem::swap(&mut x, &mut xn);
+            }
+            for j in 0..p {
+                for l in 0..nu {
+                    let v: f64 = (0..t).map(|k| pinv[j * t + k] * inputs[k * nu + l]).sum();
+                    let (lo, hi) = self.problem.input_bounds[l];
+                    knots[j * nu + l] = v.clamp(lo, hi);
+                }
+            }
+        }
+    }
+
     fn fallback(&mut self, why: String, started: Instant) -> ControlStep {
         let nu = self.problem.nu();
         let t = self.problem.horizon;
@@ -488,10 +617,33 @@ impl<M: Model> Controller for Evolution<M> {
         if self.settings.shift && !self.parent_costs.is_empty() {
             self.shift_parents();
         }
+        if let Some(fb) = &mut self.feedback {
+            fb.ready = false;
+            if !self.parent_costs.is_empty() {
+                interpolate(&self.phi, self.knots, nu, &self.parents[..self.knots * nu], &mut fb.core.us);
+                let pb = &self.problem;
+                let (m, eval, ws) = (&*self.model, &mut fb.eval, &mut self.ws);
+                // a failed pass (model failure, no positive definite Q_uu) only means open-loop rollouts
+                fb.ready = fb.core.feedback_gains(m, pb, eval, ws, x, &self.last_u, &fb.settings).unwrap_or(false);
+                if let (true, Some(pinv)) = (fb.ready, &fb.phi_pinv) {
+                    let k = fb.core.steps();
+                    for j in 0..self.knots {
+                        for l in 0..nu {
+                            fb.step[j * nu + l] = (0..t).map(|i| pinv[j * t + i] * k[i * nu + l]).sum();
+                        }
+                    }
+                }
+            }
+        }
         let d = self.distance(x);
         let sigma: Vec<f64> =
             self.half_ranges().iter().map(|r| (self.settings.sigma * d + self.settings.sigma_min) * r).collect();
-        for _ in 0..self.settings.generations {
+        let generations = if self.parent_costs.is_empty() {
+            self.settings.generations.max(self.settings.cold_generations)
+        } else {
+            self.settings.generations
+        };
+        for _ in 0..generations {
             self.breed(&sigma);
             let batch = RolloutBatch {
                 problem: &self.problem,
@@ -504,6 +656,11 @@ impl<M: Model> Controller for Evolution<M> {
                 x0: x,
                 u_prev: &self.last_u,
                 population: &self.population,
+                feedback: self
+                    .feedback
+                    .as_ref()
+                    .filter(|f| f.ready)
+                    .map(|f| RolloutFeedback { states: &f.core.xs[..t * nx], gains: f.core.gains() }),
             };
             if let Err(e) = self.engine.evaluate(&batch, &mut self.costs) {
                 return self.fallback(format!("rollouts failed: {e}"), started);
@@ -511,6 +668,7 @@ impl<M: Model> Controller for Evolution<M> {
             self.select();
             self.generation += 1;
         }
+        self.adopt_closed_loop_inputs(x);
         if !self.parent_costs[0].is_finite() {
             self.parents.clear();
             self.parent_costs.clear();

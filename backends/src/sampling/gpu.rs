@@ -477,6 +477,9 @@ impl GpuEngine {
                 return Err(MpcError::Dimension { what, expected, found });
             }
         }
+        if b.feedback.is_some() {
+            return Err(MpcError::Setting("feedback rollouts run on the CPU engine only".into()));
+        }
         if pb.horizon == 0 || b.knots == 0 {
             return Err(MpcError::Setting("the horizon and the knot count must be at least 1".into()));
         }

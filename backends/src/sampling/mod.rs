@@ -13,7 +13,7 @@ pub mod gpu;
 pub mod mppi;
 pub mod rng;
 
-pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
+pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine, RolloutFeedback};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuEngine, GpuError, GpuOptions, GpuShader};

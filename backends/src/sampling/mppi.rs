@@ -145,6 +145,7 @@ impl<M: Model> Mppi<M> {
             x0: x,
             u_prev: &self.last_u,
             population: &self.samples,
+            feedback: None,
         };
         self.engine.evaluate(&batch, &mut self.costs)?;
         let lambda = self.settings.lambda;

@@ -45,6 +45,9 @@ const SOLVERS: &[SolverTable] = &[
             ("integrator", Setting::Word(&["rk4", "euler", "semi_implicit"])),
             ("substeps", Setting::Int(1)),
             ("seed", Setting::Int(0)),
+            ("feedback", Setting::Word(&["off", "on"])),
+            ("ilqr_steps", Setting::Int(0)),
+            ("cold_generations", Setting::Int(1)),
         ],
     ),
     (
