@@ -286,3 +286,32 @@ fn nempc_on_the_gpu_agrees_with_the_cpu() {
     let (a, b) = (cpu["objective"].as_f64().unwrap(), gpu["objective"].as_f64().unwrap());
     assert!((a - b).abs() <= 1e-3 * a.abs(), "cpu {a} vs gpu {b}");
 }
+
+/// `solver nempc { feedback = on, ilqr_steps, cold_generations }` in the file: the plan is solved
+/// on the CPU (`--device auto` picks it), `--device gpu` is refused with a clear message, and a
+/// word other than on/off is a checking error.
+#[test]
+fn nempc_feedback_settings_are_used_and_checked() {
+    let text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../models/swingup3.ocp")).expect("swingup3.ocp");
+    let dir = std::env::temp_dir().join(format!("ocp_plan_feedback_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let with = |settings: &str| {
+        let src = text
+            .replace("inputs knots(3, linear)", "inputs knots(25, linear)")
+            .replace("generations = 1, integrator = rk4", settings);
+        let file = dir.join(format!("s{}.ocp", settings.len()));
+        std::fs::write(&file, src).unwrap();
+        file.to_str().unwrap().to_string()
+    };
+    let on = with("generations = 1, integrator = rk4, feedback = on, ilqr_steps = 2, cold_generations = 3");
+    let base = ["plan", on.as_str(), "--x0", "3.0,0.1,-0.1,0,0,0", "--population", "40", "--json"];
+    let v = run_json(&base.iter().copied().chain(["--device", "auto"]).collect::<Vec<_>>());
+    assert_eq!(v["status"], "solved", "{v}");
+    assert!(v["device"].as_str().unwrap().starts_with("cpu"), "{v}");
+    assert!(v["objective"].as_f64().unwrap().is_finite());
+    fails(&base.iter().copied().chain(["--device", "gpu"]).collect::<Vec<_>>(), "CPU engine only");
+    let bad = with("generations = 1, integrator = rk4, feedback = maybe");
+    fails(&["plan", bad.as_str(), "--x0", "3.0,0,0,0,0,0"], "feedback");
+    let _ = std::fs::remove_dir_all(&dir);
+}
