@@ -251,17 +251,22 @@ fn feedback_rollouts_let_nempc_balance_the_three_link_arm() {
 fn three_link_swing_up_study() {
     let (model, pb, ip) = load(include_str!("../../models/swingup3.ocp"), "swingup");
     let goal = [PI, 0.0, 0.0];
-    for seed in 1..=3 {
-        let mut c = three_link_nempc(&model, &pb, 500, true, seed);
-        let r = swing_up(&*model, &pb, &mut c, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0);
+    let report = |who: &str, r: &Run| {
         println!(
-            "NEMPC with feedback, seed {seed}: actual cost {:.1} ({:.3} × the DDP anchor 467.6), upright from {:?} s, \
+            "{who} 3-link swing-up: actual cost {:.1} ({:.3} × the DDP anchor 467.6), upright from {:?} s, \
              largest error in the last second {:.2} rad, {:.2} ms/step",
             r.cost,
             r.cost / 467.6,
             r.upright_from,
             r.hold_error,
             r.mean_step_s * 1e3
+        )
+    };
+    for seed in 1..=3 {
+        let mut c = three_link_nempc(&model, &pb, 500, true, seed);
+        report(
+            &format!("NEMPC with feedback, seed {seed},"),
+            &swing_up(&*model, &pb, &mut c, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0),
         );
     }
     let settings =
@@ -270,19 +275,8 @@ fn three_link_swing_up_study() {
         Evolution::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
     nempc.set_goal_state(Some(vec![PI, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
     nempc.set_periodic_states(vec![true, true, true, false, false, false]).unwrap();
-    let n = swing_up(&*model, &pb, &mut nempc, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0);
+    report("NEMPC", &swing_up(&*model, &pb, &mut nempc, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0));
     let settings = MppiSettings { samples: 500, seed: 1, ..Default::default() };
     let mut mppi = Mppi::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
-    let m = swing_up(&*model, &pb, &mut mppi, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0);
-    for (who, r) in [("NEMPC", n), ("MPPI", m)] {
-        println!(
-            "{who} 3-link swing-up: actual cost {:.1} ({:.2} × the DDP anchor 467.6), upright from {:?} s, \
-             largest error in the last second {:.2} rad, {:.2} ms/step",
-            r.cost,
-            r.cost / 467.6,
-            r.upright_from,
-            r.hold_error,
-            r.mean_step_s * 1e3
-        );
-    }
+    report("MPPI", &swing_up(&*model, &pb, &mut mppi, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0));
 }
