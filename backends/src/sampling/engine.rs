@@ -129,15 +129,19 @@ impl RolloutBatch<'_> {
 
     /// The clamped input sequence (`T × nu`) of individual `i`.
     pub fn inputs_of(&self, i: usize, out: &mut [f64]) {
-        self.inputs_in_bands(i, &phi_bands(self.phi, self.knots), out);
+        self.inputs_with(i, |_| (0, self.knots), out);
     }
 
     /// [`Self::inputs_of`] with Φ's row bands ([`phi_bands`]) computed once per batch.
     pub(crate) fn inputs_in_bands(&self, i: usize, bands: &[(usize, usize)], out: &mut [f64]) {
+        self.inputs_with(i, |k| bands[k], out);
+    }
+
+    fn inputs_with(&self, i: usize, band: impl Fn(usize) -> (usize, usize), out: &mut [f64]) {
         let pb = self.problem;
         let (nu, p) = (pb.nu(), self.knots);
         let knots = &self.population[i * p * nu..(i + 1) * p * nu];
-        interpolate_in_bands(self.phi, bands, p, nu, knots, out);
+        interpolate_rows(self.phi, p, nu, knots, out, band);
         for k in 0..pb.horizon {
             pb.clamp_input(&mut out[k * nu..(k + 1) * nu]);
         }
@@ -146,7 +150,7 @@ impl RolloutBatch<'_> {
 
 /// `out[k] = Σ_j Φ_kj knots[j]` for every step k (rows of `nu`).
 pub fn interpolate(phi: &[f64], p: usize, nu: usize, knots: &[f64], out: &mut [f64]) {
-    interpolate_in_bands(phi, &phi_bands(phi, p), p, nu, knots, out);
+    interpolate_rows(phi, p, nu, knots, out, |_| (0, p));
 }
 
 /// For each row k of Φ (`T × p`), the columns `lo..hi` outside which it is zero (`(0, 0)` for a
@@ -160,10 +164,20 @@ pub(crate) fn phi_bands(phi: &[f64], p: usize) -> Vec<(usize, usize)> {
         .collect()
 }
 
-/// [`interpolate`] over the band of each row only; the same sums in the same order (zeros are
-/// skipped either way), so the same bits.
-fn interpolate_in_bands(phi: &[f64], bands: &[(usize, usize)], p: usize, nu: usize, knots: &[f64], out: &mut [f64]) {
-    for (k, &(lo, hi)) in bands.iter().enumerate() {
+/// [`interpolate`] over columns `band(k)` of each row k only (all of Φ's nonzeros must lie in
+/// it); zeros are skipped either way, so every band gives the same sums in the same order.
+#[inline]
+fn interpolate_rows(
+    phi: &[f64],
+    p: usize,
+    nu: usize,
+    knots: &[f64],
+    out: &mut [f64],
+    band: impl Fn(usize) -> (usize, usize),
+) {
+    let t = phi.len() / p.max(1);
+    for k in 0..t {
+        let (lo, hi) = band(k);
         let o = &mut out[k * nu..(k + 1) * nu];
         o.fill(0.0);
         for j in lo..hi {

@@ -42,6 +42,7 @@ use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine, Rol
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
+use crate::discretize::Integrator;
 use crate::lmpc::linearize::{linearize, Discretization};
 use crate::model::Model;
 use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
@@ -230,6 +231,20 @@ struct FeedbackGains {
     phi_pinv: Option<Vec<f64>>,
     /// Φ⁺ k of this control step (`knots × nu`).
     step: Vec<f64>,
+    /// Scratch of the parents' closed-loop replay: inputs `T × nu`, two states, the integrator.
+    inputs: Vec<f64>,
+    x: Vec<f64>,
+    xn: Vec<f64>,
+    integrator: Integrator,
+}
+
+/// `out = Φ⁺ traj`: a `T × nu` input sequence projected onto `p` knots (`p × nu`) by least squares.
+fn project(pinv: &[f64], t: usize, p: usize, nu: usize, traj: &[f64], out: &mut [f64]) {
+    for j in 0..p {
+        for l in 0..nu {
+            out[j * nu + l] = (0..t).map(|k| pinv[j * t + k] * traj[k * nu + l]).sum();
+        }
+    }
 }
 
 /// (ΦᵀΦ)⁻¹Φᵀ of a `t × p` Φ, or `None` when ΦᵀΦ is singular.
@@ -282,6 +297,10 @@ impl<M: Model> Evolution<M> {
             ready: false,
             phi_pinv: pseudo_inverse(&phi, t, knots),
             step: vec![0.0; knots * nu],
+            inputs: vec![0.0; t * nu],
+            x: vec![0.0; problem.nx()],
+            xn: vec![0.0; problem.nx()],
+            integrator: Integrator::new(problem.scheme, problem.nx()),
         });
         Ok(Evolution {
             feedback,
@@ -540,29 +559,24 @@ impl<M: Model> Evolution<M> {
         let (nx, nu, t, p) = (self.problem.nx(), self.problem.nu(), self.problem.horizon, self.knots);
         let per = p * nu;
         let feedback = RolloutFeedback { states: &fb.core.xs[..t * nx], gains: fb.core.gains() };
-        let mut inputs = vec![0.0; t * nu];
-        let (mut x, mut xn) = (x0.to_vec(), vec![0.0; nx]);
-        let mut integrator = crate::discretize::Integrator::new(self.problem.scheme, nx);
+        let pb = &self.problem;
         for r in 0..self.parent_costs.len() {
             let knots = &mut self.parents[r * per..(r + 1) * per];
-            interpolate(&self.phi, p, nu, knots, &mut inputs);
-            x.copy_from_slice(x0);
+            interpolate(&self.phi, p, nu, knots, &mut fb.inputs);
+            fb.x.copy_from_slice(x0);
             for k in 0..t {
-                let u = &mut inputs[k * nu..(k + 1) * nu];
-                self.problem.clamp_input(u);
-                feedback.apply(k, &x, u);
-                self.problem.clamp_input(u);
-                if self.problem.step(&*self.model, &mut integrator, &x, u, &mut xn, &mut self.ws).is_err() {
+                let u = &mut fb.inputs[k * nu..(k + 1) * nu];
+                pb.clamp_input(u);
+                feedback.apply(k, &fb.x, u);
+                pb.clamp_input(u);
+                if pb.step(&*self.model, &mut fb.integrator, &fb.x, u, &mut fb.xn, &mut self.ws).is_err() {
                     break;
                 }
-                std::mem::swap(&mut x, &mut xn);
+                std::mem::swap(&mut fb.x, &mut fb.xn);
             }
-            for j in 0..p {
-                for l in 0..nu {
-                    let v: f64 = (0..t).map(|k| pinv[j * t + k] * inputs[k * nu + l]).sum();
-                    let (lo, hi) = self.problem.input_bounds[l];
-                    knots[j * nu + l] = v.clamp(lo, hi);
-                }
+            project(pinv, t, p, nu, &fb.inputs, knots);
+            for (v, &(lo, hi)) in knots.chunks_mut(nu).flat_map(|kn| kn.iter_mut().zip(&pb.input_bounds)) {
+                *v = v.clamp(lo, hi);
             }
         }
     }
@@ -626,12 +640,7 @@ impl<M: Model> Controller for Evolution<M> {
                 // a failed pass (model failure, no positive definite Q_uu) only means open-loop rollouts
                 fb.ready = fb.core.feedback_gains(m, pb, eval, ws, x, &self.last_u, &fb.settings).unwrap_or(false);
                 if let (true, Some(pinv)) = (fb.ready, &fb.phi_pinv) {
-                    let k = fb.core.steps();
-                    for j in 0..self.knots {
-                        for l in 0..nu {
-                            fb.step[j * nu + l] = (0..t).map(|i| pinv[j * t + i] * k[i * nu + l]).sum();
-                        }
-                    }
+                    project(pinv, t, self.knots, nu, fb.core.steps(), &mut fb.step);
                 }
             }
         }
