@@ -293,6 +293,8 @@ fn engine<M: Model + 'static>(
         model_passes: src.model_passes,
         affine_entry: src.affine_entry,
         workgroup_size: src.workgroup_size,
+        program: src.program,
+        registers: src.registers,
     };
     let options = GpuOptions { hardware_only: auto, ..GpuOptions::default() };
     match GpuEngine::with_options(shader, &options) {

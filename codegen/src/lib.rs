@@ -17,6 +17,7 @@ pub mod rollout;
 pub mod rust;
 pub mod split;
 pub mod wgsl;
+pub mod wgsl_interpreter;
 
 pub use builder::{Builder, Built};
 pub use generate::{generate, generate_cached, GenerateError, GeneratedModel, Request};

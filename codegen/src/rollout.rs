@@ -10,7 +10,9 @@
 //!
 //! A cost that is not finite (NaN, ±∞, or above the `f32` range) is written as `+∞`; the
 //! rollout stops at the first step where the running sum is not finite (the CPU engine does the
-//! same in `f64`).
+//! same in `f64`). An invocation whose loops the driver stopped early (llvmpipe stops all loops
+//! of one invocation after 65 535 iterations in all, silently) writes [`LOOPS_CUT_BITS`]
+//! instead, and the host reports an error rather than a wrong cost.
 //!
 //! The module holds the model's `xdot` from [`crate::wgsl::emit_wgsl`] (for mechanical models the
 //! assembled right-hand side with its `f32` Cholesky), the problem's stage and terminal cost
@@ -40,6 +42,11 @@
 //!   bodies. (On lavapipe even this does not rescue the orange arm: llvmpipe wraps each compute
 //!   shader in its own invocation loop, and the 100k-instruction body then takes many minutes;
 //!   see `ocp_backends::sampling::gpu`.)
+//! * For Tapes above [`RolloutOptions::interpret_above_ops`] instructions (the orange arm's
+//!   right-hand side), the function is the Tape interpreter of [`crate::wgsl_interpreter`]: a
+//!   loop over the program in binding 7 with the registers in binding 8. The shader stays a
+//!   few hundred lines, so even llvmpipe compiles it in well under a second, and the looped
+//!   entry point serves.
 //!
 //! Sizes `nx`, `nu`, `np`, `nr` (and the model's `dof`) are compile-time constants of the
 //! module (`OCP_NX`, …); horizon, knots, step, substeps, scheme, penalty and population size
@@ -56,6 +63,8 @@
 //! | 4 | `var<storage, read_write> ocp_cost: array<f32>` | one cost per individual (`n` entries) |
 //! | 5 | `var<storage, read_write> ocp_state: array<f32>` | multi-pass only: `4 nx + 2 nu + 1` floats per individual |
 //! | 6 | `var<uniform> ocp_phase: OcpRolloutPhase` | multi-pass only: `k, substep, stage, pad` (`u32`), at a dynamic offset |
+//! | 7 | `var<storage, read> ocp_prog: array<u32>` | interpreted Tapes only: [`RolloutShaderSource::program`] |
+//! | 8 | `var<storage, read_write> ocp_regs: array<f32>` | interpreted Tapes only: [`RolloutShaderSource::registers`] floats per individual, interleaved (register k of individual i at `k n + i`) |
 //!
 //! Dispatch `ceil(n / workgroup_size)` workgroups in x; invocations with `i ≥ n` return at once.
 //! Everything is `f32`; each invocation accumulates its own rollout's cost, and the host reads
@@ -78,11 +87,23 @@ pub struct RolloutOptions {
     /// dispatch per `xdot` evaluation ([`RolloutShaderSource::model_passes`]) instead of the
     /// horizon loop inside the shader (default 10 000).
     pub passes_above_ops: usize,
+    /// Tapes (the model's right-hand side, a cost) with more instructions than this are run by
+    /// the Tape interpreter ([`crate::wgsl_interpreter`]) rather than emitted as straight-line
+    /// code (default 50 000: the orange arm's 105k-instruction `dynamics_terms`, which llvmpipe
+    /// cannot compile in minutes, while the 7-link chain's 1k stay code). A model interpreted
+    /// this way keeps the looped entry point: its shader is small whatever
+    /// [`RolloutOptions::passes_above_ops`] says. Overrides `wgsl.interpret_above_ops`.
+    pub interpret_above_ops: usize,
 }
 
 impl Default for RolloutOptions {
     fn default() -> Self {
-        RolloutOptions { wgsl: WgslOptions::default(), workgroup_size: 64, passes_above_ops: 10_000 }
+        RolloutOptions {
+            wgsl: WgslOptions::default(),
+            workgroup_size: 64,
+            passes_above_ops: 10_000,
+            interpret_above_ops: 50_000,
+        }
     }
 }
 
@@ -136,6 +157,11 @@ pub struct RolloutShaderSource {
     pub affine_entry: String,
     /// Invocations per workgroup.
     pub workgroup_size: u32,
+    /// The Tape interpreter's program for binding 7 (empty when nothing is interpreted).
+    pub program: Vec<u32>,
+    /// The interpreter's registers per individual: binding 8 holds `registers × n` floats
+    /// (0 when nothing is interpreted).
+    pub registers: usize,
 }
 
 /// Offsets into the data buffer (binding 3), in `f32` elements.
@@ -183,6 +209,11 @@ pub fn data_layout(nx: usize, nu: usize, np: usize, nr: usize) -> DataLayout {
     DataLayout { x0, u_prev, params, references, u_lo, u_hi, x_lo, x_hi, a, b, w, len: w + nx }
 }
 
+/// The bits of the cost an invocation writes when the driver stopped one of its loops early
+/// (llvmpipe's 65 535-iteration cap per invocation): a NaN no arithmetic produces, so the host
+/// can tell it from a diverging rollout and report an error.
+pub const LOOPS_CUT_BITS: u32 = 0x7fc0_1c07;
+
 const STAGE_ARGS: [&str; 5] = ["x", "u", "up", "p", "r"];
 const TERMINAL_ARGS: [&str; 3] = ["x", "p", "r"];
 
@@ -221,7 +252,12 @@ pub fn emit_rollout_shader(
         WgslTapeFunction { name: &stage_name, inputs: &stage_in, outputs: &out, tape: &cost.stage },
         WgslTapeFunction { name: &terminal_name, inputs: &terminal_in, outputs: &out, tape: &cost.terminal },
     ];
-    let wopts = WgslOptions { kinds: Some(vec![KernelKind::Xdot]), ..options.wgsl.clone() };
+    let wopts = WgslOptions {
+        kinds: Some(vec![KernelKind::Xdot]),
+        interpret_above_ops: options.interpret_above_ops,
+        interpreter_bindings: [7, 8],
+        ..options.wgsl.clone()
+    };
     let module = emit_wgsl_with(model, &wopts, &extra)?;
     let xdot = module.function(KernelKind::Xdot).ok_or(WgslError::MissingKernel(KernelKind::Xdot))?;
     let xdot_name = xdot.name.clone();
@@ -229,6 +265,9 @@ pub fn emit_rollout_shader(
         .kernel(if model.dof.is_some() { KernelKind::DynamicsTerms } else { KernelKind::Xdot })
         .map_or(0, |k| k.tape.ops().len());
     let model_passes = rhs_ops > options.passes_above_ops;
+    let interpreted = !module.program.is_empty();
+    // Every entry point tells the interpreted functions where its registers are.
+    let set_registers = if interpreted { "\n    ocp_ireg = i;\n    ocp_istride = ocp_cfg.n;" } else { "" };
 
     let lay = data_layout(nx, nu, np, nr);
     let (wx, wu, wp, wr) = (wgsl_array_len(nx), wgsl_array_len(nu), wgsl_array_len(np), wgsl_array_len(nr));
@@ -271,6 +310,20 @@ struct OcpRolloutConfig {{
 @group(0) @binding(2) var<storage, read> ocp_phi: array<f32>;
 @group(0) @binding(3) var<storage, read> ocp_data: array<f32>;
 @group(0) @binding(4) var<storage, read_write> ocp_cost: array<f32>;
+
+// The cost written when the driver cut a loop short (OCP_LOOPS_CUT_BITS, a NaN).
+const OCP_LOOPS_CUT: u32 = {cut:#010x}u;
+
+// Whether every loop of this invocation ran to its end: llvmpipe stops all loops of an
+// invocation, without an error, once they have iterated 65 535 times in all; this loop, whose
+// trip count comes from the uniform, then stops after one iteration.
+fn ocp_rollout_loops_intact() -> bool {{
+    let n = ocp_cfg.horizon + 1u;
+    var k = 0u;
+    for (; k < n; k = k + 1u) {{
+    }}
+    return k == n;
+}}
 
 // Finite (neither NaN nor ±inf), tested on the bits so that no compiler assumption on floats applies.
 fn ocp_rollout_finite(v: f32) -> bool {{
@@ -399,6 +452,7 @@ fn ocp_rollout_affine_step(x: ptr<function, array<f32, {wx}>>, u: array<f32, {wu
         oa = lay.a,
         ob = lay.b,
         ow = lay.w,
+        cut = LOOPS_CUT_BITS,
     );
     let model_entry = if model_passes { "rollout_model_pass" } else { "rollout_model" }.to_string();
     let affine_entry = "rollout_affine".to_string();
@@ -408,12 +462,10 @@ fn ocp_rollout_affine_step(x: ptr<function, array<f32, {wx}>>, u: array<f32, {wu
     } else {
         write_pass_entry(
             &mut s,
-            &model_entry,
-            &xdot_name,
-            &stage_name,
-            &terminal_name,
+            [&model_entry, &xdot_name, &stage_name, &terminal_name],
             options.workgroup_size,
             (wx, wu, wp, wr),
+            set_registers,
         );
     }
     for (entry, step) in looped {
@@ -457,6 +509,9 @@ fn ocp_{entry}_cost(i: u32) -> f32 {{
     var lt: array<f32, 1>;
     {terminal_name}(x, p, r, &lt);
     j = j + lt[0];
+    if (!ocp_rollout_loops_intact()) {{
+        return bitcast<f32>(OCP_LOOPS_CUT);
+    }}
     if (!ocp_rollout_finite(j)) {{
         return inf;
     }}
@@ -468,7 +523,7 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
     let i = gid.x;
     if (i >= ocp_cfg.n) {{
         return;
-    }}
+    }}{set_registers}
     ocp_cost[i] = ocp_{entry}_cost(i);
 }}
 ",
@@ -486,19 +541,21 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
         model_passes,
         affine_entry,
         workgroup_size: options.workgroup_size,
+        program: module.program,
+        registers: module.registers,
     })
 }
 
 /// The multi-pass model step: one dispatch per `xdot` evaluation, state kept per individual in
 /// `ocp_state` (binding 5), the pass in `ocp_phase` (binding 6, a uniform at a dynamic offset).
+/// `names` are the entry point's and the called functions' names (`xdot`, stage and terminal
+/// cost); `set_registers` the statements that place the interpreter's registers.
 fn write_pass_entry(
     s: &mut String,
-    entry: &str,
-    xdot: &str,
-    stage: &str,
-    terminal: &str,
+    [entry, xdot, stage, terminal]: [&str; 4],
     wg: u32,
     (wx, wu, wp, wr): (usize, usize, usize, usize),
+    set_registers: &str,
 ) {
     let _ = write!(
         s,
@@ -522,7 +579,7 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
     let i = gid.x;
     if (i >= ocp_cfg.n) {{
         return;
-    }}
+    }}{set_registers}
     let base = i * OCP_SLEN;
     let k = ocp_phase.k;
     let sub = ocp_phase.substep;
@@ -635,6 +692,10 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
         ocp_state[base + 4u * OCP_NX + OCP_NU + l] = up[l];
     }}
     ocp_state[base + 4u * OCP_NX + 2u * OCP_NU] = j;
+    if (!ocp_rollout_loops_intact()) {{
+        ocp_state[base + 4u * OCP_NX + 2u * OCP_NU] = inf;
+        ocp_cost[i] = bitcast<f32>(OCP_LOOPS_CUT);
+    }}
 }}
 "
     );
@@ -691,6 +752,26 @@ problem hold for arm2 { horizon 20\n step 0.01\n minimize q[0]^2 + q[1]^2 + 0.00
     }
 
     #[test]
+    fn interpreted_tapes_validate_in_both_model_steps() {
+        for (text, passes) in [(FREE, 0), (ARM, 0), (FREE, usize::MAX), (ARM, usize::MAX)] {
+            let o = RolloutOptions { interpret_above_ops: 0, passes_above_ops: passes, ..Default::default() };
+            let s = shader(text, &o).unwrap();
+            validate(&s.source);
+            assert_eq!(s.model_passes, passes == 0);
+            assert!(s.registers > 0 && !s.program.is_empty());
+            assert_eq!(s.source.matches("ocp_ireg = i;").count(), 2, "both entry points set the registers");
+            assert!(s.source.contains("@binding(7) var<storage, read> ocp_prog"));
+            assert!(!s.source.contains("let t"), "no straight-line Tape code is left");
+            // only the costs interpreted: the model stays straight-line code
+            let o = RolloutOptions { interpret_above_ops: 2, ..Default::default() };
+            let s2 = shader(text, &o).unwrap();
+            validate(&s2.source);
+        }
+        let s = shader(ARM, &RolloutOptions::default()).unwrap();
+        assert!(s.program.is_empty() && s.registers == 0 && !s.source.contains("ocp_prog"));
+    }
+
+    #[test]
     fn split_kernels_and_prefixes_validate() {
         let mut o = RolloutOptions::default();
         o.wgsl.prefix = "arm_".into();
@@ -701,6 +782,15 @@ problem hold for arm2 { horizon 20\n step 0.01\n minimize q[0]^2 + q[1]^2 + 0.00
         assert!(s.source.contains("fn arm_rollout_stage_part0("), "the stage cost is split too");
         o.workgroup_size = 0;
         assert!(matches!(shader(ARM, &o), Err(RolloutError::Mismatch(_))));
+    }
+
+    #[test]
+    fn every_entry_point_checks_that_its_loops_ran_to_the_end() {
+        for passes in [0, usize::MAX] {
+            let s = shader(ARM, &RolloutOptions { passes_above_ops: passes, ..Default::default() }).unwrap();
+            assert_eq!(s.source.matches("if (!ocp_rollout_loops_intact())").count(), 2);
+        }
+        assert!(f32::from_bits(LOOPS_CUT_BITS).is_nan());
     }
 
     #[test]

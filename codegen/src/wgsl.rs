@@ -66,6 +66,12 @@
 //! including the argument arrays: very large split kernels (the orange arm's `coriolis`) may
 //! exceed it and then need a storage-buffer work area, which this module does not emit yet.
 //!
+//! Tapes above [`WgslOptions::interpret_above_ops`] instructions are not emitted as code at
+//! all: a fixed interpreter function runs them from a program in a storage buffer, with the
+//! registers in another ([`crate::wgsl_interpreter`]; [`WgslModule::program`] and
+//! [`WgslModule::registers`] say what to bind). Shader compilers then see a few hundred lines
+//! whatever the Tape's size, at the price of a slower run.
+//!
 //! # Extra functions
 //!
 //! [`emit_wgsl_with`] emits any further Tapes ([`WgslTapeFunction`], e.g. a problem's stage and
@@ -78,6 +84,7 @@
 //! points of a storage buffer (one invocation per point).
 
 use crate::split::SplitPlan;
+use crate::wgsl_interpreter;
 use ocp_cas::{Fn1, Fn2, Op, Reg, Tape};
 use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
 use std::collections::BTreeSet;
@@ -97,6 +104,14 @@ pub struct WgslOptions {
     pub max_ops_per_function: usize,
     /// Emit constants that overflow `f32` as ±∞ instead of failing.
     pub allow_overflow: bool,
+    /// Tapes with more instructions than this are run by the Tape interpreter
+    /// ([`crate::wgsl_interpreter`]) instead of being emitted as straight-line code
+    /// (`usize::MAX`, the default: never). The module then needs its program and register
+    /// buffers bound (see [`WgslModule::program`]).
+    pub interpret_above_ops: usize,
+    /// Bindings (group 0) of the interpreter's program and register buffers (7 and 8, those of
+    /// the rollout shader, by default).
+    pub interpreter_bindings: [u32; 2],
 }
 
 impl WgslOptions {
@@ -114,7 +129,14 @@ impl WgslOptions {
 
 impl Default for WgslOptions {
     fn default() -> Self {
-        WgslOptions { kinds: None, prefix: String::new(), max_ops_per_function: 20_000, allow_overflow: false }
+        WgslOptions {
+            kinds: None,
+            prefix: String::new(),
+            max_ops_per_function: 20_000,
+            allow_overflow: false,
+            interpret_above_ops: usize::MAX,
+            interpreter_bindings: [7, 8],
+        }
     }
 }
 
@@ -185,6 +207,8 @@ pub struct WgslFunction {
     pub parts: usize,
     /// Length of the work array between parts (0 when not split).
     pub work_len: usize,
+    /// Whether it is run by the Tape interpreter (see [`WgslOptions::interpret_above_ops`]).
+    pub interpreted: bool,
 }
 
 /// A WGSL module: source text and what it contains.
@@ -194,6 +218,14 @@ pub struct WgslModule {
     pub source: String,
     /// The kernel functions, in emission order.
     pub functions: Vec<WgslFunction>,
+    /// The interpreter's program (every interpreted function's Tape, see
+    /// [`crate::wgsl_interpreter`]), to be uploaded to the storage buffer at
+    /// `interpreter_bindings[0]`; empty when nothing is interpreted.
+    pub program: Vec<u32>,
+    /// Registers per invocation the interpreted functions need (0 when nothing is interpreted):
+    /// the buffer at `interpreter_bindings[1]` holds `registers × ocp_istride` floats, and every
+    /// entry point sets `ocp_ireg` and `ocp_istride` first.
+    pub registers: usize,
 }
 
 impl WgslModule {
@@ -271,7 +303,14 @@ pub fn emit_wgsl_with(
             })
             .collect(),
     };
-    let mut em = Emitter { options, helpers: Helpers::default(), body: String::new(), functions: Vec::new() };
+    let mut em = Emitter {
+        options,
+        helpers: Helpers::default(),
+        body: String::new(),
+        functions: Vec::new(),
+        program: Vec::new(),
+        registers: 0,
+    };
     // The assembled xdot needs dynamics_terms; emit it first if not requested.
     let needs_dt = mechanical && kinds.contains(&KernelKind::Xdot);
     let mut order: Vec<KernelKind> =
@@ -307,8 +346,11 @@ pub fn emit_wgsl_with(
         sanitize_comment(&model.name)
     );
     em.helpers.write(&mut source);
+    if !em.program.is_empty() {
+        source.push_str(&wgsl_interpreter::declarations(options.interpreter_bindings));
+    }
     source.push_str(&em.body);
-    Ok(WgslModule { source, functions: em.functions })
+    Ok(WgslModule { source, functions: em.functions, program: em.program, registers: em.registers })
 }
 
 /// Emits a compute shader that evaluates kernel `kind` of `model` at many points, one invocation
@@ -321,13 +363,15 @@ pub fn emit_wgsl_with(
 /// The number of points is `arrayLength(&ocp_out) / n_outputs` (at least one output slot per
 /// point); the entry point is `@compute @workgroup_size(64) fn main`. Only `kind` (and, for the
 /// assembled xdot of a mechanical model, `dynamics_terms`) is emitted; `options.kinds` is
-/// ignored. Returns the module source and the point layout `(n_inputs, n_outputs)` per point.
+/// ignored, and so is `options.interpret_above_ops` (the test shader binds no interpreter
+/// buffers: its kernels are straight-line code). Returns the module source and the point layout
+/// `(n_inputs, n_outputs)` per point.
 pub fn emit_wgsl_test_shader(
     model: &ModelKernels,
     kind: KernelKind,
     options: &WgslOptions,
 ) -> Result<(String, usize, usize), WgslError> {
-    let opts = WgslOptions { kinds: Some(vec![kind]), ..options.clone() };
+    let opts = WgslOptions { kinds: Some(vec![kind]), interpret_above_ops: usize::MAX, ..options.clone() };
     let module = emit_wgsl(model, &opts)?;
     let f = module.function(kind).ok_or(WgslError::MissingKernel(kind))?;
     let ni: usize = f.inputs.iter().map(|a| a.len).sum();
@@ -403,6 +447,20 @@ struct Helpers {
 }
 
 impl Helpers {
+    /// Marks the helper `name` (a field name) as used.
+    fn set(&mut self, name: &str) {
+        match name {
+            "stumpff" => self.stumpff = true,
+            "sign" => self.sign = true,
+            "min" => self.min = true,
+            "max" => self.max = true,
+            "powi" => self.powi = true,
+            "pow" => self.pow = true,
+            "bits" => self.bits = true,
+            _ => {}
+        }
+    }
+
     fn write(&self, s: &mut String) {
         if self.bits || self.pow || self.stumpff {
             s.push_str(HELPER_BITS);
@@ -645,6 +703,8 @@ struct Emitter<'o> {
     helpers: Helpers,
     body: String,
     functions: Vec<WgslFunction>,
+    program: Vec<u32>,
+    registers: usize,
 }
 
 /// Where a register's value is read from in the current function.
@@ -707,12 +767,13 @@ impl Emitter<'_> {
             outputs: kernel.outputs.clone(),
             parts,
             work_len,
+            interpreted: kernel.tape.ops().len() > self.options.interpret_above_ops,
         });
         Ok(())
     }
 
     /// Emits `tape` as the function `name` with the given argument groups; returns the number of
-    /// parts and the work-array length.
+    /// parts and the work-array length (1 and 0 for an interpreted Tape).
     fn tape_function(
         &mut self,
         who: &Who<'_>,
@@ -765,6 +826,18 @@ impl Emitter<'_> {
         }
         let max_ops = self.options.max_ops_per_function.max(1);
         let n_ops = tape.ops().len();
+        if n_ops > self.options.interpret_above_ops {
+            let enc = wgsl_interpreter::encode(tape, &mut self.program)
+                .map_err(|e| WgslError::Shape(format!("`{label}`: {e}")))?;
+            for &c in enc.codes.iter().chain(&enc.looping_codes) {
+                for h in wgsl_interpreter::helpers_of(c) {
+                    self.helpers.set(h);
+                }
+            }
+            self.registers = self.registers.max(enc.registers);
+            self.body.push_str(&wgsl_interpreter::function(name, inputs, outputs, &enc));
+            return Ok((1, 0));
+        }
         let (parts, work_len) = if n_ops <= max_ops {
             let _ = writeln!(self.body, "fn {name}({}) {{", params(inputs, outputs));
             for (i, op) in tape.ops().iter().enumerate() {
@@ -1017,6 +1090,7 @@ impl Emitter<'_> {
             outputs: vec![Arg { name: "xd", len: nx }],
             parts: 1,
             work_len: 0,
+            interpreted: false,
         });
         Ok(())
     }

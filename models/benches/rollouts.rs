@@ -114,6 +114,8 @@ fn case(
         model_passes: src.model_passes,
         affine_entry: src.affine_entry,
         workgroup_size: src.workgroup_size,
+        program: src.program,
+        registers: src.registers,
     };
     let t = Instant::now();
     if !with_gpu {

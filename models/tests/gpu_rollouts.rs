@@ -4,8 +4,9 @@
 //! 7-link chain with gravity in the plane — every integrator, substeps, clamping of knots
 //! outside the input bounds, the state-bound penalty, the affine (EMPC) mode, diverging
 //! rollouts (+∞ on both), bad input (an error, the engine stays usable), and the multi-pass
-//! model step (forced on both models) as well as the looped one. The orange arm's comparison
-//! is `#[ignore]`d: its shader does not compile within minutes on lavapipe (see the test).
+//! model step (forced on both models) as well as the looped one, the Tape interpreter (forced on
+//! both models), the orange arm (interpreted, its default), and llvmpipe's loop limit (an error,
+//! not a wrong cost).
 //!
 //! On a machine without a GPU these run on Mesa's lavapipe (software Vulkan, installed by
 //! `.ci/run`). Without any adapter they FAIL, unless `OCP_SKIP_GPU=1` is set explicitly, which
@@ -15,7 +16,8 @@
 //! each from states that carry the f32 rounding of every step before, amplified by the
 //! dynamics' sensitivity (the 7-link chain's mass matrix is badly conditioned, its Cholesky in
 //! f32 loses digits). Measured worst cases (`--nocapture`): pendulum 2.7e-6, 7-link chain
-//! 1.8e-4 (RK4) / 9.7e-5 (semi-implicit Euler), affine 1.4e-6. `TOLERANCE` = 1e-3 relative to
+//! 1.8e-4 (RK4) / 9.7e-5 (semi-implicit Euler; interpreted 3.3e-4 / 1.4e-4, as x⁴ rounds
+//! differently), affine 1.4e-6, orange arm 5.0e-6. `TOLERANCE` = 1e-3 relative to
 //! max(|J_cpu|, 1) still catches any modelling difference (a wrong clamp, a missing penalty
 //! term, an integrator off by one stage change costs by percent).
 
@@ -92,6 +94,8 @@ fn gpu_with(label: &str, mk: &ModelKernels, cost: &CostKernels, options: &Rollou
         model_passes: s.model_passes,
         affine_entry: s.affine_entry,
         workgroup_size: s.workgroup_size,
+        program: s.program,
+        registers: s.registers,
     };
     let bytes = shader.source.len();
     match GpuEngine::new(shader) {
@@ -182,14 +186,22 @@ fn pendulum_gpu_matches_cpu_for_every_integrator_with_clamping_and_penalty() {
     // the multi-pass model step (what large models get), forced on the small model
     let forced = RolloutOptions { passes_above_ops: 0, ..Default::default() };
     let Some(mut passes) = gpu_with("pendulum, multi-pass", &mk, &cost, &forced) else { return };
-    for g in [&mut looped, &mut passes] {
+    // every Tape (model and costs) run by the shader's Tape interpreter, as large models get it
+    let interpreted = RolloutOptions { interpret_above_ops: 0, ..Default::default() };
+    let Some(mut interp) = gpu_with("pendulum, interpreted", &mk, &cost, &interpreted) else { return };
+    for g in [&mut looped, &mut passes, &mut interp] {
         pendulum_checks(&mk, &cost, &pb, g);
     }
 }
 
 fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut GpuEngine) {
     let (mk, cost, pb) = (mk, cost, pb);
-    let mode = if g.shader().model_passes { "multi-pass" } else { "looped" };
+    let mode = match (g.shader().model_passes, g.shader().registers > 0) {
+        (true, true) => "interpreted multi-pass",
+        (true, false) => "multi-pass",
+        (false, true) => "interpreted",
+        (false, false) => "looped",
+    };
     let mut cpu = CpuEngine::new(Arc::new(ocp_models::pendulum::model()));
     let mut rng = Rng(0x2545_f491_4f6c_dd1d);
     let t = pb.horizon;
@@ -290,6 +302,39 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         feedback: None,
     };
     compare(&format!("pendulum {mode}, after errors"), &mut cpu, g, &ok);
+
+    // A horizon whose loops run past llvmpipe's 65 535 iterations per invocation (at least five
+    // per step: the horizon loop and the RK4 stages; T = 3000 still fits): on a software
+    // adapter an error naming the limit (never a wrong cost), and the engine stays usable; on a
+    // real GPU the same costs as the CPU.
+    if !g.shader().model_passes {
+        let t3 = 20_000;
+        let (phi3, k3) = phi_of(pb, t3);
+        let p3 = problem_of(cost, pb, mk, t3);
+        let pop3 = population(&p3, k3, 8, &mut rng);
+        let long = RolloutBatch {
+            problem: &p3,
+            phi: &phi3,
+            knots: k3,
+            dynamics: BatchDynamics::Model,
+            x0: &x0,
+            u_prev: &up,
+            population: &pop3,
+            feedback: None,
+        };
+        if g.is_software() {
+            let e = g.evaluate(&long, &mut [0.0; 8]).expect_err("the loop limit is reported");
+            assert!(e.to_string().contains("65 535"), "{e}");
+            compare(&format!("pendulum {mode}, after the loop limit"), &mut cpu, g, &ok);
+        } else {
+            compare(&format!("pendulum {mode}, T = {t3}"), &mut cpu, g, &long);
+        }
+    }
+}
+
+#[test]
+fn the_engine_and_the_emitter_agree_on_the_loop_limit_marker() {
+    assert_eq!(ocp_backends::sampling::LOOPS_CUT_BITS, ocp_codegen::rollout::LOOPS_CUT_BITS);
 }
 
 const PLANAR7_PROBLEM: &str = "
@@ -311,13 +356,22 @@ fn planar7_gpu_matches_cpu_nonlinear_affine_and_penalty() {
     let Some(mut looped) = gpu("planar7", &mk, &cost) else { return };
     let forced = RolloutOptions { passes_above_ops: 0, ..Default::default() };
     let Some(mut passes) = gpu_with("planar7, multi-pass", &mk, &cost, &forced) else { return };
-    for g in [&mut looped, &mut passes] {
+    // the orange arm's configuration: the model step run by the Tape interpreter, one dispatch
+    // per evaluation
+    let interpreted = RolloutOptions { interpret_above_ops: 0, passes_above_ops: 0, ..Default::default() };
+    let Some(mut interp) = gpu_with("planar7, interpreted", &mk, &cost, &interpreted) else { return };
+    for g in [&mut looped, &mut passes, &mut interp] {
         planar7_checks(&cost, &pb, &mk, g);
     }
 }
 
 fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut GpuEngine) {
-    let mode = if g.shader().model_passes { "multi-pass" } else { "looped" };
+    let mode = match (g.shader().model_passes, g.shader().registers > 0) {
+        (true, true) => "interpreted multi-pass",
+        (true, false) => "multi-pass",
+        (false, true) => "interpreted",
+        (false, false) => "looped",
+    };
     let model = Arc::new(ocp_models::planar7::model());
     let mut cpu = CpuEngine::new(model.clone());
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
@@ -440,26 +494,21 @@ problem reach for orange_arm {
 }
 ";
 
-/// Ignored by default: on lavapipe (LLVM 15, Mesa 22.3, this machine) the orange arm's rollout
-/// shader does not finish compiling in reasonable time — LLVM's loop strength reduction runs
-/// over the 100k-instruction body inside llvmpipe's per-workgroup invocation loop. Measured: the
-/// looped shader had not finished after 14 minutes; the multi-pass one (the default for this
-/// model) with split or unsplit kernels and workgroups of 64 or 8 ran into the engine's 120 s
-/// wait after 23–36 s of set-up (the engine then reports the timeout as an error, no hang, no
-/// panic). Run it on a machine with a real GPU:
-/// `cargo test -p ocp-models --test gpu_rollouts -- --ignored`. The multi-pass entry point it
-/// uses is checked on the pendulum and the 7-link chain, whose shaders compile in well under a
-/// second.
+/// The orange arm (3 continuum joints, 24 states, 12 pressure inputs): its right-hand side of
+/// 89 831 instructions is run by the shader's Tape interpreter (the default above 50 000
+/// instructions, `ocp_codegen::wgsl_interpreter`), one dispatch per evaluation. As straight-line
+/// code llvmpipe had not compiled it after 14 minutes; the interpreter's shader compiles in
+/// about a second. Measured on lavapipe (`--nocapture`): worst relative difference 5.0e-6,
+/// 16 individuals, T = 20, a few seconds a batch.
 #[test]
-#[ignore = "the orange arm's shader does not compile within minutes on lavapipe; run with --ignored on a real GPU"]
 fn orange_arm_gpu_matches_cpu() {
     let t0 = Instant::now();
     let (mk, cost, pb) = load("orange_arm.ocp", &[], ORANGE_PROBLEM, "reach");
     eprintln!("orange arm: kernels derived in {:.2?}", t0.elapsed());
-    // Workgroups of 8 (one SIMD row of llvmpipe): its per-workgroup invocation loop then runs
-    // once, which keeps LLVM's loop passes off the 100k-instruction body.
+    // Workgroups of 8 (one SIMD row of llvmpipe): the 16 individuals then run on two threads.
     let options = RolloutOptions { workgroup_size: 8, ..Default::default() };
     let Some(mut g) = gpu_with("orange arm", &mk, &cost, &options) else { return };
+    assert!(g.shader().registers > 0 && g.shader().model_passes, "interpreted, one dispatch per evaluation");
     let mut cpu = CpuEngine::new(Arc::new(ocp_models::orange_arm::model()));
     let mut rng = Rng(0xdead_beef_cafe_f00d);
     let t = pb.horizon;

@@ -15,6 +15,12 @@
 //! | 4 | costs (`f32`, one per individual) | by the shader; copied to a staging buffer and read back |
 //! | 5 | per-individual state between passes (`[x0, x, acc, k, u, u_prev, J]`) | by the shader (multi-pass only) |
 //! | 6 | uniform at a dynamic offset: the pass `(k, substep, stage)` | when the horizon, substeps or scheme change |
+//! | 7 | the Tape interpreter's program (`u32`, [`GpuShader::program`]) | once, in [`GpuEngine::new`] |
+//! | 8 | the interpreter's registers (`registers × n` `f32`) | by the shader (interpreted Tapes only) |
+//!
+//! Tapes too large for shader compilers (the orange arm's 105k-instruction right-hand side)
+//! come as a program for a small interpreter in the shader rather than as code (see
+//! `ocp_codegen::wgsl_interpreter`); the engine only binds the two buffers.
 //!
 //! Large models (the emitter decides, see [`GpuShader::model_passes`]) run the model step as one
 //! dispatch per evaluation of `xdot` — `T × substeps × stages` dispatches in one compute pass —
@@ -33,6 +39,12 @@
 //! own cost, so only the `N` costs come back (`f32 → f64`; a non-finite one is `+∞`).
 //! Selection of parents stays on the CPU: a partial sort of at most a few thousand costs takes
 //! microseconds, far less than a transfer would save.
+//!
+//! llvmpipe stops all loops of one shader invocation once they have iterated 65 535 times in
+//! all (Mesa's `LP_MAX_TGSI_LOOP_ITERATIONS`), without any error: the looped model step of a
+//! long horizon would come back with wrong costs. The shader checks at the end of every
+//! invocation that a last loop still ran to its end and otherwise writes [`LOOPS_CUT_BITS`];
+//! `evaluate` then returns an error naming the cause.
 //!
 //! Errors: bad input (sizes, settings) is an [`MpcError`] before anything is submitted; a
 //! timeout, a lost device or an error reported by wgpu is `MpcError::Model("gpu: …")`, and the
@@ -72,6 +84,12 @@ pub struct GpuShader {
     pub affine_entry: String,
     /// Invocations per workgroup, as declared by both entry points.
     pub workgroup_size: u32,
+    /// The Tape interpreter's program (binding 7), for Tapes the emitter left to the
+    /// interpreter; empty when there are none.
+    pub program: Vec<u32>,
+    /// The interpreter's registers per individual (binding 8 holds `registers × n` floats);
+    /// 0 when nothing is interpreted.
+    pub registers: usize,
 }
 
 /// Settings of a [`GpuEngine`].
@@ -154,6 +172,8 @@ pub struct GpuEngine {
     staging: Buf,
     state: Buf,
     phases: Buf,
+    program: Buf,
+    registers: Buf,
     phase_align: u64,
     phase_key: Option<(usize, usize, usize)>,
     bind_group: wgpu::BindGroup,
@@ -170,6 +190,11 @@ pub struct GpuEngine {
     phi32: Vec<f32>,
     out32: Vec<f32>,
 }
+
+/// The cost bits an invocation writes when the driver stopped its loops early (llvmpipe stops
+/// every loop of an invocation after 65 535 iterations in all, silently); the same value as
+/// `ocp_codegen::rollout::LOOPS_CUT_BITS` (checked by `models/tests/gpu_rollouts.rs`).
+pub const LOOPS_CUT_BITS: u32 = 0x7fc0_1c07;
 
 const USAGE_IN: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_DST);
 
@@ -237,6 +262,9 @@ impl GpuEngine {
         }
         if !(1..=1024).contains(&shader.workgroup_size) {
             return Err(GpuError::Invalid(format!("workgroup size {} is not in 1..=1024", shader.workgroup_size)));
+        }
+        if shader.program.is_empty() != (shader.registers == 0) {
+            return Err(GpuError::Invalid("an interpreter program needs registers, and registers a program".into()));
         }
         for e in [&shader.model_entry, &shader.affine_entry] {
             if !shader.source.contains(&format!("fn {e}(")) {
@@ -313,6 +341,8 @@ impl GpuEngine {
                     },
                     count: None,
                 },
+                storage(7, true),
+                storage(8, false),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -359,7 +389,19 @@ impl GpuEngine {
         let state = make_buffer(&device, "ocp pass state", 1024, USAGE_IN);
         let phases =
             make_buffer(&device, "ocp passes", phase_align, wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST);
-        let bind_group = bind(&device, &layout, &uniform, &[&population, &phi, &data, &costs, &state], &phases);
+        if 4 * shader.program.len() as u64 > limits.max_storage_buffer_binding_size {
+            return Err(GpuError::Invalid(format!(
+                "the interpreter's program of {} words exceeds the adapter's storage binding limit",
+                shader.program.len()
+            )));
+        }
+        let program = make_buffer(&device, "ocp interpreter program", 4 * shader.program.len() as u64, USAGE_IN);
+        if !shader.program.is_empty() {
+            queue.write_buffer(&program.buffer, 0, bytemuck::cast_slice(&shader.program));
+        }
+        let registers = make_buffer(&device, "ocp interpreter registers", 1024, USAGE_IN);
+        let storage = [&population, &phi, &data, &costs, &state, &program, &registers];
+        let bind_group = bind(&device, &layout, &uniform, &storage, &phases);
         if let Some(e) = failure.lock().ok().and_then(|g| g.clone()) {
             return Err(GpuError::Shader(e));
         }
@@ -380,6 +422,8 @@ impl GpuEngine {
             staging,
             state,
             phases,
+            program,
+            registers,
             phase_align,
             phase_key: None,
             bind_group,
@@ -543,16 +587,17 @@ impl GpuEngine {
     }
 }
 
-/// The bind group: the config uniform (0), the storage buffers 1–5 in order, the pass uniform (6).
+/// The bind group: the config uniform (0), the storage buffers 1–5, 7 and 8 in order, the pass
+/// uniform (6).
 fn bind(
     device: &wgpu::Device,
     layout: &wgpu::BindGroupLayout,
     uniform: &wgpu::Buffer,
-    storage: &[&Buf; 5],
+    storage: &[&Buf; 7],
     phases: &Buf,
 ) -> wgpu::BindGroup {
     let mut entries = vec![wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }];
-    for (b, buf) in (1u32..).zip(storage) {
+    for (b, buf) in [1u32, 2, 3, 4, 5, 7, 8].into_iter().zip(storage) {
         entries.push(wgpu::BindGroupEntry { binding: b, resource: buf.buffer.as_entire_binding() });
     }
     entries.push(wgpu::BindGroupEntry {
@@ -668,8 +713,18 @@ impl RolloutEngine for GpuEngine {
                 self.phase_key = Some(key);
             }
         }
+        let reg_bytes = 4 * (n as u64).saturating_mul(self.shader.registers as u64);
+        if reg_bytes > self.max_binding {
+            return Err(MpcError::Setting(format!(
+                "the interpreter's registers for {n} individuals need {reg_bytes} bytes, more than the adapter's \
+                 storage binding limit {}",
+                self.max_binding
+            )));
+        }
+        rebind |= GpuEngine::grow(dev, &mut self.registers, reg_bytes, "ocp interpreter registers", USAGE_IN);
         if rebind {
-            let storage = [&self.population, &self.phi, &self.data, &self.costs, &self.state];
+            let storage =
+                [&self.population, &self.phi, &self.data, &self.costs, &self.state, &self.program, &self.registers];
             self.bind_group = bind(dev, &self.layout, &self.uniform, &storage, &self.phases);
         }
 
@@ -772,6 +827,14 @@ impl RolloutEngine for GpuEngine {
             self.out32.extend_from_slice(bytemuck::cast_slice(&view));
         }
         self.staging.buffer.unmap();
+        if let Some(i) = self.out32.iter().position(|v| v.to_bits() == LOOPS_CUT_BITS) {
+            return Err(MpcError::Model(format!(
+                "gpu: the driver stopped the rollout loops of individual {i} early ({} runs at most 65 535 loop \
+                 iterations per shader invocation); use a shorter horizon, fewer substeps, a model step of one \
+                 dispatch per evaluation (`passes_above_ops`), or the CPU engine",
+                self.info.name
+            )));
+        }
         for (c, &v) in costs.iter_mut().zip(&self.out32) {
             *c = if v.is_finite() { f64::from(v) } else { f64::INFINITY };
         }
