@@ -281,7 +281,14 @@ fn engine<M: Model + 'static>(
         return Ok((e, d, None));
     }
     let kernels = kernels_of(program, model_index)?;
-    let src = ocp_codegen::rollout::emit_rollout_shader(&kernels, &problem.cost, &Default::default())
+    // On a software adapter (lavapipe) one dispatch per model evaluation: llvmpipe stops all loops
+    // of an invocation after 65 535 iterations, which a whole rollout in one dispatch can exceed.
+    let software = GpuEngine::probe(&GpuOptions::default()).is_ok_and(|a| a.software);
+    let rollout_options = ocp_codegen::RolloutOptions {
+        passes_above_ops: if software { 0 } else { ocp_codegen::RolloutOptions::default().passes_above_ops },
+        ..Default::default()
+    };
+    let src = ocp_codegen::rollout::emit_rollout_shader(&kernels, &problem.cost, &rollout_options)
         .map_err(|e| Failure::new(format!("the rollout shader could not be generated: {e}")))?;
     let shader = GpuShader {
         source: src.source,

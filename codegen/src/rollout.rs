@@ -39,14 +39,15 @@
 //!   `ocp_phase` (binding 6, a uniform bound at a dynamic offset, one 16-byte record per pass
 //!   at the adapter's uniform offset alignment). The looped entry point is then not emitted:
 //!   shader compilers inline every call and spend superlinear time in loop passes over huge loop
-//!   bodies. (On lavapipe even this does not rescue the orange arm: llvmpipe wraps each compute
-//!   shader in its own invocation loop, and the 100k-instruction body then takes many minutes;
-//!   see `ocp_backends::sampling::gpu`.)
+//!   bodies. (On lavapipe even this did not rescue the orange arm as straight-line code:
+//!   llvmpipe wraps each compute shader in its own invocation loop, and the 100k-instruction
+//!   body took many minutes; see `ocp_backends::sampling::gpu`.)
 //! * For Tapes above [`RolloutOptions::interpret_above_ops`] instructions (the orange arm's
 //!   right-hand side), the function is the Tape interpreter of [`crate::wgsl_interpreter`]: a
 //!   loop over the program in binding 7 with the registers in binding 8. The shader stays a
-//!   few hundred lines, so even llvmpipe compiles it in well under a second, and the looped
-//!   entry point serves.
+//!   few hundred lines, so even llvmpipe compiles it in about a second. Such a model still gets
+//!   the multi-pass step when it is above `passes_above_ops`: llvmpipe's loop limit (65 535
+//!   iterations per invocation) allows only a few interpreted evaluations per dispatch.
 //!
 //! Sizes `nx`, `nu`, `np`, `nr` (and the model's `dof`) are compile-time constants of the
 //! module (`OCP_NX`, …); horizon, knots, step, substeps, scheme, penalty and population size

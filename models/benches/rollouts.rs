@@ -8,8 +8,9 @@
 //! Without a GPU adapter the GPU half is skipped with a notice (benches measure, they do not
 //! test). On lavapipe (Mesa's software Vulkan) the GPU numbers measure the CPU through the
 //! driver, for correctness work only; the shader compile time is printed once per model. The
-//! orange arm's GPU half runs only with `OCP_BENCH_ORANGE_GPU=1`: on lavapipe its
-//! 100k-instruction shader takes many minutes to compile (see `ocp_backends::sampling::gpu`).
+//! orange arm's GPU half runs only with `OCP_BENCH_ORANGE_GPU=1`: its right-hand side is run
+//! by the shader's Tape interpreter, which on lavapipe takes seconds a batch. On lavapipe
+//! workgroups of 8 are used (llvmpipe runs one workgroup per thread).
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use ocp_backends::control::NonlinearProblem;
@@ -103,7 +104,21 @@ fn case(
             population.push(lo + (hi - lo) * ((s >> 11) as f64 / (1u64 << 53) as f64));
         }
     }
-    let src = emit_rollout_shader(&mk, &cost, &RolloutOptions::default()).unwrap();
+    let t = Instant::now();
+    if !with_gpu {
+        eprintln!("{label}: GPU rollouts not benchmarked (set OCP_BENCH_ORANGE_GPU=1)");
+        return Case { problem, phi, knots, x0, u_prev, population, gpu: None };
+    }
+    // On a software adapter: workgroups of 8 (one llvmpipe SIMD row) spread a small population
+    // over the cores (llvmpipe runs one workgroup per thread), and one dispatch per evaluation of
+    // the model keeps each invocation under llvmpipe's 65 535 loop iterations.
+    let software = GpuEngine::probe(&Default::default()).is_ok_and(|a| a.software);
+    let options = if software {
+        RolloutOptions { workgroup_size: 8, passes_above_ops: 0, ..Default::default() }
+    } else {
+        RolloutOptions::default()
+    };
+    let src = emit_rollout_shader(&mk, &cost, &options).unwrap();
     let shader = GpuShader {
         source: src.source,
         nx: src.nx,
@@ -117,11 +132,6 @@ fn case(
         program: src.program,
         registers: src.registers,
     };
-    let t = Instant::now();
-    if !with_gpu {
-        eprintln!("{label}: GPU rollouts not benchmarked (set OCP_BENCH_ORANGE_GPU=1)");
-        return Case { problem, phi, knots, x0, u_prev, population, gpu: None };
-    }
     let gpu = match GpuEngine::new(shader) {
         Ok(g) => {
             eprintln!("{label}: {} set up in {:.2?} (shader validation and driver compile)", g.describe(), t.elapsed());
@@ -153,9 +163,13 @@ fn run<M: Model>(c: &mut Criterion, label: &str, model: M, mut case: Case, n: us
     };
     group.bench_function(cpu.describe(), |b| b.iter(|| cpu.evaluate(&batch, &mut costs).unwrap()));
     if let Some(g) = case.gpu.as_mut() {
-        g.evaluate(&batch, &mut costs).unwrap();
-        let name = g.describe();
-        group.bench_function(name, |b| b.iter(|| g.evaluate(&batch, &mut costs).unwrap()));
+        match g.evaluate(&batch, &mut costs) {
+            Ok(()) => {
+                let name = g.describe();
+                group.bench_function(name, |b| b.iter(|| g.evaluate(&batch, &mut costs).unwrap()));
+            }
+            Err(e) => eprintln!("{label}: GPU rollouts not benchmarked: {e}"),
+        }
     }
     group.finish();
 }

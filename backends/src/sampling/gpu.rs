@@ -25,10 +25,11 @@
 //! Large models (the emitter decides, see [`GpuShader::model_passes`]) run the model step as one
 //! dispatch per evaluation of `xdot` — `T × substeps × stages` dispatches in one compute pass —
 //! so that no loop of the shader surrounds the huge body (shader compilers inline every call
-//! and then spend superlinear time in loop passes over it). On lavapipe this is not enough for
-//! the orange arm: llvmpipe wraps every compute shader in its own per-workgroup invocation loop,
-//! and LLVM's loop strength reduction over the 100k-instruction body takes many minutes (the
-//! looped shader had not compiled after 14 minutes, the multi-pass one not within 2–5).
+//! and then spend superlinear time in loop passes over it). On lavapipe this was not enough for
+//! the orange arm as straight-line code (llvmpipe wraps every compute shader in its own
+//! per-workgroup invocation loop, and LLVM's loop passes over the 100k-instruction body took
+//! more than 14 minutes); its right-hand side now comes as a program for the shader's Tape
+//! interpreter (bindings 7 and 8), and the shader compiles in about a second.
 //!
 //! Pipelines (one per entry point: the model's own step and the affine step) are created once
 //! in [`GpuEngine::new`], where the driver compiles the shader (for large models on lavapipe
@@ -90,6 +91,18 @@ pub struct GpuShader {
     /// The interpreter's registers per individual (binding 8 holds `registers × n` floats);
     /// 0 when nothing is interpreted.
     pub registers: usize,
+}
+
+/// What [`GpuEngine::probe`] found.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GpuAdapter {
+    /// The adapter's name.
+    pub name: String,
+    /// Whether it is a software rasterizer (lavapipe, WARP, SwiftShader). On lavapipe, emit the
+    /// rollout shader with the multi-pass model step (`passes_above_ops = 0`): its loop limit
+    /// (see the [module docs](self)) then applies to one evaluation of the model, not to a
+    /// whole rollout.
+    pub software: bool,
 }
 
 /// Settings of a [`GpuEngine`].
@@ -242,11 +255,12 @@ fn request_adapter(options: &GpuOptions) -> Result<wgpu::Adapter, GpuError> {
 }
 
 impl GpuEngine {
-    /// The name of the adapter an engine with `options` would use, without compiling anything
+    /// The adapter an engine with `options` would use, without compiling anything
     /// ([`GpuError::NoAdapter`] when there is none, or only a software one and
     /// `options.hardware_only`).
-    pub fn probe(options: &GpuOptions) -> Result<String, GpuError> {
-        Ok(request_adapter(options)?.get_info().name)
+    pub fn probe(options: &GpuOptions) -> Result<GpuAdapter, GpuError> {
+        let info = request_adapter(options)?.get_info();
+        Ok(GpuAdapter { software: info.device_type == wgpu::DeviceType::Cpu, name: info.name })
     }
 
     /// An engine on the first adapter wgpu offers (default [`GpuOptions`]).

@@ -16,5 +16,5 @@ pub mod rng;
 pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine, RolloutFeedback};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
-pub use gpu::{GpuEngine, GpuError, GpuOptions, GpuShader, LOOPS_CUT_BITS};
+pub use gpu::{GpuAdapter, GpuEngine, GpuError, GpuOptions, GpuShader, LOOPS_CUT_BITS};
 pub use mppi::{Mppi, MppiSettings};
