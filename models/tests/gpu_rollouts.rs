@@ -332,6 +332,68 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
     }
 }
 
+/// A free-form model whose right-hand side uses every Tape operation (each function, `powi`,
+/// `pow`, Stumpff on both sides of 0, every comparison, `select`), and a cost.
+const EVERY_OP: &str = "
+model every_op {
+  param k = 0.7
+  state x, v
+  input f in [-1, 1]
+  der x = v + 0.1*tan(0.3*x) + 0.05*log(2 + x^2) - 0.1*atan2(v, 1 + x^2) + 0.02*exp(-x^2) + 0.05*sin(v)*cos(x)
+  der v = f - k*x + 0.2*min(x, v) - 0.1*max(x, -v, 0.2) + 0.05*sign(x)*abs(v) + 0.1*stumpff(2, x^2 + v) + 0.1*stumpff(5, 3*v) + 0.01*(1 + x^2)^0.3 + 0.02*x^5 - 0.1*sqrt(1 + v^2) + 0.05/(2 + x) + (if x < v then 0.01 else -0.01) + (if x >= 0.1 then 0.02*v else 0) + (if x <= v then 0.01 else 0) + (if v > 0 then 0.01 else 0) + (if x == 0.25 then 1 else 0) + (if v != 0.5 then 0.01 else 0) + 1/(3 + v^2)
+}
+problem go for every_op {
+  horizon 30
+  step 0.05
+  reference x_goal = 0.5
+  minimize (x - x_goal)^2 + 0.1*v^2 + 0.01*f^2 + 0.01*(if x > x_goal then x - x_goal else 0)
+  terminal 10*(x - x_goal)^2
+  inputs knots(4, linear)
+}
+";
+
+/// Every Tape operation on the GPU, as straight-line code and through the interpreter, against
+/// the CPU engine over the interpreted model (f64).
+#[test]
+fn every_tape_operation_gives_the_cpu_costs_as_code_and_interpreted() {
+    let mut program = ocp_dsl::check_source(EVERY_OP).program.expect("the model checks");
+    let pb = program.problems[0].clone();
+    let model = program.models[0].clone();
+    let options =
+        KernelOptions { jacobians: false, regressor: false, only: Some(vec![KernelKind::Xdot]), ..Default::default() };
+    let mk = model_kernels(&mut program.ctx, &model, &options).unwrap();
+    let cost = cost_kernels(&mut program, 0).unwrap();
+    let kinds = mk.kernel(KernelKind::Xdot).unwrap().tape.stats().by_kind;
+    let every = [
+        "add", "sub", "mul", "div", "neg", "square", "recip", "sqrt", "powi", "powf", "sin", "cos", "tan", "exp",
+        "log", "abs", "sign", "atan2", "min", "max", "stumpff", "select",
+    ];
+    assert!(every.iter().all(|k| kinds.contains_key(k)) && kinds["cmp"] == 6, "{kinds:?}");
+    let cpu_model = ocp_backends::CompiledModel::new(ocp_backends::interpreter::TapeKernels::new(mk.clone()));
+    let mut cpu = CpuEngine::new(Arc::new(cpu_model));
+    let interpreted = RolloutOptions { interpret_above_ops: 0, ..Default::default() };
+    let Some(mut code) = gpu("every op", &mk, &cost) else { return };
+    let Some(mut interp) = gpu_with("every op, interpreted", &mk, &cost, &interpreted) else { return };
+    let mut rng = Rng(0x51_7cc1_b727_220a);
+    let (phi, knots) = phi_of(&pb, pb.horizon);
+    let p = problem_of(&cost, &pb, &mk, pb.horizon);
+    let pop = population(&p, knots, 128, &mut rng);
+    for x0 in [[0.3, -0.5], [-0.2, 0.8], [0.25, 0.5]] {
+        let b = RolloutBatch {
+            problem: &p,
+            phi: &phi,
+            knots,
+            dynamics: BatchDynamics::Model,
+            x0: &x0,
+            u_prev: &[0.0],
+            population: &pop,
+            feedback: None,
+        };
+        compare(&format!("every op from {x0:?}, code"), &mut cpu, &mut code, &b);
+        compare(&format!("every op from {x0:?}, interpreted"), &mut cpu, &mut interp, &b);
+    }
+}
+
 #[test]
 fn the_engine_and_the_emitter_agree_on_the_loop_limit_marker() {
     assert_eq!(ocp_backends::sampling::LOOPS_CUT_BITS, ocp_codegen::rollout::LOOPS_CUT_BITS);
