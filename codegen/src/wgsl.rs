@@ -719,7 +719,8 @@ fn input_ref(inputs: &[Arg], r: usize) -> Option<String> {
     None
 }
 
-fn params(inputs: &[Arg], outputs: &[Arg]) -> String {
+/// The parameter list of a function with these argument groups (the calling convention).
+pub(crate) fn params(inputs: &[Arg], outputs: &[Arg]) -> String {
     inputs
         .iter()
         .map(|a| format!("{}: array<f32, {}>", a.name, wgsl_array_len(a.len)))

@@ -383,11 +383,6 @@ pub fn function(name: &str, inputs: &[Arg], outputs: &[Arg], enc: &EncodedTape) 
         let _ = writeln!(s, "// One looping instruction of `{name}` (powi, pow, Stumpff).");
         s.push_str(&step_function(&format!("ocp_looping_{name}"), &enc.looping_codes));
     }
-    let params: Vec<String> = inputs
-        .iter()
-        .map(|a| format!("{}: array<f32, {}>", a.name, a.len.max(1)))
-        .chain(outputs.iter().map(|a| format!("{}: ptr<function, array<f32, {}>>", a.name, a.len.max(1))))
-        .collect();
     let _ = writeln!(
         s,
         "// `{name}` by the Tape interpreter: {n} instructions in {g} segments from word {o}, {r} registers.",
@@ -396,7 +391,7 @@ pub fn function(name: &str, inputs: &[Arg], outputs: &[Arg], enc: &EncodedTape) 
         o = enc.ops,
         r = enc.registers
     );
-    let _ = writeln!(s, "fn {name}({}) {{", params.join(", "));
+    let _ = writeln!(s, "fn {name}({}) {{", crate::wgsl::params(inputs, outputs));
     s.push_str("    let ocp_ir = ocp_ireg;\n    let ocp_is = ocp_istride;\n");
     let mut off = 0usize;
     for a in inputs {
