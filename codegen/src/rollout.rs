@@ -90,10 +90,10 @@ pub struct RolloutOptions {
     pub passes_above_ops: usize,
     /// Tapes (the model's right-hand side, a cost) with more instructions than this are run by
     /// the Tape interpreter ([`crate::wgsl_interpreter`]) rather than emitted as straight-line
-    /// code (default 50 000: the orange arm's 105k-instruction `dynamics_terms`, which llvmpipe
-    /// cannot compile in minutes, while the 7-link chain's 1k stay code). A model interpreted
-    /// this way keeps the looped entry point: its shader is small whatever
-    /// [`RolloutOptions::passes_above_ops`] says. Overrides `wgsl.interpret_above_ops`.
+    /// code (default 50 000: the orange arm's 90k-instruction `dynamics_terms`, which llvmpipe
+    /// cannot compile in minutes, while the 7-link chain's 1k stay code). The choice of the
+    /// model step ([`RolloutOptions::passes_above_ops`]) is independent of it. Overrides
+    /// `wgsl.interpret_above_ops`.
     pub interpret_above_ops: usize,
 }
 

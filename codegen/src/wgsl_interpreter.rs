@@ -1,6 +1,6 @@
 //! A Tape run by a small WGSL interpreter instead of straight-line code, for kernels too large
 //! for shader compilers: llvmpipe (Mesa's software Vulkan) had not compiled the orange arm's
-//! 105k-instruction straight-line `dynamics_terms` after 14 minutes, while the interpreter's
+//! 90k-instruction straight-line `dynamics_terms` after 14 minutes, while the interpreter's
 //! shader is a few hundred lines whatever the Tape.
 //!
 //! # Program

@@ -18,7 +18,7 @@
 //! | 7 | the Tape interpreter's program (`u32`, [`GpuShader::program`]) | once, in [`GpuEngine::new`] |
 //! | 8 | the interpreter's registers (`registers × n` `f32`) | by the shader (interpreted Tapes only) |
 //!
-//! Tapes too large for shader compilers (the orange arm's 105k-instruction right-hand side)
+//! Tapes too large for shader compilers (the orange arm's 90k-instruction right-hand side)
 //! come as a program for a small interpreter in the shader rather than as code (see
 //! `ocp_codegen::wgsl_interpreter`); the engine only binds the two buffers.
 //!
