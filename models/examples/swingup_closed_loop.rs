@@ -11,11 +11,12 @@
 //! `ilqr_steps` and `cold_generations` (NEMPC; `feedback=1` rolls out under iLQR feedback around
 //! the best parent: `nempc knots=25 feedback=1 ilqr_steps=4 cold_generations=20` balances the arm),
 //! `samples`, `lambda`, `sigma`, `iterations`, `seed`, `steps` (MPPI), `iterations` (DDP); `trace=1` prints the state
-//! every 0.1 s.
+//! every 0.1 s; `model_scheme=rk4|semi_implicit_euler|euler` and `substeps` set the controllers' own
+//! discrete model (the plant stays one RK4 step per 0.02 s).
 
 use ocp_backends::control::{Controller, NonlinearProblem};
 use ocp_backends::ddp::{DdpMpc, DdpSettings};
-use ocp_backends::discretize::Integrator;
+use ocp_backends::discretize::{Integrator, Scheme};
 use ocp_backends::parameterize::InputParameterization;
 use ocp_backends::sampling::{CpuEngine, Crossover, Evolution, EvolutionSettings, Mppi, MppiSettings};
 use ocp_backends::Model;
@@ -46,7 +47,7 @@ fn main() -> ExitCode {
             }
         }
     }
-    const KEYS: [&str; 17] = [
+    const KEYS: [&str; 19] = [
         "population",
         "parents",
         "generations",
@@ -64,12 +65,15 @@ fn main() -> ExitCode {
         "feedback",
         "ilqr_steps",
         "cold_generations",
+        "model_scheme",
+        "substeps",
     ];
     if let Some(k) = kv.keys().find(|k| !KEYS.contains(&k.as_str())) {
         eprintln!("unknown key `{k}` (known: {})", KEYS.join(", "));
         return ExitCode::FAILURE;
     }
-    if let Some((k, v)) = kv.iter().find(|(k, v)| *k != "crossover" && v.parse::<f64>().is_err()) {
+    let text_keys = ["crossover", "model_scheme"];
+    if let Some((k, v)) = kv.iter().find(|(k, v)| !text_keys.contains(&k.as_str()) && v.parse::<f64>().is_err()) {
         eprintln!("`{k}={v}`: not a number");
         return ExitCode::FAILURE;
     }
@@ -82,6 +86,18 @@ fn main() -> ExitCode {
         ..NonlinearProblem::new(cost, 25, 0.02, vec![], vec![(-10.0, 10.0); 3])
     };
     let goal_state = vec![PI, 0.0, 0.0, 0.0, 0.0, 0.0];
+    // The controllers' own discrete model (the plant stays one RK4 step per 0.02 s).
+    let model_scheme = match kv.get("model_scheme").map(String::as_str) {
+        None | Some("rk4") => Scheme::Rk4,
+        Some("semi_implicit_euler") => Scheme::SemiImplicitEuler,
+        Some("euler") => Scheme::Euler,
+        Some(other) => {
+            eprintln!("model_scheme `{other}`: expected rk4, semi_implicit_euler or euler");
+            return ExitCode::FAILURE;
+        }
+    };
+    let plant = pb.clone();
+    let pb = NonlinearProblem { scheme: model_scheme, substeps: num("substeps", 1.0).max(1.0) as usize, ..pb };
     let mut controller: Box<dyn Controller> = match kind.as_str() {
         "nempc" => {
             let d = EvolutionSettings::default();
@@ -132,7 +148,7 @@ fn main() -> ExitCode {
     let steps = num("steps", 250.0) as usize;
     let nx = pb.nx();
     let (mut x, mut xn) = (vec![0.0; nx], vec![0.0; nx]);
-    let mut integ = Integrator::new(pb.scheme, nx);
+    let mut integ = Integrator::new(plant.scheme, nx);
     let mut ws = model.workspace();
     let (mut cost, mut upright_from, mut times) = (0.0, None, Vec::with_capacity(steps));
     let mut closest = (f64::INFINITY, 0.0);
@@ -167,7 +183,7 @@ fn main() -> ExitCode {
         } else {
             upright_from = None;
         }
-        if let Err(err) = pb.step(&*model, &mut integ, &x, &s.u, &mut xn, &mut ws) {
+        if let Err(err) = plant.step(&*model, &mut integ, &x, &s.u, &mut xn, &mut ws) {
             eprintln!("plant step {k}: {err}");
             return ExitCode::FAILURE;
         }
