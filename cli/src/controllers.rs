@@ -195,16 +195,6 @@ pub fn build_with<M: Model + 'static>(
                 },
                 ..d
             };
-            let device = match (settings.feedback, device.as_str()) {
-                (true, "gpu") => {
-                    return Err(Failure::new(format!(
-                        "problem {}: feedback = on runs on the CPU engine only; use --device cpu",
-                        pb.name
-                    )))
-                }
-                (true, _) => "cpu".to_string(),
-                _ => device,
-            };
             let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
             let c = Evolution::new(model, problem.clone(), settings, engine).map_err(err)?;
             Ok(Built { controller: Box::new(c), problem, device, notice, parameterization })

@@ -288,8 +288,8 @@ fn nempc_on_the_gpu_agrees_with_the_cpu() {
 }
 
 /// `solver nempc { feedback = on, ilqr_steps, cold_generations }` in the file: the plan is solved
-/// on the CPU (`--device auto` picks it), `--device gpu` is refused with a clear message, and a
-/// word other than on/off is a checking error.
+/// (`--device auto`), `--device gpu` gives the CPU's objective to f32 precision (the same
+/// population, the same gains), and a word other than on/off is a checking error.
 #[test]
 fn nempc_feedback_settings_are_used_and_checked() {
     let text =
@@ -308,9 +308,17 @@ fn nempc_feedback_settings_are_used_and_checked() {
     let base = ["plan", on.as_str(), "--x0", "3.0,0.1,-0.1,0,0,0", "--population", "40", "--json"];
     let v = run_json(&base.iter().copied().chain(["--device", "auto"]).collect::<Vec<_>>());
     assert_eq!(v["status"], "solved", "{v}");
-    assert!(v["device"].as_str().unwrap().starts_with("cpu"), "{v}");
     assert!(v["objective"].as_f64().unwrap().is_finite());
-    fails(&base.iter().copied().chain(["--device", "gpu"]).collect::<Vec<_>>(), "CPU engine only");
+    let cpu = run_json(&base.iter().copied().chain(["--device", "cpu"]).collect::<Vec<_>>());
+    let o = ocp(&base.iter().copied().chain(["--device", "gpu"]).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let gpu: Value = serde_json::from_str(stdout(&o).trim()).unwrap();
+    if gpu["device"].as_str().unwrap().starts_with("gpu") {
+        let (a, b) = (cpu["objective"].as_f64().unwrap(), gpu["objective"].as_f64().unwrap());
+        assert!((a - b).abs() <= 1e-3 * a.abs(), "cpu {a} vs gpu {b}");
+    } else {
+        assert!(std::env::var("OCP_SKIP_GPU").is_ok(), "no GPU adapter: {}", stderr(&o));
+    }
     let bad = with("generations = 1, integrator = rk4, feedback = maybe");
     fails(&["plan", bad.as_str(), "--x0", "3.0,0,0,0,0,0"], "feedback");
     let _ = std::fs::remove_dir_all(&dir);

@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! u_k = clamp(Σ_j Φ_kj U_j)                        (input bounds; NaN → midpoint, as the CPU)
+//! u_k ← clamp(u_k + K_k (x_k − x̄_k))               (feedback rollouts only, uniform `feedback` ≠ 0)
 //! x_{k+1} = step(x_k, u_k)                         (`substeps` integrator steps of h = dt / substeps)
 //! J = Σ_{k<T} [ℓ(x_k, u_k, u_{k−1}, p, r) + ρ ‖viol(x_{k+1})‖²] + ℓ_T(x_T, p, r),   u_{−1} = u_prev
 //! ```
@@ -57,10 +58,10 @@
 //!
 //! | binding | declaration | contents |
 //! |---|---|---|
-//! | 0 | `var<uniform> ocp_cfg: OcpRolloutConfig` | eight 4-byte fields (32 bytes): `n` (individuals), `horizon` (T), `knots` (p), `substeps` (all `u32`), `scheme` (`u32`, see above), `h` (`f32`, dt / substeps), `penalty` (`f32`, ρ), `state_bounds` (`u32`, 0 skips the violation term: no finite state bound) |
+//! | 0 | `var<uniform> ocp_cfg: OcpRolloutConfig` | twelve 4-byte fields (48 bytes): `n` (individuals), `horizon` (T), `knots` (p), `substeps` (all `u32`), `scheme` (`u32`, see above), `h` (`f32`, dt / substeps), `penalty` (`f32`, ρ), `state_bounds` (`u32`, 0 skips the violation term: no finite state bound), `feedback` (`u32`, 0: open loop), three `u32` of padding |
 //! | 1 | `var<storage, read> ocp_pop: array<f32>` | the population, individual-major: individual i, knot j, input l at `(i p + j) nu + l` |
 //! | 2 | `var<storage, read> ocp_phi: array<f32>` | Φ, row-major `T × p` |
-//! | 3 | `var<storage, read> ocp_data: array<f32>` | `[x0 (nx), u_prev (nu), params (np), references (nr), u_lo (nu), u_hi (nu), x_lo (nx), x_hi (nx), A (nx², row-major), B (nx nu, row-major), w (nx)]`, true lengths, no padding; missing bounds are ±∞; A, B, w are read by `rollout_affine` only; see [`data_layout`] |
+//! | 3 | `var<storage, read> ocp_data: array<f32>` | `[x0 (nx), u_prev (nu), params (np), references (nr), u_lo (nu), u_hi (nu), x_lo (nx), x_hi (nx), A (nx², row-major), B (nx nu, row-major), w (nx)]`, true lengths, no padding; missing bounds are ±∞; A, B, w are read by `rollout_affine` only; see [`data_layout`]; with feedback followed by x̄ (T nx) and K (T nu nx, each `nu × nx` row-major) |
 //! | 4 | `var<storage, read_write> ocp_cost: array<f32>` | one cost per individual (`n` entries) |
 //! | 5 | `var<storage, read_write> ocp_state: array<f32>` | multi-pass only: `4 nx + 2 nu + 1` floats per individual |
 //! | 6 | `var<uniform> ocp_phase: OcpRolloutPhase` | multi-pass only: `k, substep, stage, pad` (`u32`), at a dynamic offset |
@@ -190,7 +191,7 @@ pub struct DataLayout {
     pub b: usize,
     /// w.
     pub w: usize,
-    /// Total length.
+    /// Total length of the fixed part (feedback rollouts append x̄ and K from here).
     pub len: usize,
 }
 
@@ -294,6 +295,7 @@ const OCP_OFF_XHI: u32 = {xhi}u;
 const OCP_OFF_A: u32 = {oa}u;
 const OCP_OFF_B: u32 = {ob}u;
 const OCP_OFF_W: u32 = {ow}u;
+const OCP_OFF_FB: u32 = {ofb}u;
 
 struct OcpRolloutConfig {{
     n: u32,
@@ -304,6 +306,10 @@ struct OcpRolloutConfig {{
     h: f32,
     penalty: f32,
     state_bounds: u32,
+    feedback: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }}
 
 @group(0) @binding(0) var<uniform> ocp_cfg: OcpRolloutConfig;
@@ -331,8 +337,29 @@ fn ocp_rollout_finite(v: f32) -> bool {{
     return (bitcast<u32>(v) & 0x7f800000u) != 0x7f800000u;
 }}
 
+// v clamped into the bounds of input l; NaN becomes the midpoint of finite bounds, else 0 clamped.
+fn ocp_rollout_clamp(l: u32, value: f32) -> f32 {{
+    let lo = ocp_data[OCP_OFF_ULO + l];
+    let hi = ocp_data[OCP_OFF_UHI + l];
+    var v = value;
+    if (!ocp_rollout_finite(v) && (bitcast<u32>(v) & 0x007fffffu) != 0u) {{
+        if (ocp_rollout_finite(lo) && ocp_rollout_finite(hi)) {{
+            v = 0.5f * (lo + hi);
+        }} else {{
+            v = 0.0f;
+        }}
+    }}
+    if (v < lo) {{
+        v = lo;
+    }}
+    if (v > hi) {{
+        v = hi;
+    }}
+    return v;
+}}
+
 // u_k of individual i: sum_j phi[k, j] U_j (zero coefficients skipped, as on the CPU), clamped
-// into the input bounds; NaN becomes the midpoint of finite bounds, else 0 clamped.
+// into the input bounds.
 fn ocp_rollout_input(i: u32, k: u32) -> array<f32, {wu}> {{
     var u: array<f32, {wu}>;
     let p = ocp_cfg.knots;
@@ -346,25 +373,26 @@ fn ocp_rollout_input(i: u32, k: u32) -> array<f32, {wu}> {{
         }}
     }}
     for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-        let lo = ocp_data[OCP_OFF_ULO + l];
-        let hi = ocp_data[OCP_OFF_UHI + l];
-        var v = u[l];
-        if (!ocp_rollout_finite(v) && (bitcast<u32>(v) & 0x007fffffu) != 0u) {{
-            if (ocp_rollout_finite(lo) && ocp_rollout_finite(hi)) {{
-                v = 0.5f * (lo + hi);
-            }} else {{
-                v = 0.0f;
-            }}
-        }}
-        if (v < lo) {{
-            v = lo;
-        }}
-        if (v > hi) {{
-            v = hi;
-        }}
-        u[l] = v;
+        u[l] = ocp_rollout_clamp(l, u[l]);
     }}
     return u;
+}}
+
+// Feedback rollouts: clamp(u + K_k (x - xbar_k)), xbar (T x nx) and K (T x nu x nx, row-major)
+// following the fixed part of the data buffer.
+fn ocp_rollout_feedback(k: u32, x: array<f32, {wx}>, u: array<f32, {wu}>) -> array<f32, {wu}> {{
+    var xv = x;
+    var uv = u;
+    let xb = OCP_OFF_FB + k * OCP_NX;
+    let kb = OCP_OFF_FB + ocp_cfg.horizon * OCP_NX + k * OCP_NU * OCP_NX;
+    for (var l = 0u; l < OCP_NU; l = l + 1u) {{
+        var v = uv[l];
+        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
+            v = v + ocp_data[kb + l * OCP_NX + q] * (xv[q] - ocp_data[xb + q]);
+        }}
+        uv[l] = ocp_rollout_clamp(l, v);
+    }}
+    return uv;
 }}
 
 // rho * sum of the squared distances of x outside the state bounds.
@@ -453,6 +481,7 @@ fn ocp_rollout_affine_step(x: ptr<function, array<f32, {wx}>>, u: array<f32, {wu
         oa = lay.a,
         ob = lay.b,
         ow = lay.w,
+        ofb = lay.len,
         cut = LOOPS_CUT_BITS,
     );
     let model_entry = if model_passes { "rollout_model_pass" } else { "rollout_model" }.to_string();
@@ -494,7 +523,10 @@ fn ocp_{entry}_cost(i: u32) -> f32 {{
     let inf = bitcast<f32>(0x7f800000u);
     var j = 0.0f;
     for (var k = 0u; k < ocp_cfg.horizon; k = k + 1u) {{
-        let u = ocp_rollout_input(i, k);
+        var u = ocp_rollout_input(i, k);
+        if (ocp_cfg.feedback != 0u) {{
+            u = ocp_rollout_feedback(k, x, u);
+        }}
         var l: array<f32, 1>;
         {stage_name}(x, u, up, p, r, &l);
         j = j + l[0];
@@ -629,6 +661,9 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
     }}
     if (sub == 0u && st == 0u) {{
         u = ocp_rollout_input(i, k);
+        if (ocp_cfg.feedback != 0u) {{
+            u = ocp_rollout_feedback(k, x, u);
+        }}
         var l: array<f32, 1>;
         {stage}(x, u, up, p, r, &l);
         j = j + l[0];

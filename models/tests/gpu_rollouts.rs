@@ -3,7 +3,7 @@
 //! the same costs for the same population, within f32 tolerance, on the pendulum and the planar
 //! 7-link chain with gravity in the plane — every integrator, substeps, clamping of knots
 //! outside the input bounds, the state-bound penalty, the affine (EMPC) mode, diverging
-//! rollouts (+∞ on both), bad input (an error, the engine stays usable), and the multi-pass
+//! rollouts (+∞ on both), feedback rollouts, bad input (an error, the engine stays usable), and the multi-pass
 //! model step (forced on both models) as well as the looped one, the Tape interpreter (forced on
 //! both models), the orange arm (interpreted, its default), and llvmpipe's loop limit (an error,
 //! not a wrong cost).
@@ -25,7 +25,9 @@ use ocp_backends::control::NonlinearProblem;
 use ocp_backends::discretize::Scheme;
 use ocp_backends::lmpc::AffineDynamics;
 use ocp_backends::parameterize::interpolation_matrix;
-use ocp_backends::sampling::{BatchDynamics, CpuEngine, GpuEngine, GpuError, GpuShader, RolloutBatch, RolloutEngine};
+use ocp_backends::sampling::{
+    BatchDynamics, CpuEngine, GpuEngine, GpuError, GpuShader, RolloutBatch, RolloutEngine, RolloutFeedback,
+};
 use ocp_backends::{KernelKind, Model};
 use ocp_codegen::rollout::{emit_rollout_shader, RolloutOptions};
 use ocp_dsl::cost::{cost_kernels, CostKernels};
@@ -173,6 +175,15 @@ fn compare<M: Model>(label: &str, cpu: &mut CpuEngine<M>, gpu: &mut GpuEngine, b
     worst
 }
 
+/// Feedback around a made-up nominal trajectory (x0 plus noise) with gains of size `scale`:
+/// `(states, gains)` for [`RolloutFeedback`].
+fn feedback_of(x0: &[f64], nu: usize, horizon: usize, scale: f64, rng: &mut Rng) -> (Vec<f64>, Vec<f64>) {
+    let nx = x0.len();
+    let states = (0..horizon * nx).map(|i| x0[i % nx] + 0.2 * (rng.uniform() - 0.5)).collect();
+    let gains = (0..horizon * nu * nx).map(|_| scale * (2.0 * rng.uniform() - 1.0)).collect();
+    (states, gains)
+}
+
 fn phi_of(pb: &Problem, horizon: usize) -> (Vec<f64>, usize) {
     let phi = interpolation_matrix(pb.parameterization, horizon).unwrap();
     let knots = phi.len() / horizon;
@@ -240,6 +251,11 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         feedback: None,
     };
     compare(&format!("pendulum {mode}, state-bound penalty"), &mut cpu, g, &b);
+    // Feedback rollouts u = clamp(ū + K (x − x̄)), then open loop again on the same engine.
+    let (states, gains) = feedback_of(&x0, 1, t, 3.0, &mut rng);
+    let fb = RolloutBatch { feedback: Some(RolloutFeedback { states: &states, gains: &gains }), ..b };
+    compare(&format!("pendulum {mode}, feedback"), &mut cpu, g, &fb);
+    compare(&format!("pendulum {mode}, open loop after feedback"), &mut cpu, g, &b);
     // A different horizon and population size with the same pipelines (buffers grow).
     let t2 = 90;
     let (phi2, k2) = phi_of(pb, t2);
@@ -454,6 +470,26 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         feedback: None,
     };
     compare(&format!("planar7 {mode} RK4"), &mut cpu, g, &b);
+    // joint PD feedback (u_a −= 5 (q_a − q̄_a) + (q̇_a − q̄̇_a)) plus a small random coupling: a
+    // transposed or shifted gain would change the costs by far more than f32 rounding
+    let (states, mut gains) = feedback_of(&x0, 7, t, 0.05, &mut rng);
+    for k in 0..t {
+        for a in 0..7 {
+            gains[(k * 7 + a) * 14 + a] -= 5.0;
+            gains[(k * 7 + a) * 14 + 7 + a] -= 1.0;
+        }
+    }
+    let fb = RolloutBatch { feedback: Some(RolloutFeedback { states: &states, gains: &gains }), ..b };
+    // Feedback feeds the f32 rounding of the states back into the inputs: measured median 3.9e-5,
+    // 90th percentile 1.6e-4, worst 8.9e-3 (without gains 2.7e-6, 1.3e-5, 1.8e-4). Gains or
+    // nominal states shifted by one step move the median (on the CPU) to 2.3e-2 / 2.9e-2.
+    let (mut c1, mut g1) = (vec![0.0; 256], vec![0.0; 256]);
+    cpu.evaluate(&fb, &mut c1).unwrap();
+    g.evaluate(&fb, &mut g1).unwrap();
+    let mut rel: Vec<f64> = c1.iter().zip(&g1).map(|(a, b)| (a - b).abs() / a.abs().max(1.0)).collect();
+    rel.sort_by(f64::total_cmp);
+    eprintln!("planar7 {mode} RK4, feedback: median {:.1e}, 90 % {:.1e}, worst {:.1e}", rel[128], rel[230], rel[255]);
+    assert!(rel[128] < 2e-4 && rel[230] < 1e-3 && rel[255] < 3e-2, "planar7 {mode}, feedback: {rel:?}");
     p.scheme = Scheme::SemiImplicitEuler;
     p.substeps = 2;
     let b = RolloutBatch {

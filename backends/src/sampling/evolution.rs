@@ -21,7 +21,7 @@
 //! * every child is clamped into the input bounds, evaluated by the [`RolloutEngine`], and the
 //!   `parents` lowest costs survive. The best individual's first input is applied.
 //!
-//! **Feedback rollouts** (NEMPC, [`EvolutionSettings::feedback`], CPU engine): open-loop plans
+//! **Feedback rollouts** (NEMPC, [`EvolutionSettings::feedback`], either engine): open-loop plans
 //! cannot hold an unstable equilibrium under sampling — near the upright 3-link arm almost every
 //! perturbed plan falls within the horizon, so the population's costs say little and NEMPC lets
 //! the arm fall (3.9× the DDP anchor's closed-loop cost). With feedback, each step first runs one
@@ -122,7 +122,8 @@ pub struct EvolutionSettings {
     /// parent, `u_k = clamp(ū_k + K_k (x_k − x̄_k))`, K from one iLQR backward pass along the
     /// best parent's trajectory (box-constrained, so no feedback on inputs at a bound). The
     /// best parent itself rolls out unchanged; perturbed children are held near its
-    /// trajectory, which keeps their costs telling on unstable systems. CPU engine only.
+    /// trajectory, which keeps their costs telling on unstable systems. Both engines (the GPU
+    /// shader applies the gains in `f32`).
     pub feedback: bool,
     /// With `feedback`: this many individuals are the best parent moved along the iLQR step of
     /// the same backward pass, `U + α Φ⁺ k` for α = 1, ½, ¼, … (k projected onto the knots by

@@ -8,10 +8,10 @@
 //!
 //! | binding | buffer | written by `evaluate` |
 //! |---|---|---|
-//! | 0 | uniform: `n, horizon, knots, substeps, scheme, h, penalty, state_bounds` (32 bytes) | when it changes |
+//! | 0 | uniform: `n, horizon, knots, substeps, scheme, h, penalty, state_bounds, feedback` (48 bytes with padding) | when it changes |
 //! | 1 | population (`f32`, individual-major) | every call |
 //! | 2 | Φ (`f32`, `T × knots`) | when Φ changes |
-//! | 3 | data: `[x0, u_prev, p, r, u_lo, u_hi, x_lo, x_hi, A, B, w]` (`f32`) | the changed range only |
+//! | 3 | data: `[x0, u_prev, p, r, u_lo, u_hi, x_lo, x_hi, A, B, w]` (`f32`), then x̄ and K for feedback rollouts ([`super::RolloutFeedback`]) | the changed range only |
 //! | 4 | costs (`f32`, one per individual) | by the shader; copied to a staging buffer and read back |
 //! | 5 | per-individual state between passes (`[x0, x, acc, k, u, u_prev, J]`) | by the shader (multi-pass only) |
 //! | 6 | uniform at a dynamic offset: the pass `(k, substep, stage)` | when the horizon, substeps or scheme change |
@@ -163,7 +163,7 @@ struct Buf {
 /// What the engine last uploaded, to skip unchanged data.
 #[derive(Default)]
 struct Uploaded {
-    config: Option<[u32; 8]>,
+    config: Option<[u32; 12]>,
     phi: Vec<f32>,
     data: Vec<f32>,
     data_valid: bool,
@@ -384,7 +384,7 @@ impl GpuEngine {
 
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("ocp rollout config"),
-            size: 32,
+            size: 48,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
@@ -459,7 +459,7 @@ impl GpuEngine {
     /// Runs both pipelines once on an empty population: drivers may compile a pipeline only at
     /// its first dispatch (llvmpipe does), and that belongs to the set-up, not to a control step.
     fn warm_up(&mut self) -> Result<(), String> {
-        let config = [0u32; 8];
+        let config = [0u32; 12];
         self.queue.write_buffer(&self.uniform, 0, bytemuck::cast_slice(&config));
         self.uploaded.config = Some(config);
         let mut enc =
@@ -535,9 +535,6 @@ impl GpuEngine {
                 return Err(MpcError::Dimension { what, expected, found });
             }
         }
-        if b.feedback.is_some() {
-            return Err(MpcError::Setting("feedback rollouts run on the CPU engine only".into()));
-        }
         if pb.horizon == 0 || b.knots == 0 {
             return Err(MpcError::Setting("the horizon and the knot count must be at least 1".into()));
         }
@@ -591,12 +588,17 @@ impl GpuEngine {
                 // Keep whatever A, B, w were uploaded last (the model step does not read them).
                 let n = nx * nx + nx * nu + nx;
                 let start = d.len();
-                if self.uploaded.data_valid && self.uploaded.data.len() == start + n {
-                    d.extend_from_slice(&self.uploaded.data[start..]);
+                if self.uploaded.data_valid && self.uploaded.data.len() >= start + n {
+                    d.extend_from_slice(&self.uploaded.data[start..start + n]);
                 } else {
                     d.resize(start + n, 0.0);
                 }
             }
+        }
+        // feedback rollouts: x̄ and K after the fixed part (`OCP_OFF_FB` of the shader)
+        if let Some(fb) = &b.feedback {
+            d.extend(fb.states.iter().map(f));
+            d.extend(fb.gains.iter().map(f));
         }
     }
 }
@@ -727,6 +729,19 @@ impl RolloutEngine for GpuEngine {
                 self.phase_key = Some(key);
             }
         }
+        let s = &self.shader;
+        let feedback_len = batch.feedback.as_ref().map_or(0, |fb| fb.states.len() + fb.gains.len());
+        let data_bytes = 4 * (data_len(s.nx, s.nu, s.np, s.nr) + feedback_len) as u64;
+        if data_bytes > self.max_binding {
+            return Err(MpcError::Setting(format!(
+                "the data and feedback need {data_bytes} bytes, more than the adapter's storage binding limit {}",
+                self.max_binding
+            )));
+        }
+        if GpuEngine::grow(dev, &mut self.data, data_bytes, "ocp data", USAGE_IN) {
+            rebind = true;
+            self.uploaded.data_valid = false;
+        }
         let reg_bytes = 4 * (n as u64).saturating_mul(self.shader.registers as u64);
         if reg_bytes > self.max_binding {
             return Err(MpcError::Setting(format!(
@@ -774,7 +789,7 @@ impl RolloutEngine for GpuEngine {
         };
         let bounded = pb.state_bounds.iter().any(|&(lo, hi)| lo.is_finite() || hi.is_finite());
         let h = (pb.dt / pb.substeps as f64) as f32;
-        let config: [u32; 8] = [
+        let config: [u32; 12] = [
             n as u32,
             pb.horizon as u32,
             batch.knots as u32,
@@ -783,6 +798,10 @@ impl RolloutEngine for GpuEngine {
             h.to_bits(),
             (pb.state_penalty as f32).to_bits(),
             u32::from(bounded),
+            u32::from(batch.feedback.is_some()),
+            0,
+            0,
+            0,
         ];
         if self.uploaded.config != Some(config) {
             self.queue.write_buffer(&self.uniform, 0, bytemuck::cast_slice(&config));
