@@ -323,9 +323,9 @@ const OCP_LOOPS_CUT: u32 = {cut:#010x}u;
 
 // Whether every loop of this invocation ran to its end: llvmpipe stops all loops of an
 // invocation, without an error, once they have iterated 65 535 times in all; this loop, whose
-// trip count comes from the uniform, then stops after one iteration.
+// trip count (two, as horizon >= 1) comes from the uniform, then stops after one iteration.
 fn ocp_rollout_loops_intact() -> bool {{
-    let n = ocp_cfg.horizon + 1u;
+    let n = 1u + min(ocp_cfg.horizon, 1u);
     var k = 0u;
     for (; k < n; k = k + 1u) {{
     }}
