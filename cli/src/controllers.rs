@@ -265,15 +265,17 @@ fn engine<M: Model + 'static>(
         return Ok((e, d, None));
     }
     let auto = device == "auto";
-    if auto && GpuEngine::probe(&GpuOptions { hardware_only: true, ..GpuOptions::default() }).is_err() {
+    // One probe: `auto` wants a hardware adapter; on a software one (lavapipe) the model step is one
+    // dispatch per evaluation, since llvmpipe stops all loops of an invocation after 65 535
+    // iterations, which a whole rollout in one dispatch can exceed.
+    let adapter = GpuEngine::probe(&GpuOptions::default());
+    if auto && !adapter.as_ref().is_ok_and(|a| !a.software) {
         let e = cpu();
         let d = e.describe();
         return Ok((e, d, None));
     }
+    let software = adapter.is_ok_and(|a| a.software);
     let kernels = kernels_of(program, model_index)?;
-    // On a software adapter (lavapipe) one dispatch per model evaluation: llvmpipe stops all loops
-    // of an invocation after 65 535 iterations, which a whole rollout in one dispatch can exceed.
-    let software = GpuEngine::probe(&GpuOptions::default()).is_ok_and(|a| a.software);
     let rollout_options = ocp_codegen::RolloutOptions {
         passes_above_ops: if software { 0 } else { ocp_codegen::RolloutOptions::default().passes_above_ops },
         ..Default::default()
