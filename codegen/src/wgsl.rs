@@ -435,6 +435,19 @@ fn sanitize_comment(s: &str) -> String {
     s.chars().map(|c| if c.is_control() { ' ' } else { c }).collect()
 }
 
+/// A helper function of the module (`ocp_stumpff`, `ocp_sign`, …), for code emitted elsewhere
+/// (the Tape interpreter) to ask for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Helper {
+    Stumpff,
+    Sign,
+    Min,
+    Max,
+    Powi,
+    Pow,
+    Bits,
+}
+
 #[derive(Default)]
 struct Helpers {
     stumpff: bool,
@@ -447,17 +460,16 @@ struct Helpers {
 }
 
 impl Helpers {
-    /// Marks the helper `name` (a field name) as used.
-    fn set(&mut self, name: &str) {
-        match name {
-            "stumpff" => self.stumpff = true,
-            "sign" => self.sign = true,
-            "min" => self.min = true,
-            "max" => self.max = true,
-            "powi" => self.powi = true,
-            "pow" => self.pow = true,
-            "bits" => self.bits = true,
-            _ => {}
+    /// Marks helper `h` as used.
+    fn set(&mut self, h: Helper) {
+        match h {
+            Helper::Stumpff => self.stumpff = true,
+            Helper::Sign => self.sign = true,
+            Helper::Min => self.min = true,
+            Helper::Max => self.max = true,
+            Helper::Powi => self.powi = true,
+            Helper::Pow => self.pow = true,
+            Helper::Bits => self.bits = true,
         }
     }
 
@@ -831,7 +843,7 @@ impl Emitter<'_> {
             let enc = wgsl_interpreter::encode(tape, &mut self.program)
                 .map_err(|e| WgslError::Shape(format!("`{label}`: {e}")))?;
             for &c in enc.codes.iter().chain(&enc.looping_codes) {
-                for h in wgsl_interpreter::helpers_of(c) {
+                for &h in wgsl_interpreter::helpers_of(c) {
                     self.helpers.set(h);
                 }
             }

@@ -48,6 +48,7 @@
 //! inlines as a product and the interpreter computes by binary powering (x⁴ = (x²)² instead of
 //! ((x·x)·x)·x): the two differ by an `f32` rounding at most.
 
+use crate::wgsl::Helper;
 use ocp_cas::{CmpOp, Fn1, Fn2, Op, Reg, Tape};
 use ocp_dsl::kernels::Arg;
 use std::fmt::Write as _;
@@ -170,15 +171,15 @@ fn loops(code: u32) -> bool {
     matches!(code, 8 | 9 | 20)
 }
 
-/// The helpers (by their `Helpers` flag names) that an opcode's statement calls.
-pub(crate) fn helpers_of(code: u32) -> &'static [&'static str] {
+/// The helpers that an opcode's statement calls.
+pub(crate) fn helpers_of(code: u32) -> &'static [Helper] {
     match code {
-        8 => &["powi"],
-        9 => &["powi", "pow", "bits"],
-        16 => &["sign"],
-        18 => &["min"],
-        19 => &["max"],
-        20 => &["stumpff", "bits"],
+        8 => &[Helper::Powi],
+        9 => &[Helper::Powi, Helper::Pow, Helper::Bits],
+        16 => &[Helper::Sign],
+        18 => &[Helper::Min],
+        19 => &[Helper::Max],
+        20 => &[Helper::Stumpff, Helper::Bits],
         _ => &[],
     }
 }
