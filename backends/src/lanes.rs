@@ -172,6 +172,13 @@ impl Real for Lanes {
     fn atan2(self, x: Lanes) -> Lanes {
         atan2(self, x)
     }
+    #[inline(always)]
+    fn wrap_angle(self) -> Lanes {
+        if !self.0.iter().all(|v| v.abs() <= crate::runtime::WRAP_LIMIT) {
+            return self.map(crate::runtime::wrap_angle_f64);
+        }
+        self.map(crate::runtime::wrap_angle_reduced)
+    }
     #[inline]
     fn powi(self, n: i32) -> Lanes {
         self.map(|v| v.powi(n))
@@ -386,6 +393,51 @@ pub fn sin_cos(x: Lanes) -> (Lanes, Lanes) {
     (Lanes(s), Lanes(c))
 }
 
+// ---------------------------------------------------------------- ln
+
+/// ln 2 in two parts: the first with its low 32 bits zero, so `e · LN2_HI` is exact for the
+/// exponents of finite `f64`s; their sum is ln 2 to about 100 bits.
+const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
+const LN2_LO: f64 = std::f64::consts::LN_2 - LN2_HI;
+/// atanh s / s = Σ s²ᵏ / (2k + 1), k = 0..10: on |s| ≤ 3 − 2√2 (= 0.1716) the first omitted
+/// term is below 2⁻⁵⁸ of the sum.
+const ATANH_C: [f64; 11] = [
+    1.0,
+    1.0 / 3.0,
+    1.0 / 5.0,
+    1.0 / 7.0,
+    1.0 / 9.0,
+    1.0 / 11.0,
+    1.0 / 13.0,
+    1.0 / 15.0,
+    1.0 / 17.0,
+    1.0 / 19.0,
+    1.0 / 21.0,
+];
+
+/// ln of every lane, branch-free: x = 2ᵉ m with m ∈ [√½, √2), ln m = 2 atanh((m − 1)/(m + 1)).
+/// Within a few ulp of the platform's `ln` (tested below); a vector with a lane that is not a
+/// positive normal finite number is computed by the platform per lane.
+#[inline(always)]
+pub fn ln(x: Lanes) -> Lanes {
+    if !x.0.iter().all(|v| v.is_normal() && *v > 0.0) {
+        return x.map(f64::ln);
+    }
+    let mut o = [0.0; LANES];
+    for i in 0..LANES {
+        let bits = x.0[i].to_bits();
+        // the mantissa as m ∈ [1, 2), halved above √2 (its top mantissa bits 0x6a09e…)
+        let high = (bits & 0x000F_FFFF_FFFF_FFFF) >= 0x0006_A09E_667F_3BCD;
+        let m = f64::from_bits((bits & 0x000F_FFFF_FFFF_FFFF) | 0x3FF0_0000_0000_0000);
+        let m = if high { 0.5 * m } else { m };
+        let e = ((bits >> 52) as i64 - 1023 + high as i64) as f64;
+        let s = (m - 1.0) / (m + 1.0);
+        let lm = 2.0 * s * horner(s * s, &ATANH_C);
+        o[i] = e * LN2_HI + (lm + e * LN2_LO);
+    }
+    Lanes(o)
+}
+
 // ---------------------------------------------------------------- atan2
 
 /// tan(π/8) = √2 − 1.
@@ -497,6 +549,30 @@ mod tests {
         let (s, _) = sin_cos(big);
         assert_eq!(s.0[0], 1e7f64.sin());
         assert!(s.0[2].is_nan() && s.0[3].is_nan());
+    }
+
+    #[test]
+    fn ln_agrees_with_the_platform_to_a_few_ulp() {
+        let mut worst = 0.0f64;
+        let mut v: Vec<f64> = points().into_iter().map(f64::abs).filter(|v| v.is_normal()).collect();
+        v.extend([1.0, 2.0, 0.5, f64::MIN_POSITIVE, f64::MAX, 1.0 - f64::EPSILON, 1.0 + f64::EPSILON]);
+        v.extend((0..2000).map(|i| 2f64.powf(-53.0 + 53.0 * i as f64 / 2000.0)));
+        v.extend([std::f64::consts::SQRT_2, std::f64::consts::SQRT_2.next_up(), std::f64::consts::SQRT_2.next_down()]);
+        for c in v.chunks(LANES) {
+            let mut x = Lanes::splat(c[0]);
+            x.0[..c.len()].copy_from_slice(c);
+            let got = ln(x);
+            for i in 0..LANES {
+                worst = worst.max(ulps(got.0[i], x.0[i].ln()));
+            }
+        }
+        assert!(worst <= 2.0, "worst {worst} ulp");
+        // lanes outside the polynomial's domain go to the platform
+        let odd = ln(Lanes([0.0, -1.0, f64::INFINITY, 1e-310]));
+        assert_eq!(odd.0[0], f64::NEG_INFINITY);
+        assert!(odd.0[1].is_nan());
+        assert_eq!(odd.0[2], f64::INFINITY);
+        assert_eq!(odd.0[3], 1e-310f64.ln());
     }
 
     #[test]

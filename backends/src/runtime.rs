@@ -139,6 +139,12 @@ pub trait Real:
             b
         }
     }
+    /// atan2(sin self, cos self): the angle wrapped into (−π, π]. The default is that formula;
+    /// `f64` and lanes reduce by 2π instead ([`wrap_angle_f64`]).
+    #[inline(always)]
+    fn wrap_angle(self) -> Self {
+        self.sin().atan2(self.cos())
+    }
     /// `self^e` for a general exponent, as `ocp_cas::numeric::pow`.
     #[inline]
     fn pow_general(self, e: Self) -> Self {
@@ -197,6 +203,10 @@ impl Real for f64 {
     #[inline(always)]
     fn atan2(self, x: f64) -> f64 {
         f64::atan2(self, x)
+    }
+    #[inline(always)]
+    fn wrap_angle(self) -> f64 {
+        wrap_angle_f64(self)
     }
     #[inline(always)]
     fn powi(self, n: i32) -> f64 {
@@ -324,6 +334,50 @@ pub fn pow<R: Real>(b: R, e: R) -> R {
 #[inline(always)]
 pub fn sign<R: Real>(x: R) -> R {
     x.sign_of()
+}
+
+/// atan2(sin a, cos a), the angle wrapped into (−π, π] (what generated code emits for that
+/// formula).
+#[inline(always)]
+pub fn wrap_angle<R: Real>(a: R) -> R {
+    a.wrap_angle()
+}
+
+/// 2π in two parts: the first with 33 significant bits (so `k · TAU_HI` is exact for
+/// |k| < 2²⁰), their sum 2π to about 90 bits.
+const TAU_HI: f64 = f64::from_bits(0x4019_21FB_5440_0000);
+const TAU_LO: f64 = 2.430_840_202_602_477e-10;
+/// Largest |a| that [`wrap_angle_f64`] reduces itself.
+pub(crate) const WRAP_LIMIT: f64 = 1_048_576.0;
+
+/// atan2(sin a, cos a) without transcendental functions: a − 2πk, the k that puts it in
+/// (−π, π] (±`PI`, which lie inside, stay as they are), with 2π in two parts so the result is
+/// within about an ulp of π of the exact remainder; it agrees with the formula to a couple of
+/// ulp. |a| > 2²⁰ and non-finite `a` use the formula itself.
+#[inline(always)]
+pub fn wrap_angle_f64(a: f64) -> f64 {
+    if !(a.abs() <= WRAP_LIMIT) {
+        return a.sin().atan2(a.cos());
+    }
+    wrap_angle_reduced(a)
+}
+
+/// [`wrap_angle_f64`] for |a| ≤ 2²⁰ (branch-free, so lanes vectorize it).
+#[inline(always)]
+pub(crate) fn wrap_angle_reduced(a: f64) -> f64 {
+    let reduce = |k: f64| (a - k * TAU_HI) - k * TAU_LO;
+    let k = (a * (1.0 / std::f64::consts::TAU)).round();
+    // k is off by one when a/2π rounds across a half: redo with the neighbour (not r ± 2π,
+    // which would round again)
+    let r = reduce(k);
+    let k = if r > std::f64::consts::PI {
+        k + 1.0
+    } else if r <= -std::f64::consts::PI {
+        k - 1.0
+    } else {
+        k
+    };
+    reduce(k)
 }
 
 /// Minimum that propagates NaN.
@@ -466,5 +520,35 @@ mod tests {
                 assert!(same(powi(a, n), numeric::powi(a, n)), "powi {a} {n}");
             }
         }
+    }
+
+    #[test]
+    fn wrap_angle_is_atan2_of_sin_and_cos_within_an_ulp_of_pi() {
+        use std::f64::consts::{PI, TAU};
+        let mut s = 0x2545_F491_4F6C_DD1Du64;
+        let mut points = vec![0.0, -0.0, PI, -PI, 3.0 * PI, -3.0 * PI, TAU, 1e-300, 7.0, -1e5, 1e6, -1_048_576.0];
+        for i in 0..50_000 {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            points.push((2.0 * u - 1.0) * [4.0, 40.0, 1e3, 1e6][i % 4]);
+        }
+        for a in points {
+            let (got, want) = (wrap_angle_f64(a), a.sin().atan2(a.cos()));
+            // (−π, π] exactly: the f64 nearest π lies below π, so ±PI are both inside
+            assert!((-PI..=PI).contains(&got), "wrap({a}) = {got} outside (−π, π]");
+            // a difference of 2π is a tie at ±π read on the other side
+            let e = (got - want).abs();
+            let d = e.min((e - TAU).abs());
+            assert!(d <= 2.0 * f64::EPSILON * PI.max(a.abs() * 1e-6), "wrap({a}) = {got}, atan2 form {want}");
+            let lanes = crate::lanes::Lanes::splat(a).wrap_angle();
+            assert_eq!(lanes.0[0].to_bits(), got.to_bits());
+        }
+        assert_eq!(wrap_angle_f64(PI), PI);
+        assert_eq!(wrap_angle_f64(-PI), -PI);
+        assert_eq!(wrap_angle_f64(3.0 * PI), (3.0 * PI).sin().atan2((3.0 * PI).cos()));
+        assert!(wrap_angle_f64(f64::NAN).is_nan() && wrap_angle_f64(f64::INFINITY).is_nan());
+        assert_eq!(wrap_angle_f64(1e300), 1e300f64.sin().atan2(1e300f64.cos()));
     }
 }

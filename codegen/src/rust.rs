@@ -543,6 +543,56 @@ fn const_lets(s: &mut String, used: &[bool], tape: &Tape) {
     }
 }
 
+/// `Some(a)` when instruction `i` is `atan2(sin a, cos a)` — an angle wrapped into (−π, π], the
+/// usual form of angle errors in costs — with its sine and cosine in `part` (so `a` is in scope):
+/// emitted as `rt::wrap_angle(a)`, a reduction by 2π instead of three transcendental functions.
+/// The sine and cosine stay (unused, the compiler drops them).
+fn wrapped_angle(tape: &Tape, i: usize, part: &std::ops::Range<usize>) -> Option<Reg> {
+    let base = tape.first_op_register() as usize;
+    let Op::Fn2(Fn2::Atan2, y, x) = tape.ops()[i] else { return None };
+    let def = |r: Reg| (r as usize).checked_sub(base).filter(|j| part.contains(j)).map(|j| tape.ops()[j]);
+    match (def(y)?, def(x)?) {
+        (Op::Fn1(Fn1::Sin, a), Op::Fn1(Fn1::Cos, b)) if a == b => Some(a),
+        _ => None,
+    }
+}
+
+/// The sines and cosines of `part` read only by its [`wrapped_angle`]s (not outputs, not
+/// `saved` for later parts): not emitted.
+fn sines_only_wrapped(tape: &Tape, part: &std::ops::Range<usize>, saved: impl Fn(usize) -> bool) -> Vec<usize> {
+    let wrapped: Vec<usize> = part.clone().filter(|&i| wrapped_angle(tape, i, part).is_some()).collect();
+    if wrapped.is_empty() {
+        return Vec::new();
+    }
+    let base = tape.first_op_register() as usize;
+    let mut other_reads = vec![false; tape.ops().len()];
+    for (i, op) in tape.ops().iter().enumerate() {
+        if wrapped.binary_search(&i).is_err() {
+            op.for_each_operand(|r| {
+                if let Some(j) = (r as usize).checked_sub(base) {
+                    other_reads[j] = true;
+                }
+            });
+        }
+    }
+    for &r in tape.outputs() {
+        if let Some(j) = (r as usize).checked_sub(base) {
+            other_reads[j] = true;
+        }
+    }
+    let mut out: Vec<usize> = wrapped
+        .iter()
+        .flat_map(|&i| match tape.ops()[i] {
+            Op::Fn2(_, y, x) => vec![y as usize - base, x as usize - base],
+            _ => Vec::new(),
+        })
+        .filter(|&j| !other_reads[j] && !saved(j))
+        .collect();
+    out.sort_unstable();
+    out.dedup();
+    out
+}
+
 #[allow(clippy::too_many_arguments)]
 fn body(
     s: &mut String,
@@ -561,8 +611,16 @@ fn body(
     }
     const_lets(s, consts, tape);
     let base = ops.base;
-    for i in plan.range(part) {
-        let e = expr_of(&tape.ops()[i], &|r| ops.name(r));
+    let range = plan.range(part);
+    let unused = sines_only_wrapped(tape, &range, |i| plan.slot[i].is_some());
+    for i in range.clone() {
+        if unused.contains(&i) {
+            continue;
+        }
+        let e = match wrapped_angle(tape, i, &range) {
+            Some(a) => format!("rt::wrap_angle({})", ops.name(a)),
+            None => expr_of(&tape.ops()[i], &|r| ops.name(r)),
+        };
         let _ = writeln!(s, "    let t{i} = {e};");
         if let Some(slot) = plan.slot[i] {
             let _ = writeln!(s, "    w[{slot}] = t{i};");

@@ -49,3 +49,32 @@ fn generated_rust_is_rustfmt_clean() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The stage and terminal functions of the generated cost module of `src`'s first problem.
+fn cost_functions(src: &str) -> String {
+    let program = ocp_dsl::check_source(src).program.unwrap();
+    let code = ocp_codegen::cost::emit_cost_modules(&program, 0, &RustOptions::default());
+    let from = code.find("pub fn stage<").expect("a stage function");
+    let to = code[from..].find("pub fn stage_of").map_or(code.len(), |i| from + i);
+    code[from..to].to_string()
+}
+
+#[test]
+fn wrapped_angles_are_emitted_as_a_reduction_not_three_transcendentals() {
+    let path = format!("{}/../models/swingup3.ocp", env!("CARGO_MANIFEST_DIR"));
+    let src = std::fs::read_to_string(path).unwrap();
+    let f = cost_functions(&src);
+    // three wrapped errors in the stage cost and three in the terminal cost
+    assert_eq!(f.matches("rt::wrap_angle(").count(), 6, "{f}");
+    assert!(!f.contains(".atan2(") && !f.contains(".sin()") && !f.contains(".cos()"), "{f}");
+    // a sine that is also read elsewhere stays, and so does an atan2 of other arguments
+    let shared = src.replace(
+        "minimize quad(e, [3, 2, 1]) + 1e-4*|tau|^2",
+        "minimize quad(e, [3, 2, 1]) + 1e-4*|tau|^2 + sin(d[0]) + atan2(sin(d[1]), cos(d[2]))",
+    );
+    assert_ne!(shared, src);
+    let f = cost_functions(&shared);
+    assert_eq!(f.matches("rt::wrap_angle(").count(), 6, "{f}");
+    assert_eq!(f.matches(".atan2(").count(), 1, "{f}");
+    assert!(f.contains(".sin()"), "{f}");
+}

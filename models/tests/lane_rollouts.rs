@@ -169,8 +169,11 @@ fn a_diverging_lane_costs_infinity_and_its_group_is_redone_one_by_one() {
     assert!(r.is_err(), "NaN in one lane fails the group: {r:?}");
 }
 
+/// The generated cost is the Tape's to rounding: bit for bit but for the wrapped angle errors,
+/// which the generated Rust reduces by 2π (`rt::wrap_angle`) where the Tape evaluates
+/// atan2(sin, cos) — the two agree to a couple of ulp of π.
 #[test]
-fn generated_costs_round_as_the_interpreted_tapes_and_drive_the_same_rollouts() {
+fn generated_costs_agree_with_the_interpreted_tapes_and_drive_the_same_rollouts() {
     let model = Arc::new(ocp_models::swingup3::model());
     let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
     let compiled = ocp_models::swingup3::cost_swingup::Cost;
@@ -182,10 +185,11 @@ fn generated_costs_round_as_the_interpreted_tapes_and_drive_the_same_rollouts() 
         let z: Vec<f64> = (0..pb.cost.stage_inputs()).map(|_| 40.0 * rng.uniform() - 20.0).collect();
         let mut want = [0.0];
         pb.cost.stage.eval(&z, &mut want, &mut ws).unwrap();
-        assert_eq!(compiled.stage(&z).to_bits(), want[0].to_bits(), "stage at {z:?}");
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-14 * b.abs().max(1.0);
+        assert!(close(compiled.stage(&z), want[0]), "stage at {z:?}: {} vs {}", compiled.stage(&z), want[0]);
         let zt = &z[..pb.cost.terminal_inputs()];
         pb.cost.terminal.eval(zt, &mut want, &mut wt).unwrap();
-        assert_eq!(compiled.terminal(zt).to_bits(), want[0].to_bits(), "terminal at {zt:?}");
+        assert!(close(compiled.terminal(zt), want[0]), "terminal at {zt:?}");
         let lanes: Vec<Lanes> = z.iter().map(|&v| Lanes([v, -v, 0.5 * v, v + 1.0])).collect();
         let got = compiled.stage_lanes(&lanes);
         for l in 0..4 {
@@ -195,7 +199,8 @@ fn generated_costs_round_as_the_interpreted_tapes_and_drive_the_same_rollouts() 
         }
     }
     assert!(compiled.stage(&[1.0, 2.0]).is_nan(), "a wrong length is NaN, not a panic");
-    // attached to the problem: the same rollouts, bit for bit on the one-by-one path
+    // attached to the problem: the same rollouts (bit for bit between the one-by-one path and
+    // the f64 reference, which both use it)
     let knots = InputParameterization::LinearKnots(3);
     let pop: Vec<f64> = (0..21 * 9).map(|_| 8.0 * rng.uniform() - 4.0).collect();
     let x0 = [0.4, -0.3, 0.2, 1.0, -2.0, 0.5];
@@ -203,7 +208,7 @@ fn generated_costs_round_as_the_interpreted_tapes_and_drive_the_same_rollouts() 
     pb.compiled_cost = Some(Arc::new(compiled));
     pb.validate(&*model).unwrap();
     let (lanes_gen, one_gen, reference) = three_ways(model, &pb, knots, &x0, &pop);
-    assert!(one_gen.iter().zip(&one_tape).all(|(a, b)| a.to_bits() == b.to_bits()));
+    assert_close("generated cost vs Tapes one by one", &one_gen, &one_tape, 1e-13);
     assert!(one_gen.iter().zip(&reference).all(|(a, b)| a.to_bits() == b.to_bits()));
     assert_close("generated cost on lanes vs Tapes on lanes", &lanes_gen, &lanes_tape, 1e-13);
     assert_close("generated cost on lanes vs one by one", &lanes_gen, &one_gen, 1e-13);

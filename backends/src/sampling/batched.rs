@@ -22,13 +22,12 @@ pub(crate) struct LaneScratch {
     model_ws: Vec<Lanes>,
     /// Clamped inputs of the group, `T × nu` lane vectors.
     inputs: Vec<Lanes>,
-    /// One individual's inputs (`T × nu`).
-    one: Vec<f64>,
+    /// The group's knots side by side (`p × nu` lane vectors).
+    knots: Vec<Lanes>,
     /// Φ's row bands.
     bands: Vec<(usize, usize)>,
-    /// One lane's state and input.
+    /// One lane's state.
     lane_x: Vec<f64>,
-    lane_u: Vec<f64>,
     params: Vec<Lanes>,
     u_prev: Vec<Lanes>,
     /// `[x, u, u⁻, p, r]` and `[x, p, r]`, the cost Tapes' inputs (p and r filled once).
@@ -57,10 +56,9 @@ impl LaneScratch {
             xn: vec![Lanes::ZERO; nx],
             model_ws: Vec::new(),
             inputs: vec![Lanes::ZERO; t * nu],
-            one: vec![0.0; t * nu],
+            knots: vec![Lanes::ZERO; b.knots * nu],
             bands: super::engine::phi_bands(b.phi, b.knots),
             lane_x: vec![0.0; nx],
-            lane_u: vec![0.0; nu],
             params: splat(&pb.params),
             u_prev: splat(b.u_prev),
             stage_in,
@@ -116,12 +114,30 @@ fn rollout_group<M: Model>(
     let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
     let count = out.len();
     debug_assert!((1..=LANES).contains(&count));
-    // the group's inputs, lane l = individual first + l (the last one repeated to fill the lanes)
+    // the group's inputs, lane l = individual first + l (the last one repeated to fill the
+    // lanes): the knots side by side, interpolated over Φ's row bands and clamped on lanes, with
+    // the same sums in the same order as `RolloutBatch::inputs_of`
+    let per = b.knots * nu;
     for l in 0..LANES {
-        b.inputs_in_bands(first + l.min(count - 1), &s.bands, &mut s.one);
-        for (v, &u) in s.inputs.iter_mut().zip(&s.one) {
+        let i = first + l.min(count - 1);
+        for (v, &u) in s.knots.iter_mut().zip(&b.population[i * per..(i + 1) * per]) {
             v.0[l] = u;
         }
+    }
+    for k in 0..t {
+        let (lo, hi) = s.bands[k];
+        let o = &mut s.inputs[k * nu..(k + 1) * nu];
+        o.fill(Lanes::ZERO);
+        for j in lo..hi {
+            let c = b.phi[k * b.knots + j];
+            if c != 0.0 {
+                let c = Lanes::splat(c);
+                for (v, &kn) in o.iter_mut().zip(&s.knots[j * nu..(j + 1) * nu]) {
+                    *v += c * kn;
+                }
+            }
+        }
+        clamp_lanes(pb, o);
     }
     for (x, &v) in s.x.iter_mut().zip(b.x0) {
         *x = Lanes::splat(v);
@@ -133,19 +149,16 @@ fn rollout_group<M: Model>(
     let mut o = [Lanes::ZERO];
     for k in 0..t {
         if let Some(fb) = &b.feedback {
-            for l in 0..LANES {
-                for (v, x) in s.lane_x.iter_mut().zip(&s.x) {
-                    *v = x.0[l];
-                }
-                for (v, u) in s.lane_u.iter_mut().zip(&s.inputs[k * nu..(k + 1) * nu]) {
-                    *v = u.0[l];
-                }
-                fb.apply(k, &s.lane_x, &mut s.lane_u);
-                pb.clamp_input(&mut s.lane_u);
-                for (u, &v) in s.inputs[k * nu..(k + 1) * nu].iter_mut().zip(&s.lane_u) {
-                    u.0[l] = v;
+            // `RolloutFeedback::apply` and the clamp on lanes (K and x̄ are the same in every lane)
+            let gains = &fb.gains[k * nu * nx..(k + 1) * nu * nx];
+            let nominal = &fb.states[k * nx..(k + 1) * nx];
+            let u = &mut s.inputs[k * nu..(k + 1) * nu];
+            for (v, row) in u.iter_mut().zip(gains.chunks_exact(nx)) {
+                for j in 0..nx {
+                    *v += Lanes::splat(row[j]) * (s.x[j] - Lanes::splat(nominal[j]));
                 }
             }
+            clamp_lanes(pb, u);
         }
         let u = &s.inputs[k * nu..(k + 1) * nu];
         let up = if k == 0 { &s.u_prev[..] } else { &s.inputs[(k - 1) * nu..k * nu] };
@@ -165,9 +178,9 @@ fn rollout_group<M: Model>(
             }
             let (params, ws) = (&s.params, &mut s.model_ws);
             let step = advance(pb.scheme, dof, &s.x, h, &mut s.k, &mut s.y, &mut s.xn, |y, dx| {
-                model
-                    .xdot_lanes(y, u, params, dx, ws)
-                    .unwrap_or(Err(ModelError::Unsupported { model: model.info().name.clone(), what: "lane ẋ" }))
+                model.xdot_lanes(y, u, params, dx, ws).unwrap_or_else(|| {
+                    Err(ModelError::Unsupported { model: model.info().name.clone(), what: "lane ẋ" })
+                })
             });
             if step.is_err() {
                 return false;
@@ -201,4 +214,14 @@ fn rollout_group<M: Model>(
         *c = if v.is_finite() { v } else { f64::INFINITY };
     }
     true
+}
+
+/// [`crate::control::NonlinearProblem::clamp_input`] of every lane of `u`.
+#[inline(always)]
+fn clamp_lanes(pb: &crate::control::NonlinearProblem, u: &mut [Lanes]) {
+    for (a, v) in u.iter_mut().enumerate().take(pb.input_bounds.len()) {
+        for l in 0..LANES {
+            pb.clamp_input_one(a, &mut v.0[l]);
+        }
+    }
 }

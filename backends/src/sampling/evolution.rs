@@ -46,6 +46,7 @@ use crate::discretize::Integrator;
 use crate::lmpc::linearize::{linearize, Discretization};
 use crate::model::Model;
 use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
+use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -232,11 +233,86 @@ struct FeedbackGains {
     phi_pinv: Option<Vec<f64>>,
     /// Φ⁺ k of this control step (`knots × nu`).
     step: Vec<f64>,
-    /// Scratch of the parents' closed-loop replay: inputs `T × nu`, two states, the integrator.
-    inputs: Vec<f64>,
-    x: Vec<f64>,
-    xn: Vec<f64>,
-    integrator: Integrator,
+}
+
+/// One child of a generation (cold: uniform in the bounds; warm: crossover of two parents, then
+/// Gaussian mutation), from its own stream `rs`, into `child` (`p × nu`); `normals` is scratch
+/// of `p × nu`.
+#[allow(clippy::too_many_arguments)]
+fn breed_child(
+    s: &EvolutionSettings,
+    rs: &Stream,
+    parents: &[f64],
+    p: usize,
+    nu: usize,
+    bounds: &[(f64, f64)],
+    sigma: &[f64],
+    child: &mut [f64],
+    normals: &mut [f64],
+) {
+    let per = p * nu;
+    let np = parents.len() / per.max(1);
+    if np == 0 {
+        for j in 0..p {
+            for l in 0..nu {
+                let (lo, hi) = bounds[l];
+                let slot = (j * nu + l) as u64;
+                child[j * nu + l] = if lo.is_finite() && hi.is_finite() {
+                    lo + (hi - lo) * rs.uniform(slot)
+                } else {
+                    (sigma[l] * rs.normal(slot)).clamp(lo, hi)
+                };
+            }
+        }
+        return;
+    }
+    // crossover
+    let base = per as u64;
+    match s.crossover {
+        Crossover::Uniform => {
+            let (a, b) = (rs.below(base, np), rs.below(base + 1, np));
+            for l in 0..nu {
+                let from = if rs.uniform(base + 2 + l as u64) < 0.5 { a } else { b };
+                for j in 0..p {
+                    child[j * nu + l] = parents[from * per + j * nu + l];
+                }
+            }
+        }
+        Crossover::PerDof => {
+            let k = s.parents_per_child;
+            let start = rs.below(base, np + 1 - k);
+            for l in 0..nu {
+                // parents are sorted by cost; the best of the window for every input
+                // (total cost stands in for the per-DoF cost), with a coin flip to the
+                // next one so children differ
+                let pick = if k > 1 && rs.uniform(base + 2 + l as u64) < 0.5 {
+                    start + rs.below(base + 2 + (nu + l) as u64, k)
+                } else {
+                    start
+                };
+                for j in 0..p {
+                    child[j * nu + l] = parents[pick * per + j * nu + l];
+                }
+            }
+        }
+    }
+    // mutation
+    let mbase = base + 2 + 2 * nu as u64;
+    let every = s.mutation_rate >= 1.0;
+    if every {
+        rs.normals(0, normals);
+    }
+    for j in 0..p {
+        for l in 0..nu {
+            let g = (j * nu + l) as u64;
+            if every {
+                child[j * nu + l] += sigma[l] * normals[g as usize];
+            } else if rs.uniform(mbase + g) < s.mutation_rate {
+                child[j * nu + l] += sigma[l] * rs.normal(g);
+            }
+            child[j * nu + l] = child[j * nu + l].clamp(bounds[l].0, bounds[l].1);
+        }
+    }
 }
 
 /// `out = Φ⁺ traj`: a `T × nu` input sequence projected onto `p` knots (`p × nu`) by least squares.
@@ -298,10 +374,6 @@ impl<M: Model> Evolution<M> {
             ready: false,
             phi_pinv: pseudo_inverse(&phi, t, knots),
             step: vec![0.0; knots * nu],
-            inputs: vec![0.0; t * nu],
-            x: vec![0.0; problem.nx()],
-            xn: vec![0.0; problem.nx()],
-            integrator: Integrator::new(problem.scheme, problem.nx()),
         });
         Ok(Evolution {
             feedback,
@@ -467,65 +539,17 @@ impl<M: Model> Evolution<M> {
                 alpha *= 0.5;
             }
         }
-        for i in next..s.population {
-            let rs = Stream::new(s.seed, self.generation, i as u64);
-            let child = &mut self.population[i * per..(i + 1) * per];
-            if np == 0 {
-                for j in 0..p {
-                    for l in 0..nu {
-                        let (lo, hi) = bounds[l];
-                        let slot = (j * nu + l) as u64;
-                        child[j * nu + l] = if lo.is_finite() && hi.is_finite() {
-                            lo + (hi - lo) * rs.uniform(slot)
-                        } else {
-                            (sigma[l] * rs.normal(slot)).clamp(lo, hi)
-                        };
-                    }
-                }
-                continue;
-            }
-            // crossover
-            let base = per as u64;
-            match s.crossover {
-                Crossover::Uniform => {
-                    let (a, b) = (rs.below(base, np), rs.below(base + 1, np));
-                    for l in 0..nu {
-                        let from = if rs.uniform(base + 2 + l as u64) < 0.5 { a } else { b };
-                        for j in 0..p {
-                            child[j * nu + l] = self.parents[from * per + j * nu + l];
-                        }
-                    }
-                }
-                Crossover::PerDof => {
-                    let k = s.parents_per_child;
-                    let start = rs.below(base, np + 1 - k);
-                    for l in 0..nu {
-                        // parents are sorted by cost; the best of the window for every input
-                        // (total cost stands in for the per-DoF cost), with a coin flip to the
-                        // next one so children differ
-                        let pick = if k > 1 && rs.uniform(base + 2 + l as u64) < 0.5 {
-                            start + rs.below(base + 2 + (nu + l) as u64, k)
-                        } else {
-                            start
-                        };
-                        for j in 0..p {
-                            child[j * nu + l] = self.parents[pick * per + j * nu + l];
-                        }
-                    }
-                }
-            }
-            // mutation
-            let mbase = base + 2 + 2 * nu as u64;
-            for j in 0..p {
-                for l in 0..nu {
-                    let g = (j * nu + l) as u64;
-                    if s.mutation_rate >= 1.0 || rs.uniform(mbase + g) < s.mutation_rate {
-                        child[j * nu + l] += sigma[l] * rs.normal(g);
-                    }
-                    child[j * nu + l] = child[j * nu + l].clamp(bounds[l].0, bounds[l].1);
-                }
-            }
-        }
+        // every child is a pure function of its stream, so the children are made in parallel
+        // (rayon) with the same values as one by one
+        let (parents, generation) = (&self.parents[..np * per], self.generation);
+        let children = &mut self.population[next * per..s.population * per];
+        children.par_chunks_mut(per).with_min_len(16).enumerate().for_each_init(
+            || vec![0.0; per],
+            |normals, (o, child)| {
+                let rs = Stream::new(s.seed, generation, (next + o) as u64);
+                breed_child(s, &rs, parents, p, nu, bounds, sigma, child, normals);
+            },
+        );
     }
 
     /// Keeps the `parents` lowest costs of the population, best first.
@@ -555,31 +579,34 @@ impl<M: Model> Evolution<M> {
     /// closed-loop inputs (projected onto the knots by least squares, clamped), so the plan
     /// that is applied and shifted is the one that was scored.
     fn adopt_closed_loop_inputs(&mut self, x0: &[f64]) {
-        let Some(fb) = self.feedback.as_mut().filter(|f| f.ready) else { return };
+        let Some(fb) = self.feedback.as_ref().filter(|f| f.ready) else { return };
         let Some(pinv) = &fb.phi_pinv else { return };
         let (nx, nu, t, p) = (self.problem.nx(), self.problem.nu(), self.problem.horizon, self.knots);
         let per = p * nu;
         let feedback = RolloutFeedback { states: &fb.core.xs[..t * nx], gains: fb.core.gains() };
-        let pb = &self.problem;
-        for r in 0..self.parent_costs.len() {
-            let knots = &mut self.parents[r * per..(r + 1) * per];
-            interpolate(&self.phi, p, nu, knots, &mut fb.inputs);
-            fb.x.copy_from_slice(x0);
+        let (pb, model, phi) = (&self.problem, &*self.model, &self.phi);
+        // each parent's replay is independent: in parallel, with per-thread scratch
+        let scratch =
+            || (vec![0.0; t * nu], vec![0.0; nx], vec![0.0; nx], Integrator::new(pb.scheme, nx), model.workspace());
+        let parents = &mut self.parents[..self.parent_costs.len() * per];
+        parents.par_chunks_mut(per).for_each_init(scratch, |(inputs, x, xn, integrator, ws), knots| {
+            interpolate(phi, p, nu, knots, inputs);
+            x.copy_from_slice(x0);
             for k in 0..t {
-                let u = &mut fb.inputs[k * nu..(k + 1) * nu];
+                let u = &mut inputs[k * nu..(k + 1) * nu];
                 pb.clamp_input(u);
-                feedback.apply(k, &fb.x, u);
+                feedback.apply(k, x, u);
                 pb.clamp_input(u);
-                if pb.step(&*self.model, &mut fb.integrator, &fb.x, u, &mut fb.xn, &mut self.ws).is_err() {
+                if pb.step(model, integrator, x, u, xn, ws).is_err() {
                     break;
                 }
-                std::mem::swap(&mut fb.x, &mut fb.xn);
+                std::mem::swap(x, xn);
             }
-            project(pinv, t, p, nu, &fb.inputs, knots);
+            project(pinv, t, p, nu, inputs, knots);
             for (v, &(lo, hi)) in knots.chunks_mut(nu).flat_map(|kn| kn.iter_mut().zip(&pb.input_bounds)) {
                 *v = v.clamp(lo, hi);
             }
-        }
+        });
     }
 
     fn fallback(&mut self, why: String, started: Instant) -> ControlStep {

@@ -13,6 +13,7 @@ use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, MpcError, MpcStatus, NonlinearProblem};
 use crate::model::Model;
+use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -127,15 +128,22 @@ impl<M: Model> Mppi<M> {
         let (t, nu, k) = (self.problem.horizon, self.problem.nu(), self.settings.samples);
         let per = t * nu;
         let bounds = &self.problem.input_bounds;
-        for s in 0..k {
-            let rs = Stream::new(self.settings.seed, self.generation, s as u64);
-            let v = &mut self.samples[s * per..(s + 1) * per];
-            for i in 0..per {
-                let l = i % nu;
-                let eps = if s == 0 { 0.0 } else { self.sigma[l] * rs.normal(i as u64) };
-                v[i] = (self.nominal[i] + eps).clamp(bounds[l].0, bounds[l].1);
-            }
-        }
+        // every sample is a pure function of its stream: drawn in parallel
+        let (seed, generation, sigma, nominal) = (self.settings.seed, self.generation, &self.sigma, &self.nominal);
+        self.samples[..k * per].par_chunks_mut(per).with_min_len(16).enumerate().for_each_init(
+            || vec![0.0; per],
+            |eps, (s, v)| {
+                if s == 0 {
+                    eps.fill(0.0);
+                } else {
+                    Stream::new(seed, generation, s as u64).normals(0, eps);
+                }
+                for i in 0..per {
+                    let l = i % nu;
+                    v[i] = (nominal[i] + sigma[l] * eps[i]).clamp(bounds[l].0, bounds[l].1);
+                }
+            },
+        );
         self.generation += 1;
         let batch = RolloutBatch {
             problem: &self.problem,
