@@ -298,3 +298,51 @@ fn feedback_rollouts_agree_on_both_paths_and_with_a_written_out_loop() {
     let nan = RolloutBatch { feedback: Some(RolloutFeedback { states: &states, gains: &bad }), ..open };
     assert!(CpuEngine::new(model.clone()).evaluate(&nan, &mut one).is_err());
 }
+
+/// NEMPC with feedback rollouts on the generated model replays its parents' closed loops on
+/// lanes (four at a time, a partial group too): the plan it returns, rolled out open loop by the
+/// reference `NonlinearProblem::rollout`, gives the objective it reported, and every parent's
+/// knots give that parent's cost (one knot per step, so
+/// the knots hold the closed-loop inputs exactly; lanes round sin/cos within a few ulp).
+#[test]
+fn nempc_feedback_plans_replayed_on_lanes_give_their_objectives() {
+    use ocp_backends::control::{Controller, MpcStatus};
+    use ocp_backends::sampling::{Evolution, EvolutionSettings};
+    let model = Arc::new(ocp_models::swingup3::model());
+    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    pb.compiled_cost = Some(Arc::new(ocp_models::swingup3::cost_swingup::Cost));
+    let settings = EvolutionSettings {
+        population: 64,
+        parents: 6,
+        seed: 5,
+        parameterization: InputParameterization::LinearKnots(pb.horizon),
+        feedback: true,
+        ilqr_steps: 4,
+        cold_generations: 5,
+        ..Default::default()
+    };
+    let engine = Box::new(CpuEngine::new(model.clone()));
+    let mut c = Evolution::new(model.clone(), pb.clone(), settings, engine).unwrap();
+    c.set_goal_state(Some(vec![std::f64::consts::PI, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
+    let mut eval = CostEvaluator::new(pb.cost.clone());
+    let (mut x, mut u_prev) = (vec![2.8, -0.3, 0.2, 1.0, -0.5, 0.3], vec![0.0; 3]);
+    let mut integ = ocp_backends::discretize::Integrator::new(pb.scheme, 6);
+    let mut ws = model.workspace();
+    for k in 0..8 {
+        let s = c.control(&x);
+        assert_eq!(s.status, MpcStatus::Solved, "step {k}");
+        let replay = pb.rollout(&*model, &x, &u_prev, &s.plan, &mut eval).expect("rollout").cost;
+        assert!((replay - s.objective).abs() <= 1e-9 * s.objective.max(1.0), "step {k}: {replay} vs {}", s.objective);
+        // every parent, not only the best (lane 0): its knots are the inputs it was scored with
+        let (knots, costs) = c.parents();
+        assert_eq!(costs.len(), 6);
+        for (r, (plan, &cost)) in knots.chunks(pb.horizon * 3).zip(costs).enumerate() {
+            let replay = pb.rollout(&*model, &x, &u_prev, plan, &mut eval).expect("rollout").cost;
+            assert!((replay - cost).abs() <= 1e-9 * cost.max(1.0), "step {k}, parent {r}: {replay} vs {cost}");
+        }
+        let mut xn = vec![0.0; 6];
+        pb.step(&*model, &mut integ, &x, &s.u, &mut xn, &mut ws).unwrap();
+        x = xn;
+        u_prev = s.u;
+    }
+}

@@ -80,7 +80,23 @@ pub(crate) fn rollout_lanes<M: Model>(
     out: &mut [f64],
     s: &mut LaneScratch,
 ) -> bool {
-    crate::lanes::accelerated(Group { model, b, first, out, s })
+    crate::lanes::accelerated(Group { model, b, first, out, inputs: None, s })
+}
+
+/// [`rollout_lanes`] for individuals `first..first + count` that also writes the inputs each
+/// one applied (clamped, with `b`'s feedback: its closed-loop inputs), `T × nu` per individual,
+/// into `inputs`; `false` as for [`rollout_lanes`].
+pub(crate) fn closed_loop_inputs_lanes<M: Model>(
+    model: &M,
+    b: &RolloutBatch<'_>,
+    first: usize,
+    count: usize,
+    inputs: &mut [f64],
+    s: &mut LaneScratch,
+) -> bool {
+    let mut costs = [0.0; LANES];
+    let out = &mut costs[..count];
+    crate::lanes::accelerated(Group { model, b, first, out, inputs: Some(inputs), s })
 }
 
 /// [`rollout_lanes`]' arguments, as work for [`crate::lanes::accelerated`].
@@ -89,6 +105,7 @@ struct Group<'a, 'b, M> {
     b: &'a RolloutBatch<'b>,
     first: usize,
     out: &'a mut [f64],
+    inputs: Option<&'a mut [f64]>,
     s: &'a mut LaneScratch,
 }
 
@@ -97,7 +114,16 @@ impl<M: Model> crate::lanes::Job for Group<'_, '_, M> {
 
     #[inline(always)]
     fn run(self) -> bool {
-        rollout_group(self.model, self.b, self.first, self.out, self.s)
+        let ok = rollout_group(self.model, self.b, self.first, self.out, self.s);
+        if let Some(inputs) = self.inputs {
+            let per = self.b.problem.horizon * self.b.problem.nu();
+            for (l, one) in inputs.chunks_exact_mut(per).take(self.out.len()).enumerate() {
+                for (v, u) in one.iter_mut().zip(&self.s.inputs) {
+                    *v = u.0[l];
+                }
+            }
+        }
+        ok
     }
 }
 

@@ -38,11 +38,13 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
+use super::batched::{closed_loop_inputs_lanes, LaneScratch};
 use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine, RolloutFeedback};
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
 use crate::discretize::Integrator;
+use crate::lanes::LANES;
 use crate::lmpc::linearize::{linearize, Discretization};
 use crate::model::Model;
 use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
@@ -220,6 +222,8 @@ pub struct Evolution<M: Model> {
     periodic: Vec<bool>,
     ws: M::Workspace,
     feedback: Option<FeedbackGains>,
+    /// The parents' closed-loop inputs of the last replay (`parents × T × nu`, reused).
+    replay: Vec<f64>,
 }
 
 /// The iLQR pass that gives the feedback of [`EvolutionSettings::feedback`].
@@ -377,6 +381,7 @@ impl<M: Model> Evolution<M> {
         });
         Ok(Evolution {
             feedback,
+            replay: Vec::new(),
             model,
             phi,
             knots,
@@ -585,28 +590,61 @@ impl<M: Model> Evolution<M> {
         let per = p * nu;
         let feedback = RolloutFeedback { states: &fb.core.xs[..t * nx], gains: fb.core.gains() };
         let (pb, model, phi) = (&self.problem, &*self.model, &self.phi);
-        // each parent's replay is independent: in parallel, with per-thread scratch
-        let scratch =
-            || (vec![0.0; t * nu], vec![0.0; nx], vec![0.0; nx], Integrator::new(pb.scheme, nx), model.workspace());
-        let parents = &mut self.parents[..self.parent_costs.len() * per];
-        parents.par_chunks_mut(per).for_each_init(scratch, |(inputs, x, xn, integrator, ws), knots| {
-            interpolate(phi, p, nu, knots, inputs);
-            x.copy_from_slice(x0);
-            for k in 0..t {
-                let u = &mut inputs[k * nu..(k + 1) * nu];
-                pb.clamp_input(u);
-                feedback.apply(k, x, u);
-                pb.clamp_input(u);
-                if pb.step(model, integrator, x, u, xn, ws).is_err() {
-                    break;
+        let np = self.parent_costs.len();
+        if t * nu == 0 {
+            return;
+        }
+        let mut closed = std::mem::take(&mut self.replay);
+        closed.resize(np * t * nu, 0.0);
+        {
+            // each parent's replay is independent: in parallel, four at a time on lanes where the
+            // model has them (the path that scored them), else one by one
+            let batch = RolloutBatch {
+                problem: pb,
+                phi,
+                knots: p,
+                dynamics: BatchDynamics::Model,
+                x0,
+                u_prev: &self.last_u,
+                population: &self.parents[..np * per],
+                feedback: Some(feedback),
+            };
+            let lanes = model.has_lanes();
+            let scratch = || {
+                let one = (vec![0.0; nx], vec![0.0; nx], Integrator::new(pb.scheme, nx), model.workspace());
+                (one, lanes.then(|| LaneScratch::new(&batch)))
+            };
+            closed.par_chunks_mut(LANES * t * nu).enumerate().for_each_init(scratch, |(one, ls), (g, traj)| {
+                let (first, count) = (g * LANES, traj.len() / (t * nu));
+                if let Some(ls) = ls {
+                    if closed_loop_inputs_lanes(model, &batch, first, count, traj, ls) {
+                        return;
+                    }
                 }
-                std::mem::swap(x, xn);
-            }
+                let (x, xn, integrator, ws) = one;
+                for (o, inputs) in traj.chunks_exact_mut(t * nu).enumerate() {
+                    interpolate(phi, p, nu, &batch.population[(first + o) * per..(first + o + 1) * per], inputs);
+                    x.copy_from_slice(x0);
+                    for k in 0..t {
+                        let u = &mut inputs[k * nu..(k + 1) * nu];
+                        pb.clamp_input(u);
+                        feedback.apply(k, x, u);
+                        pb.clamp_input(u);
+                        if pb.step(model, integrator, x, u, xn, ws).is_err() {
+                            break;
+                        }
+                        std::mem::swap(x, xn);
+                    }
+                }
+            });
+        }
+        for (knots, inputs) in self.parents[..np * per].chunks_mut(per).zip(closed.chunks_exact(t * nu)) {
             project(pinv, t, p, nu, inputs, knots);
             for (v, &(lo, hi)) in knots.chunks_mut(nu).flat_map(|kn| kn.iter_mut().zip(&pb.input_bounds)) {
                 *v = v.clamp(lo, hi);
             }
-        });
+        }
+        self.replay = closed;
     }
 
     fn fallback(&mut self, why: String, started: Instant) -> ControlStep {
