@@ -38,6 +38,18 @@ use std::time::Instant;
 
 const TOLERANCE: f64 = 1e-3;
 
+/// An open-loop batch of the model's own dynamics.
+fn open_loop<'a>(
+    problem: &'a NonlinearProblem,
+    phi: &'a [f64],
+    knots: usize,
+    x0: &'a [f64],
+    u_prev: &'a [f64],
+    population: &'a [f64],
+) -> RolloutBatch<'a> {
+    RolloutBatch { problem, phi, knots, dynamics: BatchDynamics::Model, x0, u_prev, population, feedback: None }
+}
+
 fn skip_gpu() -> bool {
     std::env::var("OCP_SKIP_GPU").is_ok_and(|v| v == "1")
 }
@@ -223,16 +235,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
     for (scheme, substeps) in [(Scheme::Rk4, 1), (Scheme::Euler, 1), (Scheme::SemiImplicitEuler, 3), (Scheme::Rk4, 2)] {
         p.scheme = scheme;
         p.substeps = substeps;
-        let b = RolloutBatch {
-            problem: &p,
-            phi: &phi,
-            knots,
-            dynamics: BatchDynamics::Model,
-            x0: &x0,
-            u_prev: &up,
-            population: &pop,
-            feedback: None,
-        };
+        let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
         compare(&format!("pendulum {mode} {scheme:?} × {substeps}"), &mut cpu, g, &b);
     }
     // State bounds that most rollouts leave: the penalty dominates the cost.
@@ -240,16 +243,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
     p.substeps = 1;
     p.state_bounds = vec![(-0.4, 0.6), (-1.0, 1.0)];
     p.state_penalty = 50.0;
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("pendulum {mode}, state-bound penalty"), &mut cpu, g, &b);
     // Feedback rollouts u = clamp(ū + K (x − x̄)), then open loop again on the same engine.
     let (states, gains) = feedback_of(&x0, 1, t, 3.0, &mut rng);
@@ -262,30 +256,12 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
     let mut p2 = problem_of(cost, pb, mk, t2);
     p2.references = vec![1.0];
     let pop2 = population(&p2, k2, 700, &mut rng);
-    let b = RolloutBatch {
-        problem: &p2,
-        phi: &phi2,
-        knots: k2,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop2,
-        feedback: None,
-    };
+    let b = open_loop(&p2, &phi2, k2, &x0, &up, &pop2);
     compare(&format!("pendulum {mode}, T = 90, N = 700, new reference"), &mut cpu, g, &b);
     // A diverging rollout costs +∞ on both: an absurd step makes the Euler rollout overflow.
     p2.scheme = Scheme::Euler;
     p2.dt = 1e6;
-    let b = RolloutBatch {
-        problem: &p2,
-        phi: &phi2,
-        knots: k2,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop2[..k2 * 4],
-        feedback: None,
-    };
+    let b = open_loop(&p2, &phi2, k2, &x0, &up, &pop2[..k2 * 4]);
     let mut c = vec![0.0; 4];
     g.evaluate(&b, &mut c).unwrap();
     assert!(c.iter().all(|v| *v == f64::INFINITY), "diverging rollouts cost +inf, got {c:?}");
@@ -296,27 +272,9 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
     let mut wrong = vec![0.0; 3];
     assert!(g.evaluate(&b, &mut wrong).is_err());
     let p_bad = NonlinearProblem { substeps: 0, ..p.clone() };
-    let bad = RolloutBatch {
-        problem: &p_bad,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let bad = open_loop(&p_bad, &phi, knots, &x0, &up, &pop);
     assert!(g.evaluate(&bad, &mut vec![0.0; 256]).is_err());
-    let ok = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let ok = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("pendulum {mode}, after errors"), &mut cpu, g, &ok);
 
     // A horizon whose loops run past llvmpipe's 65 535 iterations per invocation (at least five
@@ -328,16 +286,7 @@ fn pendulum_checks(mk: &ModelKernels, cost: &CostKernels, pb: &Problem, g: &mut 
         let (phi3, k3) = phi_of(pb, t3);
         let p3 = problem_of(cost, pb, mk, t3);
         let pop3 = population(&p3, k3, 8, &mut rng);
-        let long = RolloutBatch {
-            problem: &p3,
-            phi: &phi3,
-            knots: k3,
-            dynamics: BatchDynamics::Model,
-            x0: &x0,
-            u_prev: &up,
-            population: &pop3,
-            feedback: None,
-        };
+        let long = open_loop(&p3, &phi3, k3, &x0, &up, &pop3);
         if g.is_software() {
             let e = g.evaluate(&long, &mut [0.0; 8]).expect_err("the loop limit is reported");
             assert!(e.to_string().contains("65 535"), "{e}");
@@ -395,16 +344,7 @@ fn every_tape_operation_gives_the_cpu_costs_as_code_and_interpreted() {
     let p = problem_of(&cost, &pb, &mk, pb.horizon);
     let pop = population(&p, knots, 128, &mut rng);
     for x0 in [[0.3, -0.5], [-0.2, 0.8], [0.25, 0.5]] {
-        let b = RolloutBatch {
-            problem: &p,
-            phi: &phi,
-            knots,
-            dynamics: BatchDynamics::Model,
-            x0: &x0,
-            u_prev: &[0.0],
-            population: &pop,
-            feedback: None,
-        };
+        let b = open_loop(&p, &phi, knots, &x0, &[0.0], &pop);
         compare(&format!("every op from {x0:?}, code"), &mut cpu, &mut code, &b);
         compare(&format!("every op from {x0:?}, interpreted"), &mut cpu, &mut interp, &b);
     }
@@ -459,16 +399,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
     let pop = population(&p, knots, 256, &mut rng);
     let x0: Vec<f64> = (0..14).map(|i| if i < 7 { 0.2 * (i as f64 - 3.0) / 3.0 } else { 0.1 }).collect();
     let up = vec![0.5; 7];
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("planar7 {mode} RK4"), &mut cpu, g, &b);
     // joint PD feedback (u_a −= 5 (q_a − q̄_a) + (q̇_a − q̄̇_a)) plus a small random coupling: a
     // transposed or shifted gain would change the costs by far more than f32 rounding
@@ -492,16 +423,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
     assert!(rel[128] < 2e-4 && rel[230] < 1e-3 && rel[255] < 3e-2, "planar7 {mode}, feedback: {rel:?}");
     p.scheme = Scheme::SemiImplicitEuler;
     p.substeps = 2;
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("planar7 {mode} semi-implicit Euler × 2"), &mut cpu, g, &b);
 
     // Joint limits |q_i| ≤ 0.3: the penalty term.
@@ -511,16 +433,7 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         p.state_bounds[i] = (-0.3, 0.3);
     }
     p.state_penalty = 100.0;
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("planar7 {mode} RK4, joint-limit penalty"), &mut cpu, g, &b);
 
     // Affine dynamics (EMPC): the Euler discretization of the linearization at x0.
@@ -542,40 +455,13 @@ fn planar7_checks(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, g: &mut G
         let bu: f64 = (0..nu).map(|c| bm[r * nu + c] * up[c]).sum();
         ad.w[r] = dt * (f[r] - ax - bu);
     }
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Affine(&ad),
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = RolloutBatch { dynamics: BatchDynamics::Affine(&ad), ..open_loop(&p, &phi, knots, &x0, &up, &pop) };
     compare(&format!("planar7 {mode} affine, joint-limit penalty"), &mut cpu, g, &b);
     p.state_bounds = vec![(f64::NEG_INFINITY, f64::INFINITY); nx];
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Affine(&ad),
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = RolloutBatch { dynamics: BatchDynamics::Affine(&ad), ..open_loop(&p, &phi, knots, &x0, &up, &pop) };
     compare(&format!("planar7 {mode} affine"), &mut cpu, g, &b);
     // and back to the model's step: the data buffer keeps its A, B, w, the pipeline switches.
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare(&format!("planar7 {mode} RK4 after affine"), &mut cpu, g, &b);
 }
 
@@ -622,29 +508,11 @@ fn orange_arm_gpu_matches_cpu() {
         };
     }
     let up = vec![2e5; 12];
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare("orange arm RK4", &mut cpu, &mut g, &b);
     p.state_bounds[0] = (-0.1, 0.1);
     p.state_bounds[3] = (-0.1, 0.1);
     p.state_penalty = 1e3;
-    let b = RolloutBatch {
-        problem: &p,
-        phi: &phi,
-        knots,
-        dynamics: BatchDynamics::Model,
-        x0: &x0,
-        u_prev: &up,
-        population: &pop,
-        feedback: None,
-    };
+    let b = open_loop(&p, &phi, knots, &x0, &up, &pop);
     compare("orange arm RK4, penalty", &mut cpu, &mut g, &b);
 }
