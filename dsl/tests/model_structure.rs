@@ -222,7 +222,7 @@ fn energy_drift_from(
         x[..n].copy_from_slice(q);
         x[n..2 * n].copy_from_slice(qd);
         let o = dyn_tape.eval_vec(&x).expect("eval");
-        let l = cholesky(&o[..n * n], n).expect("M positive definite along the trajectory");
+        let l = cholesky(&o[..n * n], n).unwrap_or_else(|| panic!("{name}: M not positive definite at q = {q:?}"));
         let rhs: Vec<f64> = (0..n).map(|i| -o[n * n + i] - o[n * n + n + i]).collect();
         chol_solve(&l, n, &rhs)
     };
@@ -364,9 +364,10 @@ fn every_mechanical_model_has_the_structure_of_mechanics() {
             check_structure(&name, &mut b);
             let t_struct = t_start.elapsed().as_secs_f64();
             let mut energy = String::from("energy: skipped (dof > ENERGY_MAX_DOF)");
-            if n_cont > 1 {
-                // A chain of continuum joints stands upright at q = 0 and, with its springs
-                // removed, falls over within the 1 s: the 1 kHz RK4 truncation error of the fall
+            if n_cont >= 1 {
+                // A chain of continuum joints (or a single joint) stands upright at q = 0 and,
+                // with its springs removed, falls over within the 1 s (a single joint curls up
+                // without end: its centre of mass keeps falling as φ grows, past a full circle): the 1 kHz RK4 truncation error of the fall
                 // is ~1e-7 (it shrinks as h^4, so it measures the integrator, not the model).
                 // Run it without gravity instead (g is covered by the ∂g/∂q symmetry check).
                 let mut m0 = model.clone();
@@ -383,14 +384,20 @@ fn every_mechanical_model_has_the_structure_of_mechanics() {
                 // With gravity, hanging: the first joint bent by π (v₁ = π) points the rest of the
                 // chain down, so the motion stays bounded and RK4 stays accurate (upright, the
                 // chain is unstable at ~10 /s and 1 kHz RK4 cannot reach 1e-9 whatever the start).
-                let (dyn_g, g_g) = dynamics_tapes(&b);
-                let drift_g = energy_drift_from(&name, &b, &dyn_g, &g_g, &[(1, std::f64::consts::PI)], 0.05, 0.1);
-                if drift_g >= TOL {
-                    failures.push(format!("{name} (gravity, hanging): relative energy drift {drift_g:e}"));
+                // A lone joint has no hanging equilibrium (it curls on, past the 4 rad range of
+                // its series): its gravity is covered by the ∂g/∂q symmetry check.
+                if n_cont > 1 {
+                    let (dyn_g, g_g) = dynamics_tapes(&b);
+                    let drift_g = energy_drift_from(&name, &b, &dyn_g, &g_g, &[(1, std::f64::consts::PI)], 0.05, 0.1);
+                    if drift_g >= TOL {
+                        failures.push(format!("{name} (gravity, hanging): relative energy drift {drift_g:e}"));
+                    }
+                    energy = format!(
+                        "energy drift {drift:.1e} (gravity removed, random start), {drift_g:.1e} (gravity, hanging)"
+                    );
+                } else {
+                    energy = format!("energy drift {drift:.1e} (gravity removed, random start)");
                 }
-                energy = format!(
-                    "energy drift {drift:.1e} (gravity removed, random start), {drift_g:.1e} (gravity, hanging)"
-                );
             } else if n <= ENERGY_MAX_DOF {
                 let (dyn_tape, g_tape) = dynamics_tapes(&b);
                 let drift = energy_drift(&name, &b, &dyn_tape, &g_tape, energy_start_offset(&file));

@@ -31,25 +31,33 @@
 use ocp_cas::expand::ExpandOptions;
 use ocp_cas::{Context, ExprId, Node, SymId};
 
-/// How the disc integrals of the mass matrix are evaluated.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// How the disc integrals of continuum joints are evaluated, and so how chains are built.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub enum DiscIntegration {
-    /// Exact integration, guarded by a Taylor series below `threshold` (in φ, radians).
+    /// The default: each joint's integrals as exact power series in φ² ([`super::segment`]),
+    /// exact at φ = 0 and to rounding up to φ = π; chains by the recursions of
+    /// [`super::recursive`].
+    #[default]
+    Series,
+    /// Exact integration in trigonometric form, guarded by a Taylor series below `threshold`
+    /// (in φ, radians); a single joint only (chains use the energy method with
+    /// `MIXED_CHAIN_NODES` discs).
     ClosedForm {
         /// Degree of the Taylor series in (u, v).
         series_order: usize,
         /// φ below which the series is used.
         threshold: f64,
     },
-    /// Gauss–Legendre quadrature with this many nodes.
+    /// Gauss–Legendre quadrature with this many nodes; chains by the energy method of
+    /// [`super::mixed`] (the reference the recursive path is tested against).
     GaussLegendre(usize),
 }
 
-impl Default for DiscIntegration {
-    fn default() -> Self {
-        DiscIntegration::ClosedForm { series_order: 20, threshold: 1.5 }
-    }
+impl DiscIntegration {
+    /// The trigonometric closed form with its default guard (order 20 below φ = 1.5).
+    pub const CLOSED_FORM: DiscIntegration = DiscIntegration::ClosedForm { series_order: 20, threshold: 1.5 };
 }
+
 
 use super::MechanicsError;
 
@@ -170,6 +178,10 @@ pub fn continuum_joint(
             let s = ctx.add(&terms);
             let integrand = ctx.mul2(mu, s);
             mm[i][j] = match method {
+                DiscIntegration::Series => {
+                    let seg = super::segment::segment(ctx, u, v, mass, height, radius);
+                    seg.inertia[6 + i][6 + j]
+                }
                 DiscIntegration::GaussLegendre(n) => ctx.integrate_gauss_legendre(integrand, ls, zero, height, n),
                 DiscIntegration::ClosedForm { series_order, threshold } => {
                     let trig = stumpff_to_trig(ctx, integrand, ls);

@@ -22,22 +22,8 @@ use ocp_cas::{Context, ExprId, SymId};
 type Mat3 = [[ExprId; 3]; 3];
 type Vec3 = [ExprId; 3];
 
-/// Equations-of-motion terms of a mixed chain.
-#[derive(Clone, Debug)]
-pub struct MixedDynamics {
-    /// M(q), `dof × dof`.
-    pub mass_matrix: Vec<Vec<ExprId>>,
-    /// C(q, q̇) in Christoffel form.
-    pub coriolis_matrix: Vec<Vec<ExprId>>,
-    /// C(q, q̇) q̇.
-    pub coriolis: Vec<ExprId>,
-    /// g(q), the torque that holds the chain.
-    pub gravity: Vec<ExprId>,
-    /// Viscous damping torque D q̇.
-    pub damping: Vec<ExprId>,
-    /// Spring torque K q.
-    pub spring: Vec<ExprId>,
-}
+/// The energy method's result has the one chain return type.
+pub use super::recursive::ChainDynamics as MixedDynamics;
 
 struct K<'c> {
     c: &'c mut Context,

@@ -22,8 +22,11 @@
 pub mod continuum;
 pub mod mixed;
 mod model;
+pub mod recursive;
 pub mod regressor;
 pub mod rigid;
+pub mod segment;
+pub mod spatial;
 
 pub use model::{model_dynamics, ModelDynamics};
 

@@ -3,6 +3,7 @@
 
 use super::continuum::{continuum_joint, DiscIntegration};
 use super::mixed::mixed_chain_dynamics;
+use super::recursive::{recursive_chain_dynamics, ChainDynamics};
 use super::rigid::{coriolis_matrix, rigid_dynamics};
 use super::MechanicsError;
 use crate::ir::{Actuation, Dynamics, Element, Model};
@@ -43,8 +44,10 @@ pub struct ModelDynamics {
 pub const MIXED_CHAIN_NODES: usize = 8;
 
 /// Builds the equations of motion of a mechanical model: DH chains by recursive Newton–Euler and
-/// CRBA, a single continuum joint in closed form (or by quadrature), any other mix by the energy
-/// method of [`super::mixed`].
+/// CRBA; chains with continuum joints by the recursions of [`super::recursive`] over closed-form
+/// segments (the default, [`DiscIntegration::Series`]), or by the energy method of
+/// [`super::mixed`] when the caller asks for Gauss–Legendre discs or a joint sets `quadrature`;
+/// a single joint also by the trigonometric closed form ([`DiscIntegration::ClosedForm`]).
 pub fn model_dynamics(
     ctx: &mut Context,
     model: &Model,
@@ -58,35 +61,45 @@ pub fn model_dynamics(
     let inputs: Vec<ExprId> = model.inputs.vars.iter().map(|v| ctx.sym(v.sym)).collect();
     let (q, qd) = (states[..n].to_vec(), states[n..2 * n].to_vec());
     let all_dh = mech.elements.iter().all(|e| matches!(e, Element::Dh { .. }));
-    let (mass_matrix, coriolis_matrix, coriolis, gravity, damping, spring) = if all_dh {
+    // A joint that asks for quadrature gets the energy method (the reference path).
+    let quadrature = mech.elements.iter().find_map(|e| match e {
+        Element::Continuum { quadrature: Some(m), .. } => Some(*m),
+        _ => None,
+    });
+    let method = quadrature.map_or(method, DiscIntegration::GaussLegendre);
+    let d: ChainDynamics = if all_dh {
         let d = rigid_dynamics(ctx, mech, &q, &qd, None)?;
         let c = coriolis_matrix(ctx, &d.mass_matrix, &q, &qd)?;
-        (d.mass_matrix, c, d.coriolis, d.gravity, d.damping, d.spring)
-    } else if let [Element::Continuum { mass, height, radius, spring, damping, quadrature, .. }] =
-        mech.elements.as_slice()
+        ChainDynamics {
+            mass_matrix: d.mass_matrix,
+            coriolis_matrix: c,
+            coriolis: d.coriolis,
+            gravity: d.gravity,
+            damping: d.damping,
+            spring: d.spring,
+        }
+    } else if let (
+        [Element::Continuum { mass, height, radius, spring, damping, .. }],
+        DiscIntegration::ClosedForm { .. } | DiscIntegration::GaussLegendre(_),
+    ) = (mech.elements.as_slice(), method)
     {
-        // A joint that asks for quadrature gets it; otherwise the caller's choice.
-        let method = quadrature.map_or(method, DiscIntegration::GaussLegendre);
         let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], *mass, *height, *radius, mech.gravity, method)?;
-        let dq: Vec<ExprId> = qd.iter().map(|&x| ctx.mul2(*damping, x)).collect();
-        let kq: Vec<ExprId> = q.iter().map(|&x| ctx.mul2(*spring, x)).collect();
-        (
-            j.mass_matrix.iter().map(|r| r.to_vec()).collect(),
-            j.coriolis_matrix.iter().map(|r| r.to_vec()).collect(),
-            j.coriolis.to_vec(),
-            j.gravity.to_vec(),
-            dq,
-            kq,
-        )
+        ChainDynamics {
+            mass_matrix: j.mass_matrix.iter().map(|r| r.to_vec()).collect(),
+            coriolis_matrix: j.coriolis_matrix.iter().map(|r| r.to_vec()).collect(),
+            coriolis: j.coriolis.to_vec(),
+            gravity: j.gravity.to_vec(),
+            damping: qd.iter().map(|&x| ctx.mul2(*damping, x)).collect(),
+            spring: q.iter().map(|&x| ctx.mul2(*spring, x)).collect(),
+        }
     } else {
-        // Mixed chains: the energy method with Gauss–Legendre discs (no closed form yet).
-        let nodes = match method {
-            DiscIntegration::GaussLegendre(n) => n,
-            DiscIntegration::ClosedForm { .. } => MIXED_CHAIN_NODES,
-        };
-        let d = mixed_chain_dynamics(ctx, mech, &q, &qd, nodes)?;
-        (d.mass_matrix, d.coriolis_matrix, d.coriolis, d.gravity, d.damping, d.spring)
+        match method {
+            DiscIntegration::Series => recursive_chain_dynamics(ctx, mech, &q, &qd)?,
+            DiscIntegration::GaussLegendre(nodes) => mixed_chain_dynamics(ctx, mech, &q, &qd, nodes)?,
+            DiscIntegration::ClosedForm { .. } => mixed_chain_dynamics(ctx, mech, &q, &qd, MIXED_CHAIN_NODES)?,
+        }
     };
+    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, damping, spring } = d;
     let (actuation, actuator_rates) = match &mech.actuation {
         Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),
         Actuation::Impedance { input, kp, kd } => {
