@@ -1,8 +1,10 @@
 //! Compiles every `.ocp` file of this folder into Rust (see `ocp_codegen::Builder`), plus the
 //! n-link planar chain with gravity in the plane (`nlink_planar_gplane.ocp`, the set-up of the
-//! CasADi figures it is benchmarked against) at 7 and 13 links for the benches.
+//! CasADi figures it is benchmarked against) at 7 and 13 links for the benches. With the feature
+//! `energy-method`, the orange arm and the three-joint continuum chain also by the energy method
+//! (`orange_arm_energy`, `continuum_chain3_energy`), for the dynamics bench's comparison.
 fn main() {
-    ocp_codegen::Builder::new()
+    let builder = ocp_codegen::Builder::new()
         .file("pendulum.ocp")
         .file("pendulum_nogravity.ocp")
         // the reach problem's generated QP assembly also at T = 100 (`qp_reach_t100`), for the bench
@@ -23,8 +25,7 @@ fn main() {
         .file("continuum_joint.ocp")
         .file("grub.ocp")
         .file("continuum_chain3.ocp")
-        // The orange arm's mixed chain is large (≈ 290k instructions without the regressor, whose
-        // symbolic export is tested in ocp-codegen); its Jacobian is over the default budget.
+        // The orange arm without its regressor (whose symbolic export is tested in ocp-codegen).
         .request(
             "orange_arm.ocp",
             ocp_codegen::Request {
@@ -34,6 +35,25 @@ fn main() {
                 qp: ocp_codegen::QpOptions { enabled: false, ..Default::default() },
                 ..Default::default()
             },
-        )
-        .compile_or_exit();
+        );
+    let builder = if std::env::var_os("CARGO_FEATURE_ENERGY_METHOD").is_some() {
+        let energy = |module: &str| ocp_codegen::Request {
+            module: Some(module.to_string()),
+            kernels: ocp_dsl::kernels::KernelOptions {
+                regressor: false,
+                disc: ocp_dsl::mechanics::continuum::DiscIntegration::GaussLegendre(
+                    ocp_dsl::mechanics::MIXED_CHAIN_NODES,
+                ),
+                ..Default::default()
+            },
+            qp: ocp_codegen::QpOptions { enabled: false, ..Default::default() },
+            ..Default::default()
+        };
+        builder
+            .request("orange_arm.ocp", energy("orange_arm_energy"))
+            .request("continuum_chain3.ocp", energy("continuum_chain3_energy"))
+    } else {
+        builder
+    };
+    builder.compile_or_exit();
 }

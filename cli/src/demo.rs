@@ -241,6 +241,15 @@ fn comparison_table(outcomes: &[Outcome]) -> String {
         }
         s.push('\n');
     }
+    // A command whose 90 % is never reached counts the whole hold in the rise time but can leave
+    // the medians untouched: say how many there were, and which.
+    let _ = write!(s, "    {:<22}", "commands not reached");
+    for o in outcomes {
+        let steps: usize = o.channels.iter().map(|c| c.steps.iter().filter(|m| m.is_significant()).count()).sum();
+        let missed = o.average.as_ref().map_or(0, |a| a.unreached);
+        let _ = write!(s, "{:>w$}", format!("{missed}/{steps}"));
+    }
+    s.push('\n');
     header(&mut s, "");
     let _ = write!(s, "    {:<22}", "actual cost (eq. 5.4)");
     for o in outcomes {
@@ -274,5 +283,31 @@ fn comparison_table(outcomes: &[Outcome]) -> String {
         let _ = write!(s, "{:>w$}", o.result.failures());
     }
     s.push('\n');
+    for o in outcomes {
+        let missed: Vec<String> = o
+            .channels
+            .iter()
+            .flat_map(|c| {
+                c.steps.iter().enumerate().filter(|(_, m)| m.is_significant() && m.rise_time.is_none()).map(|(k, m)| {
+                    let reached = if m.target != m.initial {
+                        let last = m.target - (m.target - m.initial).signum() * m.steady_state_error;
+                        (last - m.initial) / (m.target - m.initial)
+                    } else {
+                        1.0
+                    };
+                    format!(
+                        "{} command {} ({:.3} rad, settled near {:.0} % of the step)",
+                        c.name,
+                        k + 1,
+                        m.target,
+                        100.0 * reached
+                    )
+                })
+            })
+            .collect();
+        if !missed.is_empty() {
+            let _ = writeln!(s, "  {}: 90 % never reached for {}", o.controller, missed.join("; "));
+        }
+    }
     s
 }

@@ -346,7 +346,7 @@ fn quantity(ctx: &mut Context, model: &Model, what: What, disc: DiscIntegration)
         What::Dynamics => {
             let b: Vec<ExprId> = (0..n)
                 .map(|i| {
-                    let loss = ctx.add(&[d.coriolis[i], d.gravity[i], d.damping[i], d.spring[i]]);
+                    let loss = ctx.add(&[d.bias[i], d.damping[i], d.spring[i]]);
                     ctx.sub(d.actuation[i], loss)
                 })
                 .collect();

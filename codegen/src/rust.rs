@@ -43,7 +43,7 @@ pub struct RustOptions {
 
 impl Default for RustOptions {
     fn default() -> Self {
-        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new(), lanes_max_ops: 10_000 }
+        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new(), lanes_max_ops: 12_000 }
     }
 }
 

@@ -27,12 +27,16 @@ impl Rng {
 }
 
 fn kernels_of(file: &str, overrides: &[(String, f64)]) -> ModelKernels {
+    kernels_of_with(file, overrides, KernelOptions::default())
+}
+
+fn kernels_of_with(file: &str, overrides: &[(String, f64)], options: KernelOptions) -> ModelKernels {
     let path = format!("{}/../models/{file}", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let checked = ocp_dsl::check_source_with(&src, overrides);
     let mut prog = checked.program.unwrap_or_else(|| panic!("{file}: {:?}", checked.diagnostics));
     let m = prog.models[0].clone();
-    model_kernels(&mut prog.ctx, &m, &KernelOptions::default()).unwrap_or_else(|e| panic!("{file}: {e}"))
+    model_kernels(&mut prog.ctx, &m, &options).unwrap_or_else(|e| panic!("{file}: {e}"))
 }
 
 fn scratch_dir(tag: &str) -> PathBuf {
@@ -212,11 +216,18 @@ fn puma560_split() {
 
 #[test]
 fn continuum_joint() {
+    // The closed-form segment series are polynomials: no Stumpff call.
     let mk = kernels_of("continuum_joint.ocp", &[]);
     let src = emit_c(&mk, "continuum_joint.ocp");
-    assert!(src.source.contains("static inline double ocp_stumpff(int n, double s)"));
+    assert!(!src.source.contains("ocp_stumpff"), "the Stumpff helper is emitted only when used");
     check("continuum_joint", &mk, None);
     check("continuum_joint_split", &mk, Some(700));
+    // Quadrature discs (the energy method's integrals) call the Stumpff helper.
+    let disc = ocp_dsl::mechanics::continuum::DiscIntegration::GaussLegendre(8);
+    let mk = kernels_of_with("continuum_joint.ocp", &[], KernelOptions { disc, ..KernelOptions::default() });
+    let src = emit_c(&mk, "continuum_joint.ocp");
+    assert!(src.source.contains("static inline double ocp_stumpff(int n, double s)"));
+    check("continuum_joint_quadrature", &mk, None);
 }
 
 #[test]

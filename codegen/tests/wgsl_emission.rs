@@ -103,10 +103,10 @@ fn every_light_model_validates() {
     }
 }
 
-/// The continuum models: all default kernels are emitted (the 100k+-instruction `coriolis` and
-/// `dynamics_terms` split into parts), the mass matrix and gravity are validated.
-/// Parsing the full 30 MB module takes naga about a minute in the test profile, so that is done
-/// only with `OCP_WGSL_FULL_VALIDATION=1`.
+/// The continuum models (recursive closed forms, about 10k instructions per kernel): every
+/// default kernel emitted unsplit and validated with naga (so the shader's function memory is
+/// its argument arrays alone, within the 8 KB that Tint allows), then again cut into parts of at
+/// most 2 000 instructions, the split path with its work array, validated too.
 fn heavy(file: &str) {
     let src = std::fs::read_to_string(models_dir().join(file)).expect("readable model file");
     let t = Instant::now();
@@ -115,26 +115,34 @@ fn heavy(file: &str) {
     println!("{file}: kernels derived in {:.2?}", t.elapsed());
     for mk in models {
         let label = format!("{file} / {}", mk.name);
-        let t = Instant::now();
-        let module = emit_wgsl(&mk, &WgslOptions::default()).unwrap_or_else(|e| panic!("{label}: {e}"));
-        let parts: Vec<String> =
-            module.functions.iter().map(|f| format!("{} ({} parts, work {})", f.name, f.parts, f.work_len)).collect();
-        println!("{label}: {} bytes of WGSL in {:.2?}: {}", module.source.len(), t.elapsed(), parts.join(", "));
-        assert!(module.function(KernelKind::Xdot).is_some());
-        let max_ops = WgslOptions::default().max_ops_per_function;
-        for kind in [KernelKind::Coriolis, KernelKind::DynamicsTerms, KernelKind::MassMatrix, KernelKind::Gravity] {
-            let f = module.function(kind).expect("emitted");
-            let ops = mk.kernel(kind).unwrap().tape.ops().len();
-            assert_eq!(f.parts, ops.div_ceil(max_ops).max(1), "{label}: {}", f.name);
-            assert_eq!(f.parts > 1, f.work_len > 0, "{label}: {}", f.name);
-        }
-        assert!(module.function(KernelKind::Coriolis).unwrap().parts > 1, "{label}: coriolis should be split");
-        if std::env::var_os("OCP_WGSL_FULL_VALIDATION").is_some() {
-            check_model(&label, &mk, &WgslOptions::default());
-        } else {
-            let opts =
-                WgslOptions { kinds: Some(vec![KernelKind::MassMatrix, KernelKind::Gravity]), ..Default::default() };
-            check_model(&format!("{label} (mass matrix, gravity)"), &mk, &opts);
+        for max_ops in [WgslOptions::default().max_ops_per_function, 2000] {
+            let options = WgslOptions { max_ops_per_function: max_ops, ..Default::default() };
+            let t = Instant::now();
+            let module = check_model(&format!("{label}, parts of {max_ops}"), &mk, &options);
+            let parts: Vec<String> = module
+                .functions
+                .iter()
+                .map(|f| format!("{} ({} parts, work {})", f.name, f.parts, f.work_len))
+                .collect();
+            println!(
+                "{label}: {} bytes of WGSL, validated in {:.2?}: {}",
+                module.source.len(),
+                t.elapsed(),
+                parts.join(", ")
+            );
+            assert!(module.function(KernelKind::Xdot).is_some());
+            for kind in [KernelKind::Coriolis, KernelKind::DynamicsTerms, KernelKind::MassMatrix, KernelKind::Gravity] {
+                let f = module.function(kind).expect("emitted");
+                let ops = mk.kernel(kind).unwrap().tape.ops().len();
+                assert_eq!(f.parts, ops.div_ceil(max_ops).max(1), "{label}: {}", f.name);
+                assert_eq!(f.parts > 1, f.work_len > 0, "{label}: {}", f.name);
+                if max_ops == WgslOptions::default().max_ops_per_function {
+                    assert_eq!(f.parts, 1, "{label}: {} should not need splitting", f.name);
+                }
+            }
+            if max_ops == 2000 {
+                assert!(module.function(KernelKind::Coriolis).unwrap().parts > 1, "{label}: coriolis should be split");
+            }
         }
     }
 }

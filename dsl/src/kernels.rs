@@ -291,7 +291,7 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             // b = τ − C q̇ − g − D q̇ − K q
             let b: Vec<ExprId> = (0..n)
                 .map(|i| {
-                    let loss = ctx.add(&[d.coriolis[i], d.gravity[i], d.damping[i], d.spring[i]]);
+                    let loss = ctx.add(&[d.bias[i], d.damping[i], d.spring[i]]);
                     ctx.sub(d.actuation[i], loss)
                 })
                 .collect();

@@ -181,3 +181,21 @@ fn dh_chains_agree_with_the_energy_method() {
         }
     }
 }
+
+/// The continuum chains' kernels, Jacobians included, stay within the kernel budget (so QP MPC
+/// linearizes them exactly and every back end compiles them); their sizes are printed.
+#[test]
+fn continuum_chain_kernels_fit_the_budget() {
+    for file in [models("orange_arm.ocp"), robots("continuum_chain3.ocp"), models("continuum_joint.ocp")] {
+        let src = std::fs::read_to_string(&file).expect("robot file");
+        let mut program = ocp_dsl::check_source(&src).program.expect("program");
+        let model = program.models[0].clone();
+        let t = std::time::Instant::now();
+        let options = ocp_dsl::kernels::KernelOptions { regressor: false, ..Default::default() };
+        let k = ocp_dsl::kernels::model_kernels(&mut program.ctx, &model, &options).expect("kernels");
+        let sizes: Vec<String> =
+            k.kernels.iter().map(|k| format!("{} {}", k.kind.name(), k.tape.ops().len())).collect();
+        eprintln!("{file}: {} ({:.2} s)", sizes.join(", "), t.elapsed().as_secs_f64());
+        assert!(k.omitted.is_empty(), "{file}: omitted {:?}", k.omitted);
+    }
+}

@@ -1,27 +1,39 @@
 //! Generated Rust vs the Tape interpreter for M, C q̇, g and forward dynamics q̈ of the 7- and
-//! 13-link planar chains, the Puma 560 and the orange arm (`cargo bench -p ocp-models`).
-//! Compare with the CasADi/Pinocchio figures of `shared/refs/ANCHORS.md`.
+//! 13-link planar chains, the Puma 560, the orange arm and the three-joint continuum chain
+//! (`cargo bench -p ocp-models --bench dynamics`). With `--features energy-method` the orange
+//! arm and the chain also by the energy method (8 Gauss–Legendre discs per joint), the path
+//! the recursive closed forms replaced, in the same run. Compare with the CasADi/Pinocchio
+//! figures of `shared/refs/ANCHORS.md`.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use ocp_backends::interpreter::TapeKernels;
 use ocp_backends::{CompiledModel, KernelKind, Kernels, Model};
 use ocp_dsl::kernels::KernelOptions;
+use ocp_dsl::mechanics::continuum::DiscIntegration;
 use std::hint::black_box;
 
-fn interpreted(file: &str, consts: &[(&str, f64)], regressor: bool) -> CompiledModel<TapeKernels> {
+fn interpreted(
+    file: &str,
+    consts: &[(&str, f64)],
+    regressor: bool,
+    disc: DiscIntegration,
+) -> CompiledModel<TapeKernels> {
     let src = std::fs::read_to_string(format!("{}/{file}", env!("CARGO_MANIFEST_DIR"))).unwrap();
     let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
     let mut program = ocp_dsl::check_source_with(&src, &consts).program.unwrap();
     let model = program.models[0].clone();
-    let options = KernelOptions { regressor, ..KernelOptions::default() };
+    let options = KernelOptions { regressor, disc, ..KernelOptions::default() };
     ocp_backends::interpret(&mut program, &model, &options).unwrap()
 }
 
 macro_rules! bench_model {
-    ($c:expr, $label:literal, $m:ident, $file:literal, [$($k:literal = $v:literal),*], $regressor:expr) => {{
+    ($c:expr, $label:literal, $m:ident, $file:literal, [$($k:literal = $v:literal),*], $regressor:expr) => {
+        bench_model!($c, $label, $m, $file, [$($k = $v),*], $regressor, DiscIntegration::default())
+    };
+    ($c:expr, $label:literal, $m:ident, $file:literal, [$($k:literal = $v:literal),*], $regressor:expr, $disc:expr) => {{
         use ocp_models::$m as g;
         const N: usize = g::DOF;
-        let interp = interpreted($file, &[$(($k, $v)),*], $regressor);
+        let interp = interpreted($file, &[$(($k, $v)),*], $regressor, $disc);
         let p = g::PARAM_DEFAULTS;
         let mut x = [0.0; g::NX];
         for (i, xi) in x.iter_mut().enumerate() {
@@ -69,6 +81,13 @@ fn dynamics(c: &mut Criterion) {
     bench_model!(c, "planar13", planar13, "nlink_planar_gplane.ocp", ["n" = 13.0], true);
     bench_model!(c, "puma560", puma560, "puma560.ocp", [], true);
     bench_model!(c, "orange_arm", orange_arm, "orange_arm.ocp", [], false);
+    bench_model!(c, "continuum_chain3", continuum_chain3, "continuum_chain3.ocp", [], false);
+    #[cfg(feature = "energy-method")]
+    {
+        let energy = DiscIntegration::GaussLegendre(ocp_dsl::mechanics::MIXED_CHAIN_NODES);
+        bench_model!(c, "orange_arm energy", orange_arm_energy, "orange_arm.ocp", [], false, energy);
+        bench_model!(c, "continuum_chain3 energy", continuum_chain3_energy, "continuum_chain3.ocp", [], false, energy);
+    }
 }
 
 criterion_group! {

@@ -5,7 +5,7 @@
 //! outside the input bounds, the state-bound penalty, the affine (EMPC) mode, diverging
 //! rollouts (+∞ on both), feedback rollouts, bad input (an error, the engine stays usable), and the multi-pass
 //! model step (forced on both models) as well as the looped one, the Tape interpreter (forced on
-//! both models), the orange arm (interpreted, its default), and llvmpipe's loop limit (an error,
+//! both models), the orange arm (compiled as code), and llvmpipe's loop limit (an error,
 //! not a wrong cost).
 //!
 //! On a machine without a GPU these run on Mesa's lavapipe (software Vulkan, installed by
@@ -479,11 +479,9 @@ problem reach for orange_arm {
 ";
 
 /// The orange arm (3 continuum joints, 24 states, 12 pressure inputs): its right-hand side of
-/// 89 831 instructions is run by the shader's Tape interpreter (the default above 50 000
-/// instructions, `ocp_codegen::wgsl_interpreter`), one dispatch per evaluation. As straight-line
-/// code llvmpipe had not compiled it after 14 minutes; the interpreter's shader compiles in
-/// about a second. Measured on lavapipe (`--nocapture`): worst relative difference 5.0e-6,
-/// 16 individuals, T = 20, a few seconds a batch.
+/// 10 047 instructions (the recursive closed forms; 89 831 by the energy method, which only the
+/// shader's Tape interpreter could run) compiled as straight-line WGSL, one dispatch per
+/// evaluation (above `passes_above_ops`, 10 000), against the CPU engine on lavapipe.
 #[test]
 fn orange_arm_gpu_matches_cpu() {
     let t0 = Instant::now();
@@ -492,7 +490,8 @@ fn orange_arm_gpu_matches_cpu() {
     // Workgroups of 8 (one SIMD row of llvmpipe): the 16 individuals then run on two threads.
     let options = RolloutOptions { workgroup_size: 8, ..Default::default() };
     let Some(mut g) = gpu_with("orange arm", &mk, &cost, &options) else { return };
-    assert!(g.shader().registers > 0 && g.shader().model_passes, "interpreted, one dispatch per evaluation");
+    assert!(g.shader().registers == 0, "the model step is compiled as code, not interpreted");
+    assert!(g.shader().model_passes, "one dispatch per evaluation");
     let mut cpu = CpuEngine::new(Arc::new(ocp_models::orange_arm::model()));
     let mut rng = Rng(0xdead_beef_cafe_f00d);
     let t = pb.horizon;

@@ -58,7 +58,6 @@ impl DiscIntegration {
     pub const CLOSED_FORM: DiscIntegration = DiscIntegration::ClosedForm { series_order: 20, threshold: 1.5 };
 }
 
-
 use super::MechanicsError;
 
 /// Equations-of-motion terms of one continuum joint in its base frame.
@@ -150,8 +149,8 @@ pub fn continuum_joint(
     let zero = ctx.zero();
     let w = [ctx.mul2(sigma, u), ctx.mul2(sigma, v), zero];
     let wd = [ctx.mul2(sigma, qd[0]), ctx.mul2(sigma, qd[1]), zero];
-    let w_wd = cross(ctx, w, wd);
-    let w_w_wd = cross(ctx, w, w_wd);
+    let w_wd = super::spatial::cross(ctx, &w, &wd);
+    let w_w_wd = super::spatial::cross(ctx, &w, &w_wd);
     let omega: Vec<ExprId> = (0..3)
         .map(|k| {
             let a = ctx.mul2(c2, w_wd[k]);
@@ -209,7 +208,9 @@ pub fn continuum_joint(
         }
     }
     mm[1][0] = mm[0][1];
-    let coriolis_matrix = christoffel(ctx, &mm, qs, qd);
+    let rows: Vec<Vec<ExprId>> = mm.iter().map(|r| r.to_vec()).collect();
+    let c = super::rigid::coriolis_matrix(ctx, &rows, &q, &qd)?;
+    let coriolis_matrix = [[c[0][0], c[0][1]], [c[1][0], c[1][1]]];
     let coriolis = [0, 1].map(|i| {
         let a = ctx.mul2(coriolis_matrix[i][0], qd[0]);
         let b = ctx.mul2(coriolis_matrix[i][1], qd[1]);
@@ -230,35 +231,4 @@ pub fn continuum_joint(
     };
     let gravity_torque = [ctx.diff(potential, qs[0]), ctx.diff(potential, qs[1])];
     Ok(ContinuumJoint { mass_matrix: mm, coriolis_matrix, coriolis, gravity: gravity_torque, com })
-}
-
-fn cross(ctx: &mut Context, a: [ExprId; 3], b: [ExprId; 3]) -> [ExprId; 3] {
-    let f = |c: &mut Context, x: ExprId, y: ExprId, z: ExprId, t: ExprId| {
-        let p = c.mul2(x, y);
-        let q = c.mul2(z, t);
-        c.sub(p, q)
-    };
-    [f(ctx, a[1], b[2], a[2], b[1]), f(ctx, a[2], b[0], a[0], b[2]), f(ctx, a[0], b[1], a[1], b[0])]
-}
-
-/// `C_ij = Σ_k ½ (∂M_ij/∂q_k + ∂M_ik/∂q_j − ∂M_jk/∂q_i) q̇_k`.
-fn christoffel(ctx: &mut Context, m: &[[ExprId; 2]; 2], q: [SymId; 2], qd: [ExprId; 2]) -> [[ExprId; 2]; 2] {
-    let flat = [m[0][0], m[0][1], m[1][0], m[1][1]];
-    let d: Vec<Vec<ExprId>> = q.iter().map(|&qk| ctx.diff_many(&flat, qk)).collect();
-    let dm = |i: usize, j: usize, k: usize| d[k][2 * i + j];
-    let half = ctx.rational(1, 2);
-    let mut c = [[ctx.zero(); 2]; 2];
-    for (i, row) in c.iter_mut().enumerate() {
-        for (j, cij) in row.iter_mut().enumerate() {
-            let terms: Vec<ExprId> = (0..2)
-                .map(|k| {
-                    let a = ctx.add2(dm(i, j, k), dm(i, k, j));
-                    let g = ctx.sub(a, dm(j, k, i));
-                    ctx.mul(&[half, g, qd[k]])
-                })
-                .collect();
-            *cij = ctx.add(&terms);
-        }
-    }
-    c
 }

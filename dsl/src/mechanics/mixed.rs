@@ -19,8 +19,7 @@ use crate::ir::{DhConvention, Element, JointKind, Mechanism};
 use ocp_cas::quadrature::gauss_legendre;
 use ocp_cas::{Context, ExprId, SymId};
 
-type Mat3 = [[ExprId; 3]; 3];
-type Vec3 = [ExprId; 3];
+use super::spatial::{self, Mat3, Vec3};
 
 /// The energy method's result has the one chain return type.
 pub use super::recursive::ChainDynamics as MixedDynamics;
@@ -31,25 +30,16 @@ struct K<'c> {
 
 impl K<'_> {
     fn eye(&mut self) -> Mat3 {
-        let (z, o) = (self.c.zero(), self.c.one());
-        [[o, z, z], [z, o, z], [z, z, o]]
+        spatial::eye(self.c)
     }
     fn matmul(&mut self, a: &Mat3, b: &Mat3) -> Mat3 {
-        let z = self.c.zero();
-        let mut r = [[z; 3]; 3];
-        for i in 0..3 {
-            for j in 0..3 {
-                let t: Vec<ExprId> = (0..3).map(|k| self.c.mul2(a[i][k], b[k][j])).collect();
-                r[i][j] = self.c.add(&t);
-            }
-        }
-        r
+        spatial::matmul(self.c, a, b)
     }
     fn matvec(&mut self, a: &Mat3, v: &Vec3) -> Vec3 {
-        [0, 1, 2].map(|i| self.c.dot(&a[i], v))
+        spatial::matvec(self.c, a, v)
     }
     fn add3(&mut self, a: &Vec3, b: &Vec3) -> Vec3 {
-        [0, 1, 2].map(|i| self.c.add2(a[i], b[i]))
+        spatial::add3(self.c, a, b)
     }
     /// `exp(hat([u, v, 0]) σ)` by Rodrigues with Stumpff coefficients (smooth at 0).
     fn rot_uv(&mut self, u: ExprId, v: ExprId) -> Mat3 {
@@ -74,16 +64,10 @@ impl K<'_> {
         r
     }
     fn rot_z(&mut self, t: ExprId) -> Mat3 {
-        let (c, s) = super::rigid::snapped_cos_sin(self.c, t);
-        let (z, o) = (self.c.zero(), self.c.one());
-        let ns = self.c.neg(s);
-        [[c, ns, z], [s, c, z], [z, z, o]]
+        spatial::rot_z(self.c, t)
     }
     fn rot_x(&mut self, t: ExprId) -> Mat3 {
-        let (c, s) = super::rigid::snapped_cos_sin(self.c, t);
-        let (z, o) = (self.c.zero(), self.c.one());
-        let ns = self.c.neg(s);
-        [[o, z, z], [z, c, ns], [z, s, c]]
+        spatial::rot_x(self.c, t)
     }
 }
 
@@ -286,23 +270,7 @@ pub fn mixed_chain_dynamics(
         };
         let iw = inertia_times(ctx, &omega);
         let ia = inertia_times(ctx, &alpha);
-        let cross = [
-            {
-                let a = ctx.mul2(omega[1], iw[2]);
-                let c = ctx.mul2(omega[2], iw[1]);
-                ctx.sub(a, c)
-            },
-            {
-                let a = ctx.mul2(omega[2], iw[0]);
-                let c = ctx.mul2(omega[0], iw[2]);
-                ctx.sub(a, c)
-            },
-            {
-                let a = ctx.mul2(omega[0], iw[1]);
-                let c = ctx.mul2(omega[1], iw[0]);
-                ctx.sub(a, c)
-            },
-        ];
+        let cross = spatial::cross(ctx, &[omega[0], omega[1], omega[2]], &[iw[0], iw[1], iw[2]]);
         let force: Vec<ExprId> = acc.iter().map(|&a| ctx.mul2(b.mass, a)).collect();
         let torque: Vec<ExprId> = (0..3).map(|i| ctx.add2(ia[i], cross[i])).collect();
         for (a, terms) in bias_terms.iter_mut().enumerate() {
@@ -325,8 +293,9 @@ pub fn mixed_chain_dynamics(
     // C in Christoffel form (for the regressor's C q̇_ref); C q̇ itself from the velocity-product
     // forces above (on the orange arm 83k instructions instead of 131k for the Christoffel sums).
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &m, q, qd)?;
-    let coriolis = bias_terms.iter().map(|t| ctx.add(t)).collect();
-    Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, damping, spring })
+    let coriolis: Vec<ExprId> = bias_terms.iter().map(|t| ctx.add(t)).collect();
+    let bias = coriolis.iter().zip(&gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
+    Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, bias, damping, spring })
 }
 
 /// Rotation and position of the disc at `σ = l/h` of a continuum joint whose scaled coordinates

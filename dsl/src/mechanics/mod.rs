@@ -10,13 +10,24 @@
 //!   symbolic scalars (Newton–Euler for C q̇ and g, composite rigid bodies for M), so the
 //!   expression DAG grows linearly with the chain (M: with its n² entries).
 //!
-//! * [`continuum`]: one constant-curvature continuum joint (chapter 3): M by exact disc integrals
-//!   guarded by a Taylor series near the straight configuration (or Gauss–Legendre quadrature),
-//!   C by Christoffel symbols, g from the centre of mass.
+//! * [`segment`]: one constant-curvature continuum joint as a body of a chain (chapter 3's disc
+//!   integrals generalized to a moving base): its 8 × 8 inertia over the base twist and its own
+//!   bending rates, and its tip pose and motion subspace, as exact power series in φ² (Horner
+//!   form, exact at φ = 0, to rounding up to π), derivatives included.
 //!
-//! * [`mixed`]: any chain of continuum joints, rigid links and DH joints by the energy method
-//!   (poses composed along the chain, symbolic Jacobians, Gauss–Legendre discs). Correct but
-//!   large: a closed-form composition of per-joint mass moments is future work.
+//! * [`recursive`]: any chain of continuum joints, rigid links and DH rows by a generalized
+//!   composite-inertia recursion (M) and Newton–Euler pass (C q̇, g) over the segments: the
+//!   default for every chain with a continuum joint.
+//!
+//! * [`continuum`]: one continuum joint on its own: M by the segment series, the trigonometric
+//!   closed form guarded by a Taylor series, or Gauss–Legendre quadrature, C by Christoffel
+//!   symbols, g from the centre of mass.
+//!
+//! * [`mixed`]: any chain by the energy method (poses composed along the chain, symbolic
+//!   Jacobians, Gauss–Legendre discs): large, kept as the independent reference the recursive
+//!   path is tested against, and used when a joint sets `quadrature = n`.
+//! * [`spatial`]: the spatial algebra (3-vectors, rotations, poses, twists, wrenches, rigid-body
+//!   inertias) the builders share.
 //! * [`model_dynamics`] picks the builder for a model and adds damping, springs and actuation.
 
 pub mod continuum;
@@ -28,7 +39,7 @@ pub mod rigid;
 pub mod segment;
 pub mod spatial;
 
-pub use model::{model_dynamics, ModelDynamics};
+pub use model::{model_dynamics, ModelDynamics, MIXED_CHAIN_NODES};
 
 pub use rigid::{
     coriolis_matrix, forward_kinematics, potential_energy, rigid_dynamics, snapped_cos_sin, Frame, RigidDynamics,

@@ -27,6 +27,9 @@ pub struct ModelDynamics {
     pub coriolis: Vec<ExprId>,
     /// g(q), the torque that holds the robot.
     pub gravity: Vec<ExprId>,
+    /// C(q, q̇) q̇ + g(q) (one Newton–Euler pass for chains with continuum joints; what the
+    /// dynamics kernels use).
+    pub bias: Vec<ExprId>,
     /// Viscous damping torque D q̇.
     pub damping: Vec<ExprId>,
     /// Spring torque K q.
@@ -73,6 +76,7 @@ pub fn model_dynamics(
         ChainDynamics {
             mass_matrix: d.mass_matrix,
             coriolis_matrix: c,
+            bias: d.coriolis.iter().zip(&d.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect(),
             coriolis: d.coriolis,
             gravity: d.gravity,
             damping: d.damping,
@@ -89,6 +93,7 @@ pub fn model_dynamics(
             coriolis_matrix: j.coriolis_matrix.iter().map(|r| r.to_vec()).collect(),
             coriolis: j.coriolis.to_vec(),
             gravity: j.gravity.to_vec(),
+            bias: j.coriolis.iter().zip(&j.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect(),
             damping: qd.iter().map(|&x| ctx.mul2(*damping, x)).collect(),
             spring: q.iter().map(|&x| ctx.mul2(*spring, x)).collect(),
         }
@@ -99,7 +104,7 @@ pub fn model_dynamics(
             DiscIntegration::ClosedForm { .. } => mixed_chain_dynamics(ctx, mech, &q, &qd, MIXED_CHAIN_NODES)?,
         }
     };
-    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, damping, spring } = d;
+    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias, damping, spring } = d;
     let (actuation, actuator_rates) = match &mech.actuation {
         Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),
         Actuation::Impedance { input, kp, kd } => {
@@ -136,6 +141,7 @@ pub fn model_dynamics(
         coriolis_matrix,
         coriolis,
         gravity,
+        bias,
         damping,
         spring,
         actuation,

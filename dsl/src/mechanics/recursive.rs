@@ -41,6 +41,8 @@ pub struct ChainDynamics {
     pub coriolis: Vec<ExprId>,
     /// g(q), the torque that holds the chain.
     pub gravity: Vec<ExprId>,
+    /// C(q, q̇) q̇ + g(q), from one pass where the builder has one (what the dynamics use).
+    pub bias: Vec<ExprId>,
     /// Viscous damping torque D q̇.
     pub damping: Vec<ExprId>,
     /// Spring torque K q.
@@ -337,6 +339,7 @@ pub fn recursive_chain_dynamics(
     let coriolis = bias(ctx, &links, qd, &no_gravity, n);
     let at_rest = vec![z; n];
     let gravity = bias(ctx, &links, &at_rest, &mech.gravity, n);
+    let both = bias(ctx, &links, qd, &mech.gravity, n);
     let mut damping = vec![z; n];
     let mut spring = vec![z; n];
     let mut j = 0usize;
@@ -358,5 +361,5 @@ pub fn recursive_chain_dynamics(
         }
     }
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &mass_matrix, q, qd)?;
-    Ok(ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, damping, spring })
+    Ok(ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias: both, damping, spring })
 }

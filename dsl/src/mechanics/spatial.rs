@@ -171,14 +171,32 @@ impl Pose {
         join(lin, ang)
     }
 
+    /// A six-vector's two halves rotated into the parent's axes: `(R a, R b)` (a twist or a
+    /// wrench about the child's origin, expressed in the parent's orientation).
+    pub fn rotate(&self, ctx: &mut Context, x: &Six) -> Six {
+        let (a, b) = split(x);
+        join(matvec(ctx, &self.r, &a), matvec(ctx, &self.r, &b))
+    }
+
+    /// The inverse of [`Pose::rotate`]: `(Rᵀ a, Rᵀ b)`.
+    pub fn unrotate(&self, ctx: &mut Context, x: &Six) -> Six {
+        let (a, b) = split(x);
+        join(tmatvec(ctx, &self.r, &a), tmatvec(ctx, &self.r, &b))
+    }
+
+    /// A wrench about the child's origin in the parent's axes, moved to the parent's origin:
+    /// `(f, n + p × f)`.
+    pub fn shift_wrench(&self, ctx: &mut Context, wrench: &Six) -> Six {
+        let (f, n) = split(wrench);
+        let pf = cross(ctx, &self.p, &f);
+        let ang = add3(ctx, &n, &pf);
+        join(f, ang)
+    }
+
     /// A wrench expressed in the child frame, expressed in the parent: `(R f, R n + p × R f)`.
     pub fn wrench_to_parent(&self, ctx: &mut Context, wrench: &Six) -> Six {
-        let (f, n) = split(wrench);
-        let rf = matvec(ctx, &self.r, &f);
-        let rn = matvec(ctx, &self.r, &n);
-        let pf = cross(ctx, &self.p, &rf);
-        let ang = add3(ctx, &rn, &pf);
-        join(rf, ang)
+        let rotated = self.rotate(ctx, wrench);
+        self.shift_wrench(ctx, &rotated)
     }
 }
 
@@ -237,37 +255,54 @@ impl SpatialInertia {
         join(lin, ang)
     }
 
-    /// The same body described about the parent's origin in the parent's coordinates, this
-    /// inertia being about the child frame of `pose`:
-    /// `c' = R c + m p`, `J' = R J Rᵀ + m (|p|² I − p pᵀ) + 2 (p · Rc) I − p (Rc)ᵀ − Rc pᵀ`.
-    pub fn to_parent(&self, ctx: &mut Context, pose: &Pose) -> SpatialInertia {
-        let rc = matvec(ctx, &pose.r, &self.moment);
-        let mp = scale3(ctx, self.mass, &pose.p);
-        let moment = add3(ctx, &rc, &mp);
+    /// The same inertia in the axes of the parent of `pose` (still about the child's origin):
+    /// `c' = R c`, `J' = R J Rᵀ`.
+    pub fn rotate(&self, ctx: &mut Context, pose: &Pose) -> SpatialInertia {
+        let moment = matvec(ctx, &pose.r, &self.moment);
         let rj = matmul(ctx, &pose.r, &self.rot);
-        let pp = dot3(ctx, &pose.p, &pose.p);
-        let prc = dot3(ctx, &pose.p, &rc);
-        let two = ctx.int(2);
         let rot = [0, 1, 2].map(|i| {
             [0, 1, 2].map(|j| {
-                let rjr: Vec<ExprId> = (0..3).map(|k| ctx.mul2(rj[i][k], pose.r[j][k])).collect();
-                let mut terms = rjr;
-                let pipj = ctx.mul2(pose.p[i], pose.p[j]);
-                let a = ctx.mul2(pose.p[i], rc[j]);
-                let b = ctx.mul2(rc[i], pose.p[j]);
-                let mut shift = ctx.neg(pipj);
-                let mut cross_terms = ctx.add2(a, b);
-                cross_terms = ctx.neg(cross_terms);
-                if i == j {
-                    shift = ctx.add2(shift, pp);
-                    let t = ctx.mul2(two, prc);
-                    cross_terms = ctx.add2(cross_terms, t);
-                }
-                terms.push(ctx.mul2(self.mass, shift));
-                terms.push(cross_terms);
-                ctx.add(&terms)
+                let t: Vec<ExprId> = (0..3).map(|k| ctx.mul2(rj[i][k], pose.r[j][k])).collect();
+                ctx.add(&t)
             })
         });
         SpatialInertia { mass: self.mass, moment, rot }
+    }
+
+    /// The same inertia about a point at `−p` (the parent's origin, axes unchanged):
+    /// `c' = c + m p`, `J' = J + m (|p|² I − p pᵀ) + 2 (p · c) I − p cᵀ − c pᵀ`.
+    pub fn shift(&self, ctx: &mut Context, p: &Vec3) -> SpatialInertia {
+        let c = self.moment;
+        let mp = scale3(ctx, self.mass, p);
+        let moment = add3(ctx, &c, &mp);
+        let pp = dot3(ctx, p, p);
+        let pc = dot3(ctx, p, &c);
+        let two = ctx.int(2);
+        let rot = [0, 1, 2].map(|i| {
+            [0, 1, 2].map(|j| {
+                let pipj = ctx.mul2(p[i], p[j]);
+                let a = ctx.mul2(p[i], c[j]);
+                let b = ctx.mul2(c[i], p[j]);
+                let mut shift = ctx.neg(pipj);
+                let ab = ctx.add2(a, b);
+                let mut cross_terms = ctx.neg(ab);
+                if i == j {
+                    shift = ctx.add2(shift, pp);
+                    let t = ctx.mul2(two, pc);
+                    cross_terms = ctx.add2(cross_terms, t);
+                }
+                let ms = ctx.mul2(self.mass, shift);
+                ctx.add(&[self.rot[i][j], ms, cross_terms])
+            })
+        });
+        SpatialInertia { mass: self.mass, moment, rot }
+    }
+
+    /// The same body described about the parent's origin in the parent's coordinates, this
+    /// inertia being about the child frame of `pose`: [`SpatialInertia::rotate`], then
+    /// [`SpatialInertia::shift`] by `p`.
+    pub fn to_parent(&self, ctx: &mut Context, pose: &Pose) -> SpatialInertia {
+        let r = self.rotate(ctx, pose);
+        r.shift(ctx, &pose.p)
     }
 }
