@@ -320,6 +320,27 @@ def emit_sympy_c(outs, names=("M", "b")):
     return "\n".join(lines), ops + 1
 
 
+def c_op_count(body: str) -> tuple[int, int]:
+    """Rough counts in straight-line C: (+ - * / operators, function calls) on the right-hand
+    sides of the assignments; negative literals are not counted, pointer loads x[k] are free."""
+    arith = calls = 0
+    for line in body.splitlines():
+        if "=" not in line or not line.rstrip().endswith(";"):
+            continue
+        rhs = line.split("=", 1)[1]
+        rhs = re.sub(r"(?<![\w.])\d+\.?\d*(?:[eE][+-]?\d+)?", "N", rhs)
+        rhs = re.sub(r"\(\s*-\s*N\s*\)", "N", rhs)
+        rhs = re.sub(r"\(\(REAL\)N/\(REAL\)N\)", "N", rhs)  # rational constants of (b)
+        arith += len(re.findall(r"[-+*/]", rhs))
+        calls += len(re.findall(r"\b(?!REAL\b)[A-Za-z_]\w*\s*\(", rhs))
+    return arith, calls
+
+
+def kernel_body(text: str, fname: str) -> str:
+    m = re.search(rf"^void {fname}\([^)]*\)\s*\{{\n(.*?)^\}}", text, re.M | re.S)
+    return m.group(1) if m else ""
+
+
 # --------------------------------------------------------------------------------------------
 # The harness
 # --------------------------------------------------------------------------------------------
@@ -585,9 +606,14 @@ def main() -> int:
             pass
         gcc = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout.splitlines()[0]
         print(f"continuum joint, {MODEL}: M (2x2) and b, tau = 0; params {PARAMS}")
+        a_ops, a_calls = c_op_count(kernel_body(exp.text, exp.fname))
+        b_ops, b_calls = c_op_count(body)
         print(f"(a) {exp.fname} from `ocp export --what dynamics --format c`: {exp.instructions} Tape instructions"
-              + (f" (split, work array {exp.work_len})" if exp.split else ""))
-        print(f"(b) sympy {sp.__version__} closed form: {ops_b} operations after cse (sympy count_ops), derived in {t_sympy:.0f} s")
+              + (f" (split, work array {exp.work_len})" if exp.split else "")
+              + f"; in C {a_ops} + - * / and {a_calls} calls")
+        print(f"(b) sympy {sp.__version__} closed form, derived in {t_sympy:.0f} s: {ops_b} operations after cse (count_ops)"
+              + f"; in C {b_ops} + - * / and {b_calls} calls (sqrt, sin, cos)")
+        print("    (C counts: rough token counts of the function bodies; ocp_powi and a * a * a count as written)")
         print(f"{gcc}, -O3 -march=native; {cpu}\n")
         sys.stdout.flush()
         res = subprocess.run([str(exe)] + (["--strict"] if args.strict else []))

@@ -123,7 +123,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
             if kind == "qp" {
                 "parameterized QP MPC (3 knots, T = 20)"
             } else {
-                "NEMPC (32 rollouts, 2 knots, T = 10)"
+                "NEMPC (256 rollouts, 2 knots, T = 10)"
             },
             outcome.device,
             outcome.wall_s

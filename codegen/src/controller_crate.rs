@@ -48,6 +48,11 @@ pub struct CrateReport {
     pub regenerated: bool,
 }
 
+/// `xdot_lanes` (rollouts four at a time on SIMD lanes) in crates written by `ocp build` only for
+/// models whose `dynamics_terms` has at most this many instructions (the workspace's generated
+/// models allow 12k): compile time is the crate user's.
+pub const STANDALONE_LANES_MAX_OPS: usize = 5_000;
+
 /// Writes the crate described by `spec`.
 pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateError> {
     let shown = spec.file.display().to_string();
@@ -92,6 +97,10 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
         model: Some(model_name.clone()),
         module: Some("model".into()),
         kernels: spec.kernels.clone(),
+        // A standalone crate is built by its user: the SIMD-lane instance of a large model
+        // (the orange arm's 10k-instruction dynamics: 86 s of LLVM in a release build, against
+        // 2 s for the rest) is left out above STANDALONE_LANES_MAX_OPS.
+        rust: crate::RustOptions { lanes_max_ops: STANDALONE_LANES_MAX_OPS, ..crate::RustOptions::default() },
         ..Request::default()
     };
     let src_dir = spec.out.join("src");

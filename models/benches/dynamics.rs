@@ -55,6 +55,15 @@ macro_rules! bench_model {
         group.bench_function("qdd generated", |b| {
             b.iter(|| gen.forward_dynamics(black_box(&x), &u, &p, &mut v, &mut gws).unwrap())
         });
+        {
+            // ẋ, A and B (what QP MPC linearizes with): exact from `jacobian_terms` where the
+            // model has it, else central differences of ẋ (the energy method's orange arm).
+            let nx = g::NX;
+            let (mut xd, mut a, mut bm) = (vec![0.0; nx], vec![0.0; nx * nx], vec![0.0; nx * g::NU]);
+            group.bench_function("A, B generated", |b| {
+                b.iter(|| gen.jacobians(black_box(&x), &u, &p, &mut xd, &mut a, &mut bm, &mut gws).unwrap())
+            });
+        }
         let k = interp.kernels();
         let mut kws = k.workspace();
         let mut mv = vec![0.0; N * N];
