@@ -2,20 +2,13 @@
 //! builders it must agree with (recursive Newton–Euler/CRBA for DH chains, the exact closed form
 //! for one continuum joint) and for structure on a three-joint continuum chain.
 
+mod common;
+use common::load;
 use ocp_cas::{Context, ExprId, SymId, Tape};
-use ocp_dsl::ir::{Dynamics, Mechanism, Model};
+use ocp_dsl::ir::Model;
 use ocp_dsl::mechanics::continuum::{continuum_joint, DiscIntegration};
 use ocp_dsl::mechanics::mixed::mixed_chain_dynamics;
 use ocp_dsl::mechanics::rigid_dynamics;
-
-fn load(src: &str) -> (Context, Model, Mechanism) {
-    let checked = ocp_dsl::check_source(src);
-    let program = checked.program.unwrap_or_else(|| panic!("{:?}", checked.diagnostics));
-    let model = program.models[0].clone();
-    let Dynamics::Mechanical(mech) = &model.dynamics else { panic!("mechanical") };
-    let mech = (**mech).clone();
-    (program.ctx.clone(), model, mech)
-}
 
 fn states(ctx: &mut Context, model: &Model) -> (Vec<ExprId>, Vec<ExprId>, Vec<SymId>) {
     let n = model.states.len() / 2;

@@ -3,19 +3,12 @@
 //! three-joint continuum chain, the orange arm, a single joint, DH chains, and at the straight
 //! configurations where closed forms are usually singular.
 
-use ocp_cas::{Context, ExprId, SymId, Tape};
-use ocp_dsl::ir::{Dynamics, Mechanism, Model};
+mod common;
+use common::load;
+use ocp_cas::{ExprId, SymId, Tape};
+use ocp_dsl::ir::Model;
 use ocp_dsl::mechanics::mixed::mixed_chain_dynamics;
 use ocp_dsl::mechanics::recursive::recursive_chain_dynamics;
-
-fn load(src: &str) -> (Context, Model, Mechanism) {
-    let checked = ocp_dsl::check_source(src);
-    let program = checked.program.unwrap_or_else(|| panic!("{:?}", checked.diagnostics));
-    let model = program.models[0].clone();
-    let Dynamics::Mechanical(mech) = &model.dynamics else { panic!("mechanical") };
-    let mech = (**mech).clone();
-    (program.ctx.clone(), model, mech)
-}
 
 fn rng(seed: &mut u64) -> f64 {
     *seed ^= *seed << 13;

@@ -17,7 +17,7 @@
 //! dynamics' sensitivity (the 7-link chain's mass matrix is badly conditioned, its Cholesky in
 //! f32 loses digits). Measured worst cases (`--nocapture`): pendulum 2.7e-6, 7-link chain
 //! 1.8e-4 (RK4) / 9.7e-5 (semi-implicit Euler; interpreted 3.3e-4 / 1.4e-4, as x⁴ rounds
-//! differently), affine 1.4e-6, orange arm 5.0e-6. `TOLERANCE` = 1e-3 relative to
+//! differently), affine 1.4e-6, orange arm 8.1e-6 (compiled shader). `TOLERANCE` = 1e-3 relative to
 //! max(|J_cpu|, 1) still catches any modelling difference (a wrong clamp, a missing penalty
 //! term, an integrator off by one stage change costs by percent).
 
@@ -481,7 +481,9 @@ problem reach for orange_arm {
 /// The orange arm (3 continuum joints, 24 states, 12 pressure inputs): its right-hand side of
 /// 10 047 instructions (the recursive closed forms; 89 831 by the energy method, which only the
 /// shader's Tape interpreter could run) compiled as straight-line WGSL, one dispatch per
-/// evaluation (above `passes_above_ops`, 10 000), against the CPU engine on lavapipe.
+/// evaluation (above `passes_above_ops`, 10 000), against the CPU engine on lavapipe: set up
+/// (validation and llvmpipe's compile) in about 1.4 s, worst relative difference 8.1e-6 over 16
+/// individuals at T = 20 (`--nocapture`).
 #[test]
 fn orange_arm_gpu_matches_cpu() {
     let t0 = Instant::now();

@@ -346,3 +346,36 @@ fn nempc_feedback_plans_replayed_on_lanes_give_their_objectives() {
         u_prev = s.u;
     }
 }
+
+/// The orange arm's lane ẋ (its 10k-instruction recursive closed forms, on SIMD lanes) is its
+/// scalar ẋ, lane by lane and bit for bit, at four different bent states.
+#[test]
+fn orange_arm_lanes_give_the_scalar_xdot() {
+    let model = ocp_models::orange_arm::model();
+    let p: Vec<f64> = ocp_models::orange_arm::PARAM_DEFAULTS.to_vec();
+    let nx = ocp_models::orange_arm::NX;
+    let nu = ocp_models::orange_arm::NU;
+    let state = |l: usize, i: usize| -> f64 {
+        let t = (i as f64 + 1.0) * (l as f64 + 0.5);
+        match i {
+            0..6 => 0.9 * t.sin(),
+            6..12 => 2.0 * t.cos(),
+            _ => 3e5 * (1.0 + t.sin()),
+        }
+    };
+    let x: Vec<Lanes> = (0..nx).map(|i| Lanes([state(0, i), state(1, i), state(2, i), state(3, i)])).collect();
+    let u: Vec<Lanes> = (0..nu).map(|i| Lanes([1e5 * i as f64, 2e5, 3e5, 5.8e5 - 1e4 * i as f64])).collect();
+    let pl: Vec<Lanes> = p.iter().map(|&v| Lanes([v; 4])).collect();
+    let mut dx = vec![Lanes::ZERO; nx];
+    model.xdot_lanes(&x, &u, &pl, &mut dx, &mut Vec::new()).expect("a lane ẋ").expect("finite");
+    let mut ws = model.workspace();
+    for l in 0..4 {
+        let xl: Vec<f64> = x.iter().map(|v| v.0[l]).collect();
+        let ul: Vec<f64> = u.iter().map(|v| v.0[l]).collect();
+        let mut want = vec![0.0; nx];
+        model.xdot(&xl, &ul, &p, &mut want, &mut ws).expect("scalar ẋ");
+        for i in 0..nx {
+            assert_eq!(dx[i].0[l].to_bits(), want[i].to_bits(), "lane {l}, ẋ[{i}]: {} vs {}", dx[i].0[l], want[i]);
+        }
+    }
+}
