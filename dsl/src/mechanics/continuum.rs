@@ -165,6 +165,8 @@ pub fn continuum_joint(
     let r2 = ctx.powi(radius, 2);
     let weights = [ctx.rational(1, 4), ctx.rational(1, 4), ctx.rational(1, 2)];
     let mut mm = [[zero; 2]; 2];
+    // The segment series give all three entries at once.
+    let series = (method == DiscIntegration::Series).then(|| super::segment::segment(ctx, u, v, mass, height, radius));
     let opts = ExpandOptions { trig_products: true, max_terms: 1_000_000 };
     let integration = |e: String| MechanicsError::Integration(e);
     for i in 0..2 {
@@ -177,10 +179,7 @@ pub fn continuum_joint(
             let s = ctx.add(&terms);
             let integrand = ctx.mul2(mu, s);
             mm[i][j] = match method {
-                DiscIntegration::Series => {
-                    let seg = super::segment::segment(ctx, u, v, mass, height, radius);
-                    seg.inertia[6 + i][6 + j]
-                }
+                DiscIntegration::Series => series.as_ref().map_or(zero, |seg| seg.inertia[6 + i][6 + j]),
                 DiscIntegration::GaussLegendre(n) => ctx.integrate_gauss_legendre(integrand, ls, zero, height, n),
                 DiscIntegration::ClosedForm { series_order, threshold } => {
                     let trig = stumpff_to_trig(ctx, integrand, ls);

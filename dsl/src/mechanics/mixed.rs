@@ -11,8 +11,9 @@
 //! `p = h [v c₂(φ²), −u c₂(φ²), c₁(φ²)]`; a rigid link's tip is `length` along its local z; a DH
 //! row's tip is its link frame {i}.
 //!
-//! This is the general, quadrature-based path; a single continuum joint has the exact closed form
-//! of [`super::continuum`], and pure DH chains the recursive algorithms of [`super::rigid`].
+//! This is the quadrature-based reference path (a joint's `quadrature = n` selects it): chains with
+//! continuum joints are built by default by the recursions of [`super::recursive`] over the
+//! closed-form segments, and pure DH chains by those of [`super::rigid`].
 
 use super::MechanicsError;
 use crate::ir::{DhConvention, Element, JointKind, Mechanism};

@@ -153,13 +153,6 @@ impl Pose {
         Pose { r: eye(ctx), p }
     }
 
-    /// `self ∘ child`: the child's child in this pose's parent.
-    pub fn then(&self, ctx: &mut Context, child: &Pose) -> Pose {
-        let r = matmul(ctx, &self.r, &child.r);
-        let rp = matvec(ctx, &self.r, &child.p);
-        Pose { r, p: add3(ctx, &self.p, &rp) }
-    }
-
     /// The parent frame's twist seen by the child frame rigidly attached to it:
     /// `(Rᵀ (v + ω × p), Rᵀ ω)`.
     pub fn twist_to_child(&self, ctx: &mut Context, twist: &Six) -> Six {
@@ -176,12 +169,6 @@ impl Pose {
     pub fn rotate(&self, ctx: &mut Context, x: &Six) -> Six {
         let (a, b) = split(x);
         join(matvec(ctx, &self.r, &a), matvec(ctx, &self.r, &b))
-    }
-
-    /// The inverse of [`Pose::rotate`]: `(Rᵀ a, Rᵀ b)`.
-    pub fn unrotate(&self, ctx: &mut Context, x: &Six) -> Six {
-        let (a, b) = split(x);
-        join(tmatvec(ctx, &self.r, &a), tmatvec(ctx, &self.r, &b))
     }
 
     /// A wrench about the child's origin in the parent's axes, moved to the parent's origin:
