@@ -70,6 +70,29 @@ struct Link {
     subspace: Vec<Six>,
     /// `∂S_b/∂q_a` as `[a][b]` (empty when S is constant).
     subspace_grad: Vec<Vec<Six>>,
+    /// For a continuum segment, `∂p/∂q_b` in the base frame, one column per own coordinate:
+    /// projections onto the coordinates use it (see [`Link::project`]).
+    position_jacobian: Option<Vec<Vec3>>,
+}
+
+impl Link {
+    /// The generalized force of a wrench `W = (f, n)` at the tip (tip coordinates) on own
+    /// coordinate `b`: `S_bᵀ W`, for a continuum segment written `J_p,bᵀ (R f) + J_r,bᵀ n`
+    /// (`R f` is what [`Pose::wrench_to_parent`] computes anyway, and `J_p` is far smaller than
+    /// the linear rows `Rᵀ J_p` of `S`).
+    fn project(&self, ctx: &mut Context, b: usize, w: &Six) -> ExprId {
+        match &self.position_jacobian {
+            None => ctx.dot(&self.subspace[b], w),
+            Some(jp) => {
+                let f = [w[0], w[1], w[2]];
+                let rf = super::spatial::matvec(ctx, &self.pose.r, &f);
+                let lin = ctx.dot(&jp[b], &rf);
+                let s = &self.subspace[b];
+                let ang = ctx.dot(&[s[3], s[4], s[5]], &[w[3], w[4], w[5]]);
+                ctx.add2(lin, ang)
+            }
+        }
+    }
 }
 
 fn dh_link(ctx: &mut Context, mech: &Mechanism, el: &Element, q: &[ExprId], j: &mut usize) -> Link {
@@ -114,7 +137,7 @@ fn dh_link(ctx: &mut Context, mech: &Mechanism, el: &Element, q: &[ExprId], j: &
         (JointKind::Revolute, DhConvention::Modified) => vec![[z, z, z, z, z, o]],
         (JointKind::Prismatic, DhConvention::Modified) => vec![[z, z, o, z, z, z]],
     };
-    Link { rigid: SpatialInertia::zero(ctx), bending: None, pose, dofs, subspace, subspace_grad: Vec::new() }
+    Link { rigid: SpatialInertia::zero(ctx), bending: None, pose, dofs, subspace, subspace_grad: Vec::new(), position_jacobian: None }
 }
 
 fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
@@ -141,6 +164,7 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
                     dofs: Vec::new(),
                     subspace: Vec::new(),
                     subspace_grad: Vec::new(),
+                    position_jacobian: None,
                 });
                 pending = SpatialInertia::zero(ctx);
             }
@@ -158,6 +182,9 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
                     dofs: vec![j, j + 1],
                     subspace,
                     subspace_grad,
+                    position_jacobian: Some(
+                        (0..2).map(|b| [0, 1, 2].map(|i| seg.position_jacobian[i][b])).collect(),
+                    ),
                 });
                 pending = SpatialInertia::zero(ctx);
                 j += 2;
@@ -173,6 +200,7 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
         dofs: Vec::new(),
         subspace: Vec::new(),
         subspace_grad: Vec::new(),
+        position_jacobian: None,
     });
     out
 }
@@ -185,10 +213,6 @@ fn base_block(m: &[Vec<ExprId>]) -> SpatialInertia {
         moment: [m[1][5], m[2][3], m[0][4]],
         rot: [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[3 + i][3 + j])),
     }
-}
-
-fn dot6(ctx: &mut Context, a: &Six, b: &Six) -> ExprId {
-    ctx.dot(a, b)
 }
 
 /// `m x` for a square matrix of expressions.
@@ -211,7 +235,7 @@ fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Vec<Vec<ExprId>> 
         let forces: Vec<Six> = link.subspace.iter().map(|s| composite.apply(ctx, s)).collect();
         for (a, &ja) in link.dofs.iter().enumerate() {
             for (b, &jb) in link.dofs.iter().enumerate().skip(a) {
-                let mut e = dot6(ctx, &link.subspace[a], &forces[b]);
+                let mut e = link.project(ctx, a, &forces[b]);
                 if let Some(bend) = &link.bending {
                     e = ctx.add2(e, bend.inertia[6 + a][6 + b]);
                 }
@@ -219,7 +243,7 @@ fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Vec<Vec<ExprId>> 
                 m[jb][ja] = e;
             }
             for (jc, f) in &columns {
-                let e = dot6(ctx, &link.subspace[a], f);
+                let e = link.project(ctx, a, f);
                 m[ja][*jc] = e;
                 m[*jc][ja] = e;
             }
@@ -308,8 +332,8 @@ fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usi
     }
     let mut beyond = zero6(ctx);
     for (link, w) in links.iter().zip(own_wrench).rev() {
-        for (s, &j) in link.subspace.iter().zip(&link.dofs) {
-            let t = dot6(ctx, s, &beyond);
+        for (b, &j) in link.dofs.iter().enumerate() {
+            let t = link.project(ctx, b, &beyond);
             tau[j] = ctx.add2(tau[j], t);
         }
         let moved = link.pose.wrench_to_parent(ctx, &beyond);

@@ -218,6 +218,121 @@ impl Poly {
     }
 }
 
+impl Poly {
+    /// `∫₀¹ … dσ` of a polynomial whose terms are linear in the Stumpff functions, each factor
+    /// `c_n` carrying exactly `σⁿ` (`∫₀¹ σⁿ c_n(σ² s) dσ = c_{n+1}(s)`) or none (`∫₀¹ σ^a dσ =
+    /// 1/(a+1)`). The result is written with σ = 1, its Stumpff arguments `s`; `None` when a
+    /// term has another form (products of Stumpff functions need [`reduce`]).
+    pub fn integrate_sigma(&self) -> Option<Poly> {
+        let mut out = Poly::default();
+        for (k, &c) in &self.0 {
+            let mut key = k.clone();
+            key.sigma = 0;
+            match k.stumpff.as_slice() {
+                [] => out.add_term(key, c / (f64::from(k.sigma) + 1.0)),
+                [n] if *n == k.sigma => {
+                    key.stumpff = vec![n + 1];
+                    out.add_term(key, c);
+                }
+                _ => return None,
+            }
+        }
+        Some(out)
+    }
+
+    /// Highest Stumpff order of any factor.
+    pub fn max_order(&self) -> u8 {
+        self.0.keys().flat_map(|k| k.stumpff.iter().copied()).max().unwrap_or(0)
+    }
+
+    /// The expression of a polynomial whose terms carry at most one Stumpff factor, at σ = 1
+    /// (so `c_n = c_n(s)`, taken from `table`): `Σ_n c_n Σ c h^a r^b u^i v^j`, one sum of
+    /// monomials per Stumpff factor. `None` when a term has a product of Stumpff functions.
+    pub fn emit_linear(&self, ctx: &mut Context, sym: &SegmentSymbols, table: &StumpffTable) -> Option<ExprId> {
+        let mut groups: BTreeMap<Option<u8>, Vec<ExprId>> = BTreeMap::new();
+        for (k, &c) in &self.0 {
+            let order = match k.stumpff.as_slice() {
+                [] => None,
+                [n] => Some(*n),
+                _ => return None,
+            };
+            let coeff = ctx.float(c);
+            let factors = [
+                coeff,
+                ctx.powi(sym.h, k.h.into()),
+                ctx.powi(sym.r, k.r.into()),
+                ctx.powi(sym.u, k.u.into()),
+                ctx.powi(sym.v, k.v.into()),
+            ];
+            let t = ctx.mul(&factors);
+            groups.entry(order).or_default().push(t);
+        }
+        let mut terms = Vec::with_capacity(groups.len());
+        for (order, monomials) in groups {
+            let sum = ctx.add(&monomials);
+            terms.push(match order {
+                None => sum,
+                Some(n) => ctx.mul2(table.get(n), sum),
+            });
+        }
+        Some(ctx.add(&terms))
+    }
+}
+
+/// The Stumpff functions `c_0(s) … c_N(s)` of one segment as expressions: `c_N` and `c_{N−1}`
+/// by their Taylor series in Horner form (truncated like every series here: exact to rounding
+/// for `φ ≤` [`SERIES_PHI_MAX`]), the lower orders by `c_k = 1/k! − s c_{k+2}`, two operations
+/// each. Exact at `φ = 0` and free of division; the recurrence loses at most a digit to
+/// cancellation at `φ ≤ π` (the terms of `cos φ`'s Taylor sum stay below 5 there).
+#[derive(Clone, Debug)]
+pub struct StumpffTable {
+    c: Vec<ExprId>,
+}
+
+impl StumpffTable {
+    /// `c_0(s) … c_{max_order}(s)` (at least up to order 1).
+    pub fn new(ctx: &mut Context, s: ExprId, max_order: u8) -> StumpffTable {
+        let top = usize::from(max_order.max(1));
+        let mut c = vec![ctx.zero(); top + 1];
+        for n in [top - 1, top] {
+            let coeffs = stumpff_series(n as u8);
+            c[n] = horner(ctx, &coeffs, s);
+        }
+        for k in (0..top - 1).rev() {
+            let inv_fact = (1..=k).fold(1.0f64, |a, i| a / i as f64);
+            let f = ctx.float(inv_fact);
+            let t = ctx.mul2(s, c[k + 2]);
+            c[k] = ctx.sub(f, t);
+        }
+        StumpffTable { c }
+    }
+
+    /// `c_n(s)`.
+    ///
+    /// # Panics
+    /// When `n` is above the table's order (a bug in the caller: the table is sized from the
+    /// polynomials it serves).
+    pub fn get(&self, n: u8) -> ExprId {
+        self.c[usize::from(n)]
+    }
+}
+
+/// Taylor coefficients of `c_n(s)`, truncated where the terms fall below [`TRUNCATION`] of the
+/// sum of their magnitudes at `φ =` [`SERIES_PHI_MAX`].
+fn stumpff_series(n: u8) -> Vec<f64> {
+    let mut coeffs = stumpff_product(&[n], &mut BTreeMap::new());
+    let s_max = SERIES_PHI_MAX * SERIES_PHI_MAX;
+    let size: f64 = coeffs.iter().enumerate().map(|(j, c)| c.abs() * s_max.powi(j as i32)).sum();
+    while let Some(&last) = coeffs.last() {
+        if last.abs() * s_max.powi(coeffs.len() as i32 - 1) < TRUNCATION * size {
+            coeffs.pop();
+        } else {
+            break;
+        }
+    }
+    coeffs
+}
+
 /// `Σ h^a r^b u^i v^j P(s)` with each `P` a truncated power series in `s = u² + v²`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct UvSeries(BTreeMap<(u8, u8, u8, u8), Vec<f64>>);
@@ -527,7 +642,9 @@ pub struct InertiaSeries {
     pub value: Vec<Vec<UvSeries>>,
 }
 
-/// The tip pose and motion subspace as series.
+/// The tip pose and motion subspace as series. Emitted are only the linear rows of `S`; the
+/// pose and the angular rows are emitted from [`LinearForms`], and their series here are the
+/// tests' independent check of those.
 #[derive(Clone, Debug)]
 pub struct TipSeries {
     /// Rotation of the tip in the base frame.
@@ -547,17 +664,10 @@ pub fn inertia_series() -> InertiaSeries {
     InertiaSeries { value: red(&m) }
 }
 
-/// The tip series of a segment.
-pub fn tip_series() -> TipSeries {
-    let (u, v, s) = (Poly::u(), Poly::v(), Poly::sigma());
-    let zero = Poly::default();
-    // R(σ) = I + σ c₁ Ŵ + σ² c₂ Ŵ², Ŵ = hat([u, v, 0]).
-    let w = [
-        [zero.clone(), zero.clone(), v.clone()],
-        [zero.clone(), zero.clone(), u.scale(-1.0)],
-        [v.scale(-1.0), u.clone(), zero.clone()],
-    ];
-    let mut w2 = vec![vec![Poly::default(); 3]; 3];
+/// `Ŵ = hat([u, v, 0])` and `Ŵ²`.
+fn bend_hat() -> ([[Poly; 3]; 3], [[Poly; 3]; 3]) {
+    let w = hat(&[Poly::u(), Poly::v(), Poly::default()]);
+    let mut w2: [[Poly; 3]; 3] = Default::default();
     for i in 0..3 {
         for j in 0..3 {
             for k in 0..3 {
@@ -565,13 +675,17 @@ pub fn tip_series() -> TipSeries {
             }
         }
     }
-    let sc1 = s.mul(&Poly::c(1));
-    let s2c2 = s.mul(&s).mul(&Poly::c(2));
-    let r: Vec<Vec<Poly>> = (0..3)
+    (w, w2)
+}
+
+/// `I + a Ŵ + b Ŵ²`.
+fn rodrigues(a: &Poly, b: &Poly) -> Vec<Vec<Poly>> {
+    let (w, w2) = bend_hat();
+    (0..3)
         .map(|i| {
             (0..3)
                 .map(|j| {
-                    let mut e = w[i][j].mul(&sc1).add(&w2[i][j].mul(&s2c2));
+                    let mut e = w[i][j].mul(a).add(&w2[i][j].mul(b));
                     if i == j {
                         e = e.add(&Poly::constant(1.0));
                     }
@@ -579,7 +693,56 @@ pub fn tip_series() -> TipSeries {
                 })
                 .collect()
         })
-        .collect();
+        .collect()
+}
+
+/// The quantities of a segment that are linear in the Stumpff functions, emitted from one
+/// [`StumpffTable`] per segment instead of a series each (σ = 1 throughout; see
+/// [`Poly::emit_linear`]).
+#[derive(Clone, Debug)]
+pub struct LinearForms {
+    /// Tip rotation `R = I + c₁ Ŵ + c₂ Ŵ²`.
+    pub rotation: Vec<Vec<Poly>>,
+    /// Tip position `h [v c₂, −u c₂, c₁]`.
+    pub position: Vec<Poly>,
+    /// `∂p/∂(u, v)` in the base frame (3 × 2).
+    pub position_jacobian: Vec<Vec<Poly>>,
+    /// The tip's body angular Jacobian over `(u̇, v̇)`: the first two columns of the right
+    /// Jacobian `J_r = I − c₂ Ŵ + c₃ Ŵ²` (3 × 2; `Rᵀ J_l`, the angular rows of `S`).
+    pub angular: Vec<Vec<Poly>>,
+    /// First moment per unit mass, `∫₀¹ p dσ = h [v c₃, −u c₃, c₂]`.
+    pub moment: Vec<Poly>,
+}
+
+impl LinearForms {
+    fn new() -> LinearForms {
+        let d = disc();
+        let rotation = rodrigues(&Poly::c(1), &Poly::c(2));
+        let position: Vec<Poly> = d.p.to_vec();
+        let position_jacobian = position.iter().map(|p| vec![p.diff(0), p.diff(1)]).collect();
+        let jr = rodrigues(&Poly::c(2).scale(-1.0), &Poly::c(3));
+        let angular = jr.iter().map(|row| vec![row[0].clone(), row[1].clone()]).collect();
+        let moment = d.p.iter().map(|p| p.integrate_sigma().expect("the disc position is linear in c_n")).collect();
+        LinearForms { rotation, position, position_jacobian, angular, moment }
+    }
+
+    /// Highest Stumpff order among the forms and their first two derivatives.
+    fn max_order(&self) -> u8 {
+        let all = self
+            .rotation
+            .iter()
+            .chain(&self.position_jacobian)
+            .chain(&self.angular)
+            .flatten()
+            .chain(&self.position)
+            .chain(&self.moment);
+        all.map(|p| p.diff(0).diff(0).max_order().max(p.diff(0).diff(1).max_order())).max().unwrap_or(0)
+    }
+}
+
+/// The tip series of a segment.
+pub fn tip_series() -> TipSeries {
+    let r = rodrigues(&Poly::sigma().mul(&Poly::c(1)), &Poly::sigma().mul(&Poly::sigma()).mul(&Poly::c(2)));
     let d = disc();
     // S = [Rᵀ J_p; Rᵀ J_ω] at σ = 1.
     let mut sub = vec![vec![Poly::default(); 2]; 6];
@@ -608,49 +771,95 @@ pub struct Segment {
     pub rotation: Mat3,
     /// Tip position in the base frame.
     pub position: Vec3,
+    /// `∂p/∂(u, v)`, the tip's linear velocity per bending rate in the base frame (3 × 2): a
+    /// wrench `(f, n)` at the tip does work `J_pᵀ (R f) + J_rᵀ n` on the bending coordinates,
+    /// which is `Sᵀ (f, n)` without the products of `Rᵀ J_p`.
+    pub position_jacobian: Vec<Vec<ExprId>>,
     /// Tip body Jacobian (6 × 2).
     pub subspace: Vec<Vec<ExprId>>,
     /// ∂S/∂u and ∂S/∂v.
     pub subspace_grad: [Vec<Vec<ExprId>>; 2],
 }
 
-/// The series of a segment, computed once per process (they depend on nothing).
-pub fn series() -> &'static (InertiaSeries, TipSeries) {
-    static SERIES: std::sync::OnceLock<(InertiaSeries, TipSeries)> = std::sync::OnceLock::new();
-    SERIES.get_or_init(|| (inertia_series(), tip_series()))
+/// The series and linear forms of a segment, computed once per process (they depend on
+/// nothing).
+pub fn series() -> &'static (InertiaSeries, TipSeries, LinearForms) {
+    static SERIES: std::sync::OnceLock<(InertiaSeries, TipSeries, LinearForms)> = std::sync::OnceLock::new();
+    SERIES.get_or_init(|| (inertia_series(), tip_series(), LinearForms::new()))
 }
 
 /// Emits a segment's closed forms for coordinates `(u, v)` (bare symbols), mass, spine length
 /// and disc radius.
+///
+/// What is linear in the Stumpff functions (the tip pose, `J_p`, the angular rows of `S`, and
+/// the rows of 𝕄 over the base's linear velocity: mass, first moment and `m ∫ J_p`) is written
+/// from one [`StumpffTable`]; the rest of 𝕄 and the linear rows of `S` (products of Stumpff
+/// functions) from their series.
 pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, mass: ExprId, height: ExprId, radius: ExprId) -> Segment {
-    let (ins, tip) = series();
+    let (ins, tip, lin) = series();
     let u2 = ctx.powi(u, 2);
     let v2 = ctx.powi(v, 2);
     let s = ctx.add2(u2, v2);
     let sym = SegmentSymbols { u, v, s, h: height, r: radius };
-    let sym_mat = |ctx: &mut Context, m: &Vec<Vec<UvSeries>>, which: Option<usize>| -> Vec<Vec<ExprId>> {
-        let n = m.len();
+    let table = StumpffTable::new(ctx, s, lin.max_order());
+    let linear = |ctx: &mut Context, p: &Poly| -> ExprId {
+        p.emit_linear(ctx, &sym, &table).expect("the linear forms have single Stumpff factors")
+    };
+    let derived = |p: &Poly, which: Option<usize>| -> Poly {
+        match which {
+            None => p.clone(),
+            Some(w) => p.diff(w),
+        }
+    };
+    // The rows over the base's linear velocity, per unit mass: [I, −hat(c), ∂c/∂(u, v)].
+    let moment_hat = hat(&[lin.moment[0].clone(), lin.moment[1].clone(), lin.moment[2].clone()]);
+    let linear_row = |i: usize, j: usize| -> Option<Poly> {
+        match j {
+            0..=2 => Some(Poly::constant(if i == j { 1.0 } else { 0.0 })),
+            3..=5 => Some(moment_hat[i][j - 3].scale(-1.0)),
+            _ => Some(lin.moment[i].diff(j - 6)),
+        }
+    };
+    let sym_mat = |ctx: &mut Context, which: Option<usize>| -> Vec<Vec<ExprId>> {
+        let n = ins.value.len();
         let mut out = vec![vec![ctx.zero(); n]; n];
         for i in 0..n {
             for j in i..n {
-                let e = m[i][j].emit(ctx, &sym, which);
+                let e = match (i < 3).then(|| linear_row(i, j)).flatten() {
+                    Some(p) => linear(ctx, &derived(&p, which)),
+                    None => ins.value[i][j].emit(ctx, &sym, which),
+                };
                 out[i][j] = ctx.mul2(mass, e);
                 out[j][i] = out[i][j];
             }
         }
         out
     };
-    let inertia = sym_mat(ctx, &ins.value, None);
-    let inertia_grad = [sym_mat(ctx, &ins.value, Some(0)), sym_mat(ctx, &ins.value, Some(1))];
-    let mat = |ctx: &mut Context, m: &Vec<Vec<UvSeries>>, which: Option<usize>| -> Vec<Vec<ExprId>> {
-        m.iter().map(|row| row.iter().map(|p| p.emit(ctx, &sym, which)).collect()).collect()
+    let inertia = sym_mat(ctx, None);
+    let inertia_grad = [sym_mat(ctx, Some(0)), sym_mat(ctx, Some(1))];
+    let rotation = [0, 1, 2].map(|i| [0, 1, 2].map(|j| linear(ctx, &lin.rotation[i][j])));
+    let position = [0, 1, 2].map(|i| linear(ctx, &lin.position[i]));
+    let position_jacobian =
+        lin.position_jacobian.iter().map(|row| row.iter().map(|p| linear(ctx, p)).collect()).collect();
+    // S: linear rows Rᵀ J_p from their series, angular rows J_r from the table.
+    let subspace_mat = |ctx: &mut Context, which: Option<usize>| -> Vec<Vec<ExprId>> {
+        (0..6)
+            .map(|i| {
+                (0..2)
+                    .map(|b| {
+                        if i < 3 {
+                            tip.subspace[i][b].emit(ctx, &sym, which)
+                        } else {
+                            linear(ctx, &derived(&lin.angular[i - 3][b], which))
+                        }
+                    })
+                    .collect()
+            })
+            .collect()
     };
-    let r = mat(ctx, &tip.rotation, None);
-    let rotation = [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[i][j]));
-    let position = [0, 1, 2].map(|i| tip.position[i].emit(ctx, &sym, None));
-    let subspace = mat(ctx, &tip.subspace, None);
-    let subspace_grad = [mat(ctx, &tip.subspace, Some(0)), mat(ctx, &tip.subspace, Some(1))];
-    Segment { inertia, inertia_grad, rotation, position, subspace, subspace_grad }
+    let subspace = subspace_mat(ctx, None);
+    let subspace_grad = [subspace_mat(ctx, Some(0)), subspace_mat(ctx, Some(1))];
+    Segment { inertia, inertia_grad, rotation, position, position_jacobian, subspace, subspace_grad }
 }
 
 #[cfg(test)]
@@ -717,6 +926,80 @@ mod tests {
             }
         }
         eprintln!("largest relative error of the inertia series for φ ≤ 4: {worst:e}");
+    }
+
+    /// The table's `c_0 … c_7` against the CAS's Stumpff functions (series or trigonometry),
+    /// from φ = 0 to 4 rad, relative to the largest of them.
+    #[test]
+    fn stumpff_table_matches_closed_forms() {
+        let mut ctx = Context::new();
+        let s = ctx.symbol("s");
+        let table = StumpffTable::new(&mut ctx, s, 7);
+        for phi in [0.0f64, 1e-300, 1e-12, 1e-6, 1e-3, 0.5, 1.5, 3.0, std::f64::consts::PI, 4.0] {
+            let x = phi * phi;
+            for n in 0..=7u8 {
+                let got = ctx.eval(table.get(n), &[x]);
+                let want = ocp_cas::arc::stumpff(n.into(), x);
+                let tol = if phi <= std::f64::consts::PI { 4e-16 } else { 4e-14 };
+                assert!((got - want).abs() <= tol, "c_{n}(φ = {phi}): {got} vs {want}");
+            }
+        }
+    }
+
+    /// Integrating the disc position in σ by `∫₀¹ σⁿ c_n(σ² s) dσ = c_{n+1}(s)` against 32-point
+    /// quadrature; a product of Stumpff functions is refused.
+    #[test]
+    fn first_moment_integral_matches_quadrature() {
+        let d = disc();
+        let (x, w) = ocp_cas::quadrature::gauss_legendre(32);
+        for (u, v) in [(0.0, 0.0), (0.3, -0.2), (1.5, 2.0)] {
+            for p in &d.p {
+                let got = p.integrate_sigma().expect("linear").eval(u, v, 1.0, 0.25, 0.1);
+                let want: f64 =
+                    x.iter().zip(&w).map(|(&t, &wt)| 0.5 * wt * p.eval(u, v, 0.5 * (t + 1.0), 0.25, 0.1)).sum();
+                assert!((got - want).abs() <= 1e-15, "{got} vs {want}");
+            }
+        }
+        assert!(Poly::c(1).mul(&Poly::c(2)).integrate_sigma().is_none());
+    }
+
+    /// The linear forms (tip pose, angular rows of S) against the series of the same quantities
+    /// (which reduce the products `Rᵀ J_ω` to `J_r` numerically), emitted and evaluated.
+    #[test]
+    fn linear_forms_match_the_series() {
+        let (_, tip, lin) = series();
+        let mut ctx = Context::new();
+        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
+        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
+        let u2 = ctx.powi(u, 2);
+        let v2 = ctx.powi(v, 2);
+        let s = ctx.add2(u2, v2);
+        let sym = SegmentSymbols { u, v, s, h, r };
+        let table = StumpffTable::new(&mut ctx, s, lin.max_order());
+        let mut pairs = Vec::new();
+        for i in 0..3 {
+            for j in 0..3 {
+                pairs.push((lin.rotation[i][j].clone(), tip.rotation[i][j].clone(), None));
+            }
+            pairs.push((lin.position[i].clone(), tip.position[i].clone(), None));
+            for b in 0..2 {
+                pairs.push((lin.angular[i][b].clone(), tip.subspace[3 + i][b].clone(), None));
+                for w in 0..2 {
+                    pairs.push((lin.angular[i][b].diff(w), tip.subspace[3 + i][b].clone(), Some(w)));
+                }
+            }
+        }
+        for (uu, vv) in [(0.0, 0.0), (1e-9, 0.0), (0.4, -0.1), (-2.0, 1.5)] {
+            let (hh, rr) = (0.25, 0.1);
+            let vals: Vec<(ocp_cas::SymId, f64)> = ids.into_iter().zip([uu, vv, hh, rr]).collect();
+            for (k, (p, series, which)) in pairs.iter().enumerate() {
+                let e = p.emit_linear(&mut ctx, &sym, &table).expect("linear");
+                let got = ctx.eval_pairs(e, &vals);
+                let d = series.emit(&mut ctx, &sym, *which);
+                let want = ctx.eval_pairs(d, &vals);
+                assert!((got - want).abs() <= 1e-14, "pair {k} at ({uu}, {vv}): {got} vs {want}");
+            }
+        }
     }
 
     #[test]
