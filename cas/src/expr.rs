@@ -234,6 +234,17 @@ impl Context {
         s
     }
 
+    /// `count` new symbols `#base[0]`, `#base[1]`, … named apart from every existing symbol (more
+    /// `#` until no name is taken): arguments of derived quantities (accelerations, reference
+    /// velocities) that must not collide with a model's own names.
+    pub fn fresh_symbols(&mut self, base: &str, count: usize) -> Vec<SymId> {
+        let mut tag = String::from("#");
+        while (0..count).any(|i| self.find_symbol(&format!("{tag}{base}[{i}]")).is_some()) {
+            tag.push('#');
+        }
+        (0..count).map(|i| self.symbol_id(&format!("{tag}{base}[{i}]"))).collect()
+    }
+
     /// The symbol with this name, if it exists.
     pub fn find_symbol(&self, name: &str) -> Option<SymId> {
         self.symbol_lookup.get(name).copied()

@@ -11,7 +11,6 @@ use crate::source::{self, count};
 use crate::Failure;
 use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::{self, Actuation, Dynamics};
-use ocp_dsl::kernels::fresh_symbols;
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
 use ocp_dsl::mechanics::regressor::{regressor_with, RegressorError, RegressorOptions};
@@ -236,8 +235,8 @@ fn evaluate(file: &str, mut ctx: Context, model: &ir::Model, args: &EvalArgs) ->
     // The regressor's expressions: Y row-major, a, f, known; q̇_ref, q̈_ref are extra inputs.
     let mut reg_shape = None;
     if let Some((qd_ref, qdd_ref)) = &refs {
-        let qd_syms = fresh_symbols(&mut ctx, "qd_ref", n);
-        let qdd_syms = fresh_symbols(&mut ctx, "qdd_ref", n);
+        let qd_syms = ctx.fresh_symbols("qd_ref", n);
+        let qdd_syms = ctx.fresh_symbols("qdd_ref", n);
         let qd_e: Vec<ExprId> = qd_syms.iter().map(|&s| ctx.sym(s)).collect();
         let qdd_e: Vec<ExprId> = qdd_syms.iter().map(|&s| ctx.sym(s)).collect();
         let options = RegressorOptions {

@@ -158,7 +158,8 @@ ocp-backends = {{ path = {backends:?}, default-features = false }}
 # Standalone: not a member of any enclosing workspace.
 [workspace]
 
-# Generated kernels are long straight-line functions: no debug info, many codegen units.
+# Generated kernels are long straight-line functions: no debug info, many codegen units (the
+# kernels' parts come in modules of 8, so the units can take them in parallel).
 [profile.release]
 debug = false
 codegen-units = 16

@@ -48,7 +48,7 @@ use ocp_cas::print::{identifier, latex_symbol, latex_with, sympy_with, Lang};
 use ocp_cas::tape::Op;
 use ocp_cas::{Context, ExprId, Node, SymId, Tape};
 use ocp_dsl::ir::{Dynamics, Model, Program};
-use ocp_dsl::kernels::{fresh_symbols, Arg, Kernel, KernelKind, ModelKernels};
+use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
 use ocp_dsl::mechanics::regressor::regressor;
@@ -382,8 +382,8 @@ fn quantity(ctx: &mut Context, model: &Model, what: What, disc: DiscIntegration)
             out.outputs = vec![vector("g", d.gravity.clone())];
         }
         What::Regressor => {
-            let qd_ref = fresh_symbols(ctx, "qd_ref", n);
-            let qdd_ref = fresh_symbols(ctx, "qdd_ref", n);
+            let qd_ref = ctx.fresh_symbols("qd_ref", n);
+            let qdd_ref = ctx.fresh_symbols("qdd_ref", n);
             let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();
             let qdd_e: Vec<ExprId> = qdd_ref.iter().map(|&s| ctx.sym(s)).collect();
             let reg = regressor(ctx, model, &d, &qd_e, &qdd_e)
@@ -443,7 +443,7 @@ fn cse(ctx: &mut Context, roots: &[ExprId]) -> Cse {
     let is_leaf = |ctx: &Context, id: ExprId| matches!(ctx.node(id), Node::Num(_) | Node::Sym(_));
     let named: Vec<ExprId> =
         order.iter().copied().filter(|&id| !is_leaf(ctx, id) && uses.get(&id).copied().unwrap_or(0) >= 2).collect();
-    let syms = fresh_symbols(ctx, "cse", named.len());
+    let syms = ctx.fresh_symbols("cse", named.len());
     let sym_of: HashMap<ExprId, SymId> = named.iter().copied().zip(syms.iter().copied()).collect();
     let mut mapped: HashMap<ExprId, ExprId> = HashMap::new();
     let mut lines = Vec::with_capacity(named.len());

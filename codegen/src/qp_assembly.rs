@@ -24,6 +24,7 @@ use crate::rust::f64_expr;
 use ocp_cas::Tape;
 use ocp_dsl::ir::{Problem, Program};
 use ocp_dsl::kernels::{KernelKind, ModelKernels};
+use crate::rust::indented;
 use std::fmt::Write;
 
 /// Options of the QP-assembly emitter.
@@ -381,17 +382,6 @@ fn floats(v: &[f64]) -> Vec<String> {
 
 fn bools(v: &[bool]) -> Vec<String> {
     v.iter().map(|x| x.to_string()).collect()
-}
-
-/// Appends `text` with every non-empty line indented by `indent`.
-fn indented(s: &mut String, indent: &str, text: &str) {
-    for line in text.lines() {
-        if line.is_empty() {
-            s.push('\n');
-        } else {
-            let _ = writeln!(s, "{indent}{line}");
-        }
-    }
 }
 
 fn emit_module(s: &mut String, module: &str, problem: &str, l: &QpLayout, rt: &str) {

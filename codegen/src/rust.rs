@@ -47,6 +47,24 @@ impl Default for RustOptions {
     }
 }
 
+/// The parts of a split kernel are emitted in modules of this many: rustc puts a module's
+/// functions in one codegen unit, so the parts of one module are optimized on one thread. (A
+/// synthetic 50k-instruction kernel: 7.1 s in one module against 3.4 s in modules of 8 parts, on
+/// two cores at opt-level 2; the orange arm's `ocp build` crate at opt-level 3, 1.3 cores busy
+/// instead of 1.)
+const PARTS_PER_MODULE: usize = 8;
+
+/// Appends `text` with every non-empty line indented by `indent`.
+pub(crate) fn indented(s: &mut String, indent: &str, text: &str) {
+    for line in text.lines() {
+        if line.is_empty() {
+            s.push('\n');
+        } else {
+            let _ = writeln!(s, "{indent}{line}");
+        }
+    }
+}
+
 /// rustfmt's default line width (generated files carry no rustfmt.toml of their own).
 const WIDTH: usize = 100;
 /// rustfmt's default `array_width` and `fn_call_width` (60 % of the line width): longer array
@@ -481,22 +499,33 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         for p in 0..n_parts {
             let mut args = names.clone();
             args.push("w".into());
-            call(s, "    ", &format!("{name}_part{p}"), &args);
+            call(s, "    ", &format!("{name}_parts{}::{name}_part{p}", p / PARTS_PER_MODULE), &args);
         }
         tail(s, &ops, &tail_outputs, &const_used[n_parts], tape, k);
         let _ = writeln!(s, "}}");
-        for p in 0..n_parts {
+        for (g, first) in (0..n_parts).step_by(PARTS_PER_MODULE).enumerate() {
+            let last = (first + PARTS_PER_MODULE).min(n_parts) - 1;
             s.push('\n');
-            let _ = writeln!(s, "#[inline(never)]");
-            let w_used = plan.range(p).any(|i| plan.slot[i].is_some()) || !plan.loads(tape, p).is_empty();
-            signature(
-                s,
-                "",
-                &format!("fn {name}_part{p}<R: Real>"),
-                &params(&group_used[p], &outputs_written_in(p), w_used),
-                "",
-            );
-            body(s, &ops, plan, p, &const_used[p], tape, k, &op_outputs[p]);
+            let _ = writeln!(s, "/// Parts {first} to {last} of [`{name}`].");
+            let _ = writeln!(s, "mod {name}_parts{g} {{");
+            let _ = writeln!(s, "    #[allow(unused_imports)]");
+            let _ = writeln!(s, "    use super::*;");
+            for p in first..=last {
+                s.push('\n');
+                let _ = writeln!(s, "    #[inline(never)]");
+                let w_used = plan.range(p).any(|i| plan.slot[i].is_some()) || !plan.loads(tape, p).is_empty();
+                signature(
+                    s,
+                    "    ",
+                    &format!("pub(super) fn {name}_part{p}<R: Real>"),
+                    &params(&group_used[p], &outputs_written_in(p), w_used),
+                    "",
+                );
+                let mut text = String::new();
+                body(&mut text, &ops, plan, p, &const_used[p], tape, k, &op_outputs[p]);
+                indented(s, "    ", &text);
+                let _ = writeln!(s, "    }}");
+            }
             let _ = writeln!(s, "}}");
         }
     } else {

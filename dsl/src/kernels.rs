@@ -311,12 +311,13 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                 )?);
             }
             if options.jacobians && want(KernelKind::JacobianTerms) {
-                let qdd = fresh_symbols(ctx, "qdd", n);
-                let qdd_e: Vec<ExprId> = qdd.iter().map(|&s| ctx.sym(s)).collect();
+                // r = τ − D q̇ − K q − (M q̈ + C q̇ + g) = b − M q̈, from the one-pass inverse
+                // dynamics (its derivatives are far smaller than those of M q̈ and C q̇ + g apart).
+                let qdd = d.qdd.clone();
                 let r: Vec<ExprId> = (0..n)
                     .map(|i| {
-                        let mq = ctx.dot(&d.mass_matrix[i], &qdd_e);
-                        ctx.sub(b[i], mq)
+                        let loss = ctx.add(&[d.inverse_dynamics[i], d.damping[i], d.spring[i]]);
+                        ctx.sub(d.actuation[i], loss)
                     })
                     .collect();
                 let rx = ctx.jacobian(&r, &xs);
@@ -338,8 +339,8 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                 push_within_budget(&mut out, k, options.jacobian_op_budget);
             }
             if options.regressor && want(KernelKind::Regressor) && model.params.iter().any(|p| p.adaptive) {
-                let qd_ref = fresh_symbols(ctx, "qd_ref", n);
-                let qdd_ref = fresh_symbols(ctx, "qdd_ref", n);
+                let qd_ref = ctx.fresh_symbols("qd_ref", n);
+                let qdd_ref = ctx.fresh_symbols("qdd_ref", n);
                 let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();
                 let qdd_e: Vec<ExprId> = qdd_ref.iter().map(|&s| ctx.sym(s)).collect();
                 match regressor(ctx, model, &d, &qd_e, &qdd_e) {
@@ -392,14 +393,4 @@ fn compile(
     }
     let tape = Tape::compile(ctx, outputs, inputs).map_err(|e| KernelError::Tape(kind, e))?;
     Ok(Kernel { kind, inputs: input_args, outputs: output_args, tape })
-}
-
-/// `count` new symbols `base[i]` whose names clash with nothing in `ctx` (a `#` prefix is added
-/// until they are unused, and `#` cannot appear in an `.ocp` name).
-pub fn fresh_symbols(ctx: &mut Context, base: &str, count: usize) -> Vec<SymId> {
-    let mut tag = String::from("#");
-    while (0..count).any(|i| ctx.find_symbol(&format!("{tag}{base}[{i}]")).is_some()) {
-        tag.push('#');
-    }
-    (0..count).map(|i| ctx.symbol_id(&format!("{tag}{base}[{i}]"))).collect()
 }

@@ -39,7 +39,7 @@ fn dh_chains_agree_with_recursive_newton_euler() {
         let (mut ctx, model, mech) = load(&src);
         let (q, qd, inputs) = states(&mut ctx, &model);
         let a = rigid_dynamics(&mut ctx, &mech, &q, &qd, None).expect("rnea");
-        let b = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 1).expect("mixed");
+        let b = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, &qd, 1).expect("mixed");
         let mut outs = Vec::new();
         for (x, y) in [
             (a.mass_matrix_flat(), b.mass_matrix.concat()),
@@ -84,7 +84,7 @@ fn single_continuum_joint_agrees_with_the_closed_form() {
         DiscIntegration::default(),
     )
     .expect("closed form");
-    let mixed = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 16).expect("mixed");
+    let mixed = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, &qd, 16).expect("mixed");
     let mut outs: Vec<ExprId> = exact.mass_matrix.iter().flatten().copied().collect();
     outs.extend(exact.coriolis);
     outs.extend(exact.gravity);
@@ -111,7 +111,7 @@ fn three_continuum_joints_have_a_positive_definite_mass_matrix_and_skew_mdot_min
     let src = std::fs::read_to_string(&path).expect("robot file");
     let (mut ctx, model, mech) = load(&src);
     let (q, qd, inputs) = states(&mut ctx, &model);
-    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 8).expect("mixed");
+    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, &qd, 8).expect("mixed");
     let n = q.len();
     // N = Ṁ − 2C must be skew-symmetric.
     let mut outs = d.mass_matrix.concat();
@@ -216,7 +216,7 @@ fn velocity_product_forces_equal_the_christoffel_form() {
     let src = std::fs::read_to_string(&path).expect("robot file");
     let (mut ctx, model, mech) = load(&src);
     let (q, qd, inputs) = states(&mut ctx, &model);
-    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 8).expect("mixed");
+    let d = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, &qd, 8).expect("mixed");
     let n = q.len();
     let mut outs = d.coriolis.clone();
     for row in &d.coriolis_matrix {

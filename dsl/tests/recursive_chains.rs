@@ -17,7 +17,8 @@ fn rng(seed: &mut u64) -> f64 {
     (*seed >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// Both builders' M, C q̇, g (and the recursive Christoffel C q̇) in one Tape of [q, qd, p].
+/// Both builders' M, C q̇, g, inverse dynamics (and the recursive Christoffel C q̇) in one Tape of
+/// [q, qd, p, qdd].
 struct Pair {
     tape: Tape,
     model: Model,
@@ -33,13 +34,18 @@ fn pair(file: &str) -> Pair {
     let (q, qd) = (st[..n].to_vec(), st[n..2 * n].to_vec());
     let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
     inputs.extend(model.param_syms());
-    let a = recursive_chain_dynamics(&mut ctx, &mech, &q, &qd).expect("recursive");
-    let b = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, 16).expect("energy method");
+    let qdd_syms = ctx.fresh_symbols("qdd", n);
+    inputs.extend(&qdd_syms);
+    let qdd: Vec<ExprId> = qdd_syms.iter().map(|&s| ctx.sym(s)).collect();
+    let a = recursive_chain_dynamics(&mut ctx, &mech, &q, &qd, &qdd).expect("recursive");
+    let b = mixed_chain_dynamics(&mut ctx, &mech, &q, &qd, &qdd, 16).expect("energy method");
     let mut outs = Vec::new();
-    for d in [(&a.mass_matrix, &a.coriolis, &a.gravity), (&b.mass_matrix, &b.coriolis, &b.gravity)] {
-        outs.extend(d.0.concat());
-        outs.extend(d.1.iter().copied());
-        outs.extend(d.2.iter().copied());
+    for d in [&a, &b] {
+        outs.extend(d.mass_matrix.concat());
+        outs.extend(d.coriolis.iter().copied());
+        outs.extend(d.gravity.iter().copied());
+        // (the energy method's is M q̈ + C q̇ + g composed; the recursion's one pass)
+        outs.extend(d.inverse_dynamics.iter().copied());
     }
     for row in &a.coriolis_matrix {
         outs.push(ctx.dot(row, &qd));
@@ -91,6 +97,7 @@ fn state(seed: &mut u64, p: &Pair, phis: &[f64]) -> Vec<f64> {
     // Actuator states (the orange arm's pressures) do not enter M, C, g.
     x.resize(p.model.states.len(), 0.0);
     x.extend(p.model.param_defaults());
+    x.extend((0..p.n).map(|_| 4.0 * (2.0 * rng(seed) - 1.0)));
     x
 }
 
@@ -108,10 +115,11 @@ fn check(p: &Pair, x: &[f64], tol: f64, label: &str) -> f64 {
     let o = p.tape.eval_vec(x).expect("eval");
     assert!(o.iter().all(|v| v.is_finite()), "{label}: not finite at {x:?}");
     let n = p.n;
-    let len = n * n + 2 * n;
+    let len = n * n + 3 * n;
     let (a, b) = (&o[..len], &o[len..2 * len]);
     let mut worst = 0.0f64;
-    for (what, r) in [("M", 0..n * n), ("C q̇", n * n..n * n + n), ("g", n * n + n..len)] {
+    let parts = [("M", 0..n * n), ("C q̇", n * n..n * n + n), ("g", n * n + n..n * n + 2 * n), ("M q̈ + C q̇ + g", n * n + 2 * n..len)];
+    for (what, r) in parts {
         let e = relative(&a[r.clone()], &b[r]);
         assert!(e <= tol, "{label}: {what} differs by {e:e} (relative) at {x:?}");
         worst = worst.max(e);

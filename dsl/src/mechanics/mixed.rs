@@ -83,16 +83,17 @@ struct BodyPose {
 }
 
 /// Builds M, C, g of any chain by composing poses (quadrature with `nodes` points per continuum
-/// joint). `q` and `qd` must be bare symbols.
+/// joint), and `M q̈ + C q̇ + g` at accelerations `qdd`. `q` and `qd` must be bare symbols.
 pub fn mixed_chain_dynamics(
     ctx: &mut Context,
     mech: &Mechanism,
     q: &[ExprId],
     qd: &[ExprId],
+    qdd: &[ExprId],
     nodes: usize,
 ) -> Result<MixedDynamics, MechanicsError> {
     let n = mech.dof;
-    for (what, v) in [("q", q), ("qd", qd)] {
+    for (what, v) in [("q", q), ("qd", qd), ("qdd", qdd)] {
         if v.len() != n {
             return Err(MechanicsError::Dimension { what, expected: n, got: v.len() });
         }
@@ -295,8 +296,9 @@ pub fn mixed_chain_dynamics(
     // forces above (on the orange arm 83k instructions instead of 131k for the Christoffel sums).
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &m, q, qd)?;
     let coriolis: Vec<ExprId> = bias_terms.iter().map(|t| ctx.add(t)).collect();
-    let bias = coriolis.iter().zip(&gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
-    Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, bias, damping, spring })
+    let bias: Vec<ExprId> = coriolis.iter().zip(&gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
+    let inverse_dynamics = super::recursive::composed_inverse_dynamics(ctx, &m, &bias, qdd);
+    Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, bias, inverse_dynamics, damping, spring })
 }
 
 /// Rotation and position of the disc at `σ = l/h` of a continuum joint whose scaled coordinates

@@ -3,11 +3,11 @@
 
 use super::continuum::{continuum_joint, DiscIntegration};
 use super::mixed::mixed_chain_dynamics;
-use super::recursive::{recursive_chain_dynamics, ChainDynamics};
+use super::recursive::{composed_inverse_dynamics, recursive_chain_dynamics, ChainDynamics};
 use super::rigid::{coriolis_matrix, rigid_dynamics};
 use super::MechanicsError;
 use crate::ir::{Actuation, Dynamics, Element, Model};
-use ocp_cas::{Context, ExprId};
+use ocp_cas::{Context, ExprId, SymId};
 
 /// M(q) q̈ + C(q, q̇) q̇ + g(q) + D q̇ + K q = τ(x, u) for one model, as expressions of the model's
 /// state and input symbols (and its parameters).
@@ -30,6 +30,11 @@ pub struct ModelDynamics {
     /// C(q, q̇) q̇ + g(q) (one Newton–Euler pass for chains with continuum joints; what the
     /// dynamics kernels use).
     pub bias: Vec<ExprId>,
+    /// Joint accelerations q̈: fresh symbols (`#qdd[i]`), the arguments of `inverse_dynamics`.
+    pub qdd: Vec<SymId>,
+    /// M(q) q̈ + C(q, q̇) q̇ + g(q) at the accelerations `qdd` (one Newton–Euler pass for chains;
+    /// what the Jacobian kernels differentiate).
+    pub inverse_dynamics: Vec<ExprId>,
     /// Viscous damping torque D q̇.
     pub damping: Vec<ExprId>,
     /// Spring torque K q.
@@ -63,6 +68,8 @@ pub fn model_dynamics(
     let states: Vec<ExprId> = model.states.vars.iter().map(|v| ctx.sym(v.sym)).collect();
     let inputs: Vec<ExprId> = model.inputs.vars.iter().map(|v| ctx.sym(v.sym)).collect();
     let (q, qd) = (states[..n].to_vec(), states[n..2 * n].to_vec());
+    let qdd_syms = ctx.fresh_symbols("qdd", n);
+    let qdd: Vec<ExprId> = qdd_syms.iter().map(|&s| ctx.sym(s)).collect();
     let all_dh = mech.elements.iter().all(|e| matches!(e, Element::Dh { .. }));
     // A joint that asks for quadrature gets the energy method (the reference path).
     let quadrature = mech.elements.iter().find_map(|e| match e {
@@ -71,12 +78,15 @@ pub fn model_dynamics(
     });
     let method = quadrature.map_or(method, DiscIntegration::GaussLegendre);
     let d: ChainDynamics = if all_dh {
-        let d = rigid_dynamics(ctx, mech, &q, &qd, None)?;
+        let d = rigid_dynamics(ctx, mech, &q, &qd, Some(&qdd))?;
         let c = coriolis_matrix(ctx, &d.mass_matrix, &q, &qd)?;
         ChainDynamics {
             mass_matrix: d.mass_matrix,
             coriolis_matrix: c,
             bias: d.coriolis.iter().zip(&d.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect(),
+            inverse_dynamics: d.inverse_dynamics.ok_or(MechanicsError::Integration(
+                "the rigid chain's inverse dynamics were not built".into(),
+            ))?,
             coriolis: d.coriolis,
             gravity: d.gravity,
             damping: d.damping,
@@ -88,23 +98,26 @@ pub fn model_dynamics(
     ) = (mech.elements.as_slice(), method)
     {
         let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], *mass, *height, *radius, mech.gravity, method)?;
+        let m: Vec<Vec<ExprId>> = j.mass_matrix.iter().map(|r| r.to_vec()).collect();
+        let bias: Vec<ExprId> = j.coriolis.iter().zip(&j.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
         ChainDynamics {
-            mass_matrix: j.mass_matrix.iter().map(|r| r.to_vec()).collect(),
+            inverse_dynamics: composed_inverse_dynamics(ctx, &m, &bias, &qdd),
             coriolis_matrix: j.coriolis_matrix.iter().map(|r| r.to_vec()).collect(),
+            mass_matrix: m,
             coriolis: j.coriolis.to_vec(),
             gravity: j.gravity.to_vec(),
-            bias: j.coriolis.iter().zip(&j.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect(),
+            bias,
             damping: qd.iter().map(|&x| ctx.mul2(*damping, x)).collect(),
             spring: q.iter().map(|&x| ctx.mul2(*spring, x)).collect(),
         }
     } else {
         match method {
-            DiscIntegration::Series => recursive_chain_dynamics(ctx, mech, &q, &qd)?,
-            DiscIntegration::GaussLegendre(nodes) => mixed_chain_dynamics(ctx, mech, &q, &qd, nodes)?,
-            DiscIntegration::ClosedForm { .. } => mixed_chain_dynamics(ctx, mech, &q, &qd, MIXED_CHAIN_NODES)?,
+            DiscIntegration::Series => recursive_chain_dynamics(ctx, mech, &q, &qd, &qdd)?,
+            DiscIntegration::GaussLegendre(nodes) => mixed_chain_dynamics(ctx, mech, &q, &qd, &qdd, nodes)?,
+            DiscIntegration::ClosedForm { .. } => mixed_chain_dynamics(ctx, mech, &q, &qd, &qdd, MIXED_CHAIN_NODES)?,
         }
     };
-    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias, damping, spring } = d;
+    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias, inverse_dynamics, damping, spring } = d;
     let (actuation, actuator_rates) = match &mech.actuation {
         Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),
         Actuation::Impedance { input, kp, kd } => {
@@ -142,6 +155,8 @@ pub fn model_dynamics(
         coriolis,
         gravity,
         bias,
+        qdd: qdd_syms,
+        inverse_dynamics,
         damping,
         spring,
         actuation,

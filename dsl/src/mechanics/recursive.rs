@@ -13,13 +13,14 @@
 //!   `M_kk = 𝕄_k^{qq} + S_kᵀ I^c_{k+1} S_k`, the wrench columns `F_k = 𝕄_k^{Vq} + X_kᵀ I^c_{k+1}
 //!   S_k` carried to the base of every earlier link by `X_iᵀ`, `M_ik = S_iᵀ F` there, and
 //!   `I^c_k = 𝕄_k^{VV} + X_kᵀ I^c_{k+1} X_k`.
-//! * **C q̇ + g** (Newton–Euler, generalized): forward, `A_{k+1} = X_k A_k + ad(V_{k+1}) S_k q̇_k +
-//!   Ṡ_k q̇_k` from `A_0 = (−gravity, 0)`; each link's momentum `h = 𝕄_k ξ_k` gives the wrench on
-//!   its base `W = ḣ_V + (ω × P, ω × L + v × P)` (Boltzmann–Hamel for the base twist) and the
-//!   force on its own coordinates `Q = ḣ_q − ½ ξᵀ (∂𝕄/∂q) ξ` (Lagrange), with
-//!   `ḣ = 𝕄 [A; 0] + (Σ_a q̇_a ∂𝕄/∂q_a) ξ`; backward, `τ_k = Q_k + S_kᵀ W_{k+1}` and
+//! * **M q̈ + C q̇ + g** (Newton–Euler, generalized): forward, `A_{k+1} = X_k A_k + ad(V_{k+1})
+//!   S_k q̇_k + Ṡ_k q̇_k + S_k q̈_k` from `A_0 = (−gravity, 0)`; each link's momentum `h = 𝕄_k ξ_k`
+//!   gives the wrench on its base `W = ḣ_V + (ω × P, ω × L + v × P)` (Boltzmann–Hamel for the
+//!   base twist) and the force on its own coordinates `Q = ḣ_q − ½ ξᵀ (∂𝕄/∂q) ξ` (Lagrange),
+//!   with `ḣ = 𝕄 [A; q̈_k] + (Σ_a q̇_a ∂𝕄/∂q_a) ξ`; backward, `τ_k = Q_k + S_kᵀ W_{k+1}` and
 //!   `W_k += X_kᵀ W_{k+1}`. Gravity is the base accelerating upwards (it acts on every mass
-//!   element alike, so this holds for the bending discs too); `g` is the same pass at `q̇ = 0`.
+//!   element alike, so this holds for the bending discs too). `C q̇ + g` is the pass at `q̈ = 0`,
+//!   `g` at `q̇ = q̈ = 0`.
 //!
 //! Exact: the only approximation is the segment's series, exact to rounding for `φ ≤ π`.
 //! Checked against the energy method of [`super::mixed`] in `tests/recursive_chains.rs`.
@@ -43,10 +44,31 @@ pub struct ChainDynamics {
     pub gravity: Vec<ExprId>,
     /// C(q, q̇) q̇ + g(q), from one pass where the builder has one (what the dynamics use).
     pub bias: Vec<ExprId>,
+    /// M(q) q̈ + C(q, q̇) q̇ + g(q) for the builder's accelerations `qdd`, from one pass where the
+    /// builder has one (what the Jacobian kernels differentiate: smaller than M q̈ and C q̇ + g
+    /// apart).
+    pub inverse_dynamics: Vec<ExprId>,
     /// Viscous damping torque D q̇.
     pub damping: Vec<ExprId>,
     /// Spring torque K q.
     pub spring: Vec<ExprId>,
+}
+
+/// `M q̈ + bias`, the inverse dynamics of a builder without a one-pass form.
+pub fn composed_inverse_dynamics(
+    ctx: &mut Context,
+    mass_matrix: &[Vec<ExprId>],
+    bias: &[ExprId],
+    qdd: &[ExprId],
+) -> Vec<ExprId> {
+    mass_matrix
+        .iter()
+        .zip(bias)
+        .map(|(row, &b)| {
+            let mq = ctx.dot(row, qdd);
+            ctx.add2(mq, b)
+        })
+        .collect()
 }
 
 /// A continuum segment's inertia and its derivatives in its own coordinates.
@@ -269,9 +291,16 @@ fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Vec<Vec<ExprId>> 
     m
 }
 
-/// τ of the Newton–Euler recursion with q̈ = 0: `C q̇ + g` with `gravity` given, `C q̇` with zero
-/// gravity, `g` with `qd` zero.
-fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usize) -> Vec<ExprId> {
+/// τ of the Newton–Euler recursion: `M q̈ + C q̇ + g` with `qdd` and `gravity` given, `C q̇ + g`
+/// without `qdd`, `C q̇` with zero gravity, `g` with `qd` zero.
+fn newton_euler(
+    ctx: &mut Context,
+    links: &[Link],
+    qd: &[ExprId],
+    qdd: Option<&[ExprId]>,
+    gravity: &Vec3,
+    n: usize,
+) -> Vec<ExprId> {
     let z = ctx.zero();
     let half = ctx.rational(1, 2);
     let mut twist = zero6(ctx);
@@ -280,6 +309,7 @@ fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usi
     let mut tau = vec![z; n];
     for link in links {
         let qd_own: Vec<ExprId> = link.dofs.iter().map(|&j| qd[j]).collect();
+        let qdd_own: Vec<ExprId> = link.dofs.iter().map(|&j| qdd.map_or(z, |a| a[j])).collect();
         // The rigid bodies at the base.
         let h = link.rigid.apply(ctx, &twist);
         let ia = link.rigid.apply(ctx, &acc);
@@ -287,7 +317,7 @@ fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usi
         let mut w = add6(ctx, &ia, &hb);
         if let Some(bend) = &link.bending {
             let xi: Vec<ExprId> = twist.iter().chain(&qd_own).copied().collect();
-            let xi_dot: Vec<ExprId> = acc.iter().copied().chain([z, z]).collect();
+            let xi_dot: Vec<ExprId> = acc.iter().chain(&qdd_own).copied().collect();
             let h = mat_vec(ctx, &bend.inertia, &xi);
             let mut h_dot = mat_vec(ctx, &bend.inertia, &xi_dot);
             let g: Vec<Vec<ExprId>> = bend.grad.iter().map(|dm| mat_vec(ctx, dm, &xi)).collect();
@@ -320,6 +350,10 @@ fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usi
         let moved_acc = link.pose.twist_to_child(ctx, &acc);
         let coriolis = ad(ctx, &next_twist, &s_qd);
         let mut next_acc = add6(ctx, &moved_acc, &coriolis);
+        for (s, &x) in link.subspace.iter().zip(&qdd_own) {
+            let t = scale6(ctx, x, s);
+            next_acc = add6(ctx, &next_acc, &t);
+        }
         for (a, row) in link.subspace_grad.iter().enumerate() {
             for (b, ds) in row.iter().enumerate() {
                 let w = ctx.mul2(qd_own[a], qd_own[b]);
@@ -342,16 +376,18 @@ fn bias(ctx: &mut Context, links: &[Link], qd: &[ExprId], gravity: &Vec3, n: usi
     tau
 }
 
-/// Builds M, C, C q̇, g of any chain by the recursions of this module. `q` and `qd` must be bare
-/// symbols (C's Christoffel form differentiates with respect to them).
+/// Builds M, C, C q̇, g and the inverse dynamics at accelerations `qdd` of any chain by the
+/// recursions of this module. `q` and `qd` must be bare symbols (C's Christoffel form
+/// differentiates with respect to them).
 pub fn recursive_chain_dynamics(
     ctx: &mut Context,
     mech: &Mechanism,
     q: &[ExprId],
     qd: &[ExprId],
+    qdd: &[ExprId],
 ) -> Result<ChainDynamics, MechanicsError> {
     let n = mech.dof;
-    for (what, v) in [("q", q), ("qd", qd)] {
+    for (what, v) in [("q", q), ("qd", qd), ("qdd", qdd)] {
         if v.len() != n {
             return Err(MechanicsError::Dimension { what, expected: n, got: v.len() });
         }
@@ -360,10 +396,11 @@ pub fn recursive_chain_dynamics(
     let mass_matrix = mass_matrix(ctx, &links, n);
     let z = ctx.zero();
     let no_gravity = [z; 3];
-    let coriolis = bias(ctx, &links, qd, &no_gravity, n);
+    let coriolis = newton_euler(ctx, &links, qd, None, &no_gravity, n);
     let at_rest = vec![z; n];
-    let gravity = bias(ctx, &links, &at_rest, &mech.gravity, n);
-    let both = bias(ctx, &links, qd, &mech.gravity, n);
+    let gravity = newton_euler(ctx, &links, &at_rest, None, &mech.gravity, n);
+    let both = newton_euler(ctx, &links, qd, None, &mech.gravity, n);
+    let inverse_dynamics = newton_euler(ctx, &links, qd, Some(qdd), &mech.gravity, n);
     let mut damping = vec![z; n];
     let mut spring = vec![z; n];
     let mut j = 0usize;
@@ -385,5 +422,5 @@ pub fn recursive_chain_dynamics(
         }
     }
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &mass_matrix, q, qd)?;
-    Ok(ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias: both, damping, spring })
+    Ok(ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias: both, inverse_dynamics, damping, spring })
 }
