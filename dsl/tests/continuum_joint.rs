@@ -6,6 +6,7 @@
 use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::{Dynamics, Element};
 use ocp_dsl::mechanics::continuum::{continuum_joint, ContinuumJoint, DiscIntegration};
+use ocp_dsl::mechanics::segment::SegmentBody;
 use serde_json::Value;
 
 fn refs() -> Value {
@@ -33,7 +34,8 @@ fn build(method: DiscIntegration) -> Built {
     let Element::Continuum { mass, height, radius, .. } = mech.elements[0].clone() else { panic!("continuum") };
     let mut ctx = program.ctx.clone();
     let st: Vec<ExprId> = model.states.vars.iter().map(|v| ctx.sym(v.sym)).collect();
-    let joint = continuum_joint(&mut ctx, [st[0], st[1]], [st[2], st[3]], mass, height, radius, mech.gravity, method)
+    let body = SegmentBody { mass, height, radius };
+    let joint = continuum_joint(&mut ctx, [st[0], st[1]], [st[2], st[3]], &body, mech.gravity, method)
         .expect("joint builds");
     let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
     inputs.extend(model.param_syms());

@@ -8,6 +8,7 @@ use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::Model;
 use ocp_dsl::mechanics::continuum::{continuum_joint, DiscIntegration};
 use ocp_dsl::mechanics::mixed::mixed_chain_dynamics;
+use ocp_dsl::mechanics::segment::SegmentBody;
 use ocp_dsl::mechanics::rigid_dynamics;
 
 fn states(ctx: &mut Context, model: &Model) -> (Vec<ExprId>, Vec<ExprId>, Vec<SymId>) {
@@ -77,9 +78,7 @@ fn single_continuum_joint_agrees_with_the_closed_form() {
         &mut ctx,
         [q[0], q[1]],
         [qd[0], qd[1]],
-        mass,
-        height,
-        radius,
+        &SegmentBody { mass, height, radius },
         mech.gravity,
         DiscIntegration::default(),
     )

@@ -58,6 +58,7 @@ impl DiscIntegration {
     pub const CLOSED_FORM: DiscIntegration = DiscIntegration::ClosedForm { series_order: 20, threshold: 1.5 };
 }
 
+use super::segment::SegmentBody;
 use super::MechanicsError;
 
 /// Equations-of-motion terms of one continuum joint in its base frame.
@@ -111,19 +112,17 @@ fn stumpff_to_trig(ctx: &mut Context, e: ExprId, l: SymId) -> ExprId {
 }
 
 /// Builds M, C, C q̇, g and the centre of mass of a continuum joint with coordinates `q = (u, v)`
-/// (bare symbols), velocities `qd` (bare symbols), mass `m`, spine length `h`, disc radius `r`
-/// and a gravity vector in the base frame.
-#[allow(clippy::too_many_arguments)]
+/// (bare symbols), velocities `qd` (bare symbols), its body (mass, spine length, disc radius) and
+/// a gravity vector in the base frame.
 pub fn continuum_joint(
     ctx: &mut Context,
     q: [ExprId; 2],
     qd: [ExprId; 2],
-    mass: ExprId,
-    height: ExprId,
-    radius: ExprId,
+    body: &SegmentBody,
     gravity: [ExprId; 3],
     method: DiscIntegration,
 ) -> Result<ContinuumJoint, MechanicsError> {
+    let SegmentBody { mass, height, radius } = *body;
     let qs = [sym_of(ctx, q[0], "q", 0)?, sym_of(ctx, q[1], "q", 1)?];
     let qds = [sym_of(ctx, qd[0], "qd", 0)?, sym_of(ctx, qd[1], "qd", 1)?];
     let [u, v] = q;
@@ -166,7 +165,7 @@ pub fn continuum_joint(
     let weights = [ctx.rational(1, 4), ctx.rational(1, 4), ctx.rational(1, 2)];
     let mut mm = [[zero; 2]; 2];
     // The segment series give all three entries at once.
-    let series = (method == DiscIntegration::Series).then(|| super::segment::segment(ctx, u, v, mass, height, radius));
+    let series = (method == DiscIntegration::Series).then(|| super::segment::segment(ctx, u, v, body));
     let opts = ExpandOptions { trig_products: true, max_terms: 1_000_000 };
     let integration = |e: String| MechanicsError::Integration(e);
     for i in 0..2 {

@@ -2,6 +2,7 @@
 //! springs, and the generalized force of the model's actuator.
 
 use super::continuum::{continuum_joint, DiscIntegration};
+use super::segment::SegmentBody;
 use super::mixed::mixed_chain_dynamics;
 use super::recursive::{composed_inverse_dynamics, recursive_chain_dynamics, ChainDynamics};
 use super::rigid::{coriolis_matrix, rigid_dynamics};
@@ -97,7 +98,8 @@ pub fn model_dynamics(
         DiscIntegration::ClosedForm { .. } | DiscIntegration::GaussLegendre(_),
     ) = (mech.elements.as_slice(), method)
     {
-        let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], *mass, *height, *radius, mech.gravity, method)?;
+        let body = SegmentBody { mass: *mass, height: *height, radius: *radius };
+        let j = continuum_joint(ctx, [q[0], q[1]], [qd[0], qd[1]], &body, mech.gravity, method)?;
         let m: Vec<Vec<ExprId>> = j.mass_matrix.iter().map(|r| r.to_vec()).collect();
         let bias: Vec<ExprId> = j.coriolis.iter().zip(&j.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
         ChainDynamics {

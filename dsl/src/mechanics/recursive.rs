@@ -25,7 +25,7 @@
 //! Exact: the only approximation is the segment's series, exact to rounding for `φ ≤ π`.
 //! Checked against the energy method of [`super::mixed`] in `tests/recursive_chains.rs`.
 
-use super::segment::segment;
+use super::segment::{segment, SegmentBody};
 use super::spatial::{ad, add6, momentum_bias, scale6, zero6, Pose, Six, SpatialInertia, Vec3};
 use super::MechanicsError;
 use crate::ir::{DhConvention, Element, JointKind, Mechanism};
@@ -192,7 +192,7 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
             }
             Element::Continuum { height, radius, mass, .. } => {
                 let (u, v) = (q[j], q[j + 1]);
-                let seg = segment(ctx, u, v, *mass, *height, *radius);
+                let seg = segment(ctx, u, v, &SegmentBody { mass: *mass, height: *height, radius: *radius });
                 let col = |m: &Vec<Vec<ExprId>>, b: usize| -> Six { [0, 1, 2, 3, 4, 5].map(|i| m[i][b]) };
                 let subspace = vec![col(&seg.subspace, 0), col(&seg.subspace, 1)];
                 let subspace_grad =

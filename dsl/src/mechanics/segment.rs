@@ -788,14 +788,26 @@ pub fn series() -> &'static (InertiaSeries, TipSeries, LinearForms) {
     SERIES.get_or_init(|| (inertia_series(), tip_series(), LinearForms::new()))
 }
 
-/// Emits a segment's closed forms for coordinates `(u, v)` (bare symbols), mass, spine length
-/// and disc radius.
+/// What a continuum segment is made of: the expressions of its mass, spine length and disc
+/// radius (usually parameters of the model).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SegmentBody {
+    /// Mass `m`.
+    pub mass: ExprId,
+    /// Spine length `h`.
+    pub height: ExprId,
+    /// Disc radius `r`.
+    pub radius: ExprId,
+}
+
+/// Emits a segment's closed forms for coordinates `(u, v)` (bare symbols) and its body.
 ///
 /// What is linear in the Stumpff functions (the tip pose, `J_p`, the angular rows of `S`, and
 /// the rows of 𝕄 over the base's linear velocity: mass, first moment and `m ∫ J_p`) is written
 /// from one [`StumpffTable`]; the rest of 𝕄 and the linear rows of `S` (products of Stumpff
 /// functions) from their series.
-pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, mass: ExprId, height: ExprId, radius: ExprId) -> Segment {
+pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, body: &SegmentBody) -> Segment {
+    let SegmentBody { mass, height, radius } = *body;
     let (ins, tip, lin) = series();
     let u2 = ctx.powi(u, 2);
     let v2 = ctx.powi(v, 2);
