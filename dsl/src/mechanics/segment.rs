@@ -31,6 +31,13 @@
 //!
 //! The coefficient sums are sorted before they are added, so mirror-image entries (`u ↔ v`) get
 //! bit-identical series and the CAS's hash-consing shares them.
+//!
+//! **What is linear in the Stumpff functions** skips the series: the tip pose, `J_p`, the angular
+//! rows of `S` (the right Jacobian `J_r = I − c₂ Ŵ + c₃ Ŵ²`) and the rows of 𝕄 over the base's
+//! linear velocity (mass, first moment `h [v c₃, −u c₃, c₂]` by `∫₀¹ σⁿ c_n(σ² s) dσ =
+//! c_{n+1}(s)`, and its derivatives) are written from one [`StumpffTable`] per segment, two
+//! Horner series and a two-operation recurrence for every lower order ([`LinearForms`]). That
+//! halved the orange arm's gravity kernel (1,549 → 836 instructions).
 
 #![allow(clippy::needless_range_loop)] // index notation follows the matrices of the docs
 
