@@ -479,10 +479,10 @@ problem reach for orange_arm {
 ";
 
 /// The orange arm (3 continuum joints, 24 states, 12 pressure inputs): its right-hand side of
-/// 10 047 instructions (the recursive closed forms; 89 831 by the energy method, which only the
-/// shader's Tape interpreter could run) compiled as straight-line WGSL, one dispatch per
-/// evaluation (above `passes_above_ops`, 10 000), against the CPU engine on lavapipe: set up
-/// (validation and llvmpipe's compile) in about 1.4 s, worst relative difference 8.1e-6 over 16
+/// 8 943 instructions (the recursive closed forms; 89 831 by the energy method, which only the
+/// shader's Tape interpreter could run) compiled as straight-line WGSL, the whole rollout in one
+/// dispatch (under `passes_above_ops`, 10 000), against the CPU engine on lavapipe: set up
+/// (validation and llvmpipe's compile) in about 2 s, worst relative difference 3.3e-6 over 16
 /// individuals at T = 20 (`--nocapture`).
 #[test]
 fn orange_arm_gpu_matches_cpu() {
@@ -493,7 +493,7 @@ fn orange_arm_gpu_matches_cpu() {
     let options = RolloutOptions { workgroup_size: 8, ..Default::default() };
     let Some(mut g) = gpu_with("orange arm", &mk, &cost, &options) else { return };
     assert!(g.shader().registers == 0, "the model step is compiled as code, not interpreted");
-    assert!(g.shader().model_passes, "one dispatch per evaluation");
+    assert!(!g.shader().model_passes, "under passes_above_ops: the horizon loop runs in the shader");
     let mut cpu = CpuEngine::new(Arc::new(ocp_models::orange_arm::model()));
     let mut rng = Rng(0xdead_beef_cafe_f00d);
     let t = pb.horizon;
