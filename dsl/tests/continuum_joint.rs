@@ -35,8 +35,8 @@ fn build(method: DiscIntegration) -> Built {
     let mut ctx = program.ctx.clone();
     let st: Vec<ExprId> = model.states.vars.iter().map(|v| ctx.sym(v.sym)).collect();
     let body = SegmentBody { mass, height, radius };
-    let joint = continuum_joint(&mut ctx, [st[0], st[1]], [st[2], st[3]], &body, mech.gravity, method)
-        .expect("joint builds");
+    let joint =
+        continuum_joint(&mut ctx, [st[0], st[1]], [st[2], st[3]], &body, mech.gravity, method).expect("joint builds");
     let mut inputs: Vec<SymId> = model.states.vars.iter().map(|v| v.sym).collect();
     inputs.extend(model.param_syms());
     Built { ctx, joint, inputs, params: model.param_defaults() }

@@ -8,8 +8,8 @@ use ocp_cas::{Context, ExprId, SymId, Tape};
 use ocp_dsl::ir::Model;
 use ocp_dsl::mechanics::continuum::{continuum_joint, DiscIntegration};
 use ocp_dsl::mechanics::mixed::mixed_chain_dynamics;
-use ocp_dsl::mechanics::segment::SegmentBody;
 use ocp_dsl::mechanics::rigid_dynamics;
+use ocp_dsl::mechanics::segment::SegmentBody;
 
 fn states(ctx: &mut Context, model: &Model) -> (Vec<ExprId>, Vec<ExprId>, Vec<SymId>) {
     let n = model.states.len() / 2;

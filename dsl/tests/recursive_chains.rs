@@ -118,7 +118,12 @@ fn check(p: &Pair, x: &[f64], tol: f64, label: &str) -> f64 {
     let len = n * n + 3 * n;
     let (a, b) = (&o[..len], &o[len..2 * len]);
     let mut worst = 0.0f64;
-    let parts = [("M", 0..n * n), ("C q̇", n * n..n * n + n), ("g", n * n + n..n * n + 2 * n), ("M q̈ + C q̇ + g", n * n + 2 * n..len)];
+    let parts = [
+        ("M", 0..n * n),
+        ("C q̇", n * n..n * n + n),
+        ("g", n * n + n..n * n + 2 * n),
+        ("M q̈ + C q̇ + g", n * n + 2 * n..len),
+    ];
     for (what, r) in parts {
         let e = relative(&a[r.clone()], &b[r]);
         assert!(e <= tol, "{label}: {what} differs by {e:e} (relative) at {x:?}");

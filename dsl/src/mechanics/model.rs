@@ -2,10 +2,10 @@
 //! springs, and the generalized force of the model's actuator.
 
 use super::continuum::{continuum_joint, DiscIntegration};
-use super::segment::SegmentBody;
 use super::mixed::mixed_chain_dynamics;
 use super::recursive::{composed_inverse_dynamics, recursive_chain_dynamics, ChainDynamics};
 use super::rigid::{coriolis_matrix, rigid_dynamics};
+use super::segment::SegmentBody;
 use super::MechanicsError;
 use crate::ir::{Actuation, Dynamics, Element, Model};
 use ocp_cas::{Context, ExprId, SymId};
@@ -85,9 +85,9 @@ pub fn model_dynamics(
             mass_matrix: d.mass_matrix,
             coriolis_matrix: c,
             bias: d.coriolis.iter().zip(&d.gravity).map(|(&c, &g)| ctx.add2(c, g)).collect(),
-            inverse_dynamics: d.inverse_dynamics.ok_or(MechanicsError::Integration(
-                "the rigid chain's inverse dynamics were not built".into(),
-            ))?,
+            inverse_dynamics: d
+                .inverse_dynamics
+                .ok_or(MechanicsError::Integration("the rigid chain's inverse dynamics were not built".into()))?,
             coriolis: d.coriolis,
             gravity: d.gravity,
             damping: d.damping,

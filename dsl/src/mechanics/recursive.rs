@@ -159,7 +159,15 @@ fn dh_link(ctx: &mut Context, mech: &Mechanism, el: &Element, q: &[ExprId], j: &
         (JointKind::Revolute, DhConvention::Modified) => vec![[z, z, z, z, z, o]],
         (JointKind::Prismatic, DhConvention::Modified) => vec![[z, z, o, z, z, z]],
     };
-    Link { rigid: SpatialInertia::zero(ctx), bending: None, pose, dofs, subspace, subspace_grad: Vec::new(), position_jacobian: None }
+    Link {
+        rigid: SpatialInertia::zero(ctx),
+        bending: None,
+        pose,
+        dofs,
+        subspace,
+        subspace_grad: Vec::new(),
+        position_jacobian: None,
+    }
 }
 
 fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
@@ -204,9 +212,7 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
                     dofs: vec![j, j + 1],
                     subspace,
                     subspace_grad,
-                    position_jacobian: Some(
-                        (0..2).map(|b| [0, 1, 2].map(|i| seg.position_jacobian[i][b])).collect(),
-                    ),
+                    position_jacobian: Some((0..2).map(|b| [0, 1, 2].map(|i| seg.position_jacobian[i][b])).collect()),
                 });
                 pending = SpatialInertia::zero(ctx);
                 j += 2;

@@ -324,12 +324,24 @@ impl StumpffTable {
     }
 }
 
-/// Taylor coefficients of `c_n(s)`, truncated where the terms fall below [`TRUNCATION`] of the
-/// sum of their magnitudes at `φ =` [`SERIES_PHI_MAX`].
+/// Taylor coefficients of `c_n(s)`, truncated (see [`truncate`]).
 fn stumpff_series(n: u8) -> Vec<f64> {
     let mut coeffs = stumpff_product(&[n], &mut BTreeMap::new());
+    truncate(&mut coeffs);
+    coeffs
+}
+
+/// The size `Σ |c_j| s_max^j` of a series at `φ =` [`SERIES_PHI_MAX`].
+fn series_size(coeffs: &[f64]) -> f64 {
     let s_max = SERIES_PHI_MAX * SERIES_PHI_MAX;
-    let size: f64 = coeffs.iter().enumerate().map(|(j, c)| c.abs() * s_max.powi(j as i32)).sum();
+    coeffs.iter().enumerate().map(|(j, c)| c.abs() * s_max.powi(j as i32)).sum()
+}
+
+/// Drops the trailing terms of a series that fall below [`TRUNCATION`] of its size at
+/// `φ =` [`SERIES_PHI_MAX`].
+fn truncate(coeffs: &mut Vec<f64>) {
+    let s_max = SERIES_PHI_MAX * SERIES_PHI_MAX;
+    let size = series_size(coeffs);
     while let Some(&last) = coeffs.last() {
         if last.abs() * s_max.powi(coeffs.len() as i32 - 1) < TRUNCATION * size {
             coeffs.pop();
@@ -337,7 +349,6 @@ fn stumpff_series(n: u8) -> Vec<f64> {
             break;
         }
     }
-    coeffs
 }
 
 /// `Σ h^a r^b u^i v^j P(s)` with each `P` a truncated power series in `s = u² + v²`.
@@ -516,17 +527,10 @@ pub fn reduce(p: &Poly, how: Reduce) -> UvSeries {
             gross_size += gross * s_max.powi(j as i32);
             coeffs.push(if net.abs() <= CANCELLED * gross { 0.0 } else { net });
         }
-        let size: f64 = coeffs.iter().enumerate().map(|(j, c)| c.abs() * s_max.powi(j as i32)).sum();
-        if size <= CANCELLED * gross_size {
+        if series_size(&coeffs) <= CANCELLED * gross_size {
             continue;
         }
-        while let Some(&last) = coeffs.last() {
-            if last.abs() * s_max.powi(coeffs.len() as i32 - 1) < TRUNCATION * size {
-                coeffs.pop();
-            } else {
-                break;
-            }
-        }
+        truncate(&mut coeffs);
         out.insert(key, coeffs);
     }
     UvSeries(out)
@@ -719,6 +723,9 @@ pub struct LinearForms {
     pub angular: Vec<Vec<Poly>>,
     /// First moment per unit mass, `∫₀¹ p dσ = h [v c₃, −u c₃, c₂]`.
     pub moment: Vec<Poly>,
+    /// Highest Stumpff order among the forms and their first two derivatives (the size of the
+    /// [`StumpffTable`] they need).
+    pub max_order: u8,
 }
 
 impl LinearForms {
@@ -730,20 +737,10 @@ impl LinearForms {
         let jr = rodrigues(&Poly::c(2).scale(-1.0), &Poly::c(3));
         let angular = jr.iter().map(|row| vec![row[0].clone(), row[1].clone()]).collect();
         let moment = d.p.iter().map(|p| p.integrate_sigma().expect("the disc position is linear in c_n")).collect();
-        LinearForms { rotation, position, position_jacobian, angular, moment }
-    }
-
-    /// Highest Stumpff order among the forms and their first two derivatives.
-    fn max_order(&self) -> u8 {
-        let all = self
-            .rotation
-            .iter()
-            .chain(&self.position_jacobian)
-            .chain(&self.angular)
-            .flatten()
-            .chain(&self.position)
-            .chain(&self.moment);
-        all.map(|p| p.diff(0).diff(0).max_order().max(p.diff(0).diff(1).max_order())).max().unwrap_or(0)
+        let all = rotation.iter().chain(&position_jacobian).chain(&angular).flatten().chain(&position).chain(&moment);
+        let max_order =
+            all.map(|p| p.diff(0).diff(0).max_order().max(p.diff(0).diff(1).max_order())).max().unwrap_or(0);
+        LinearForms { rotation, position, position_jacobian, angular, moment, max_order }
     }
 }
 
@@ -820,7 +817,7 @@ pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, body: &SegmentBody) -> S
     let v2 = ctx.powi(v, 2);
     let s = ctx.add2(u2, v2);
     let sym = SegmentSymbols { u, v, s, h: height, r: radius };
-    let table = StumpffTable::new(ctx, s, lin.max_order());
+    let table = StumpffTable::new(ctx, s, lin.max_order);
     let linear = |ctx: &mut Context, p: &Poly| -> ExprId {
         p.emit_linear(ctx, &sym, &table).expect("the linear forms have single Stumpff factors")
     };
@@ -994,7 +991,7 @@ mod tests {
         let v2 = ctx.powi(v, 2);
         let s = ctx.add2(u2, v2);
         let sym = SegmentSymbols { u, v, s, h, r };
-        let table = StumpffTable::new(&mut ctx, s, lin.max_order());
+        let table = StumpffTable::new(&mut ctx, s, lin.max_order);
         let mut pairs = Vec::new();
         for i in 0..3 {
             for j in 0..3 {
