@@ -8,16 +8,31 @@
 //! stay in their family: `c_n'(s) = (n c_{n+2}(s) − c_{n+1}(s)) / 2`.
 
 use crate::expr::{Context, ExprId, Fn1, Fn2, Node, SymId};
+use rustc_hash::FxHashMap;
+
+/// Derivatives of intermediate expressions that the caller knows in a better form than the
+/// chain rule through their DAG would give (a closed form's exact derivative written with the
+/// same series, say): `(e, x) ↦ ∂e/∂x`. Differentiation uses them as given and does not descend
+/// into `e`. Each must be the true derivative; nothing checks it.
+pub type KnownDerivatives = FxHashMap<(ExprId, SymId), ExprId>;
 
 impl Context {
     /// `∂e/∂x` for each `e` in `roots`, sharing work between the roots.
     pub fn diff_many(&mut self, roots: &[ExprId], x: SymId) -> Vec<ExprId> {
-        let order = self.reachable(roots);
+        self.diff_many_known(roots, x, &KnownDerivatives::default())
+    }
+
+    /// [`Context::diff_many`] with the derivatives in `known` taken as given.
+    pub fn diff_many_known(&mut self, roots: &[ExprId], x: SymId, known: &KnownDerivatives) -> Vec<ExprId> {
+        let order = self.reachable_until(roots, |id| known.contains_key(&(id, x)));
         let len = order.last().map_or(0, |l| l.index() + 1);
         let zero = self.zero();
         let mut d: Vec<ExprId> = vec![zero; len];
         for id in order {
-            d[id.index()] = self.diff_node(id, x, &d, zero);
+            d[id.index()] = match known.get(&(id, x)) {
+                Some(&dx) => dx,
+                None => self.diff_node(id, x, &d, zero),
+            };
         }
         roots.iter().map(|r| d[r.index()]).collect()
     }
@@ -34,9 +49,14 @@ impl Context {
 
     /// Jacobian `J[i][j] = ∂f_i/∂x_j`, row-major.
     pub fn jacobian(&mut self, fs: &[ExprId], vars: &[SymId]) -> Vec<Vec<ExprId>> {
+        self.jacobian_known(fs, vars, &KnownDerivatives::default())
+    }
+
+    /// [`Context::jacobian`] with the derivatives in `known` taken as given.
+    pub fn jacobian_known(&mut self, fs: &[ExprId], vars: &[SymId], known: &KnownDerivatives) -> Vec<Vec<ExprId>> {
         let mut rows = vec![Vec::with_capacity(vars.len()); fs.len()];
         for &v in vars {
-            let col = self.diff_many(fs, v);
+            let col = self.diff_many_known(fs, v, known);
             for (row, c) in rows.iter_mut().zip(col) {
                 row.push(c);
             }
@@ -189,5 +209,50 @@ mod tests {
         let s = c.sin(x);
         let ds = c.diff(s, xs);
         assert_eq!(ds, c.cos(x));
+    }
+
+    /// A known derivative is used as given and the DAG below it is not entered: with the true
+    /// derivative the result equals the chain rule's value; with a marker it shows where it went.
+    #[test]
+    fn known_derivatives_are_taken_as_given() {
+        let mut c = Context::new();
+        let x = c.symbol("x");
+        let xs = c.as_sym(x).unwrap();
+        // g = 1 + x + x²/2 + x³/6 (a Horner chain), f = sin(g) · g
+        let sixth = c.rational(1, 6);
+        let half = c.rational(1, 2);
+        let one = c.one();
+        let t = c.mul2(sixth, x);
+        let t = c.add2(half, t);
+        let t = c.mul2(x, t);
+        let t = c.add2(one, t);
+        let t = c.mul2(x, t);
+        let g = c.add2(one, t);
+        let sg = c.sin(g);
+        let f = c.mul2(sg, g);
+        let plain = c.diff(f, xs);
+        // g' = 1 + x + x²/2
+        let x2 = c.powi(x, 2);
+        let hx2 = c.mul2(half, x2);
+        let dg = c.add(&[one, x, hx2]);
+        let mut known = super::KnownDerivatives::default();
+        known.insert((g, xs), dg);
+        let given = c.diff_many_known(&[f], xs, &known)[0];
+        for at in [-1.3, 0.0, 0.4, 2.0] {
+            let (a, b) = (c.eval(plain, &[at]), c.eval(given, &[at]));
+            assert!((a - b).abs() <= 1e-14 * (1.0 + a.abs()), "at {at}: {a} vs {b}");
+        }
+        let marker = c.symbol("marker");
+        known.insert((g, xs), marker);
+        let marked = c.diff_many_known(&[f], xs, &known)[0];
+        let cg = c.cos(g);
+        let want = {
+            let a = c.mul(&[cg, marker, g]);
+            let b = c.mul2(sg, marker);
+            c.add2(a, b)
+        };
+        assert_eq!(marked, want);
+        // The Jacobian form agrees with the single-variable one.
+        assert_eq!(c.jacobian_known(&[f], &[xs], &known)[0][0], marked);
     }
 }

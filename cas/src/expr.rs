@@ -299,6 +299,12 @@ impl Context {
 
     /// All nodes reachable from `roots`, in ascending id (topological) order.
     pub fn reachable(&self, roots: &[ExprId]) -> Vec<ExprId> {
+        self.reachable_until(roots, |_| false)
+    }
+
+    /// Nodes reachable from `roots` without passing through a node for which `stop` holds (such
+    /// nodes are included, their children are not unless reached otherwise), in id order.
+    pub fn reachable_until(&self, roots: &[ExprId], stop: impl Fn(ExprId) -> bool) -> Vec<ExprId> {
         let Some(max) = roots.iter().max() else { return Vec::new() };
         let mut seen = vec![false; max.index() + 1];
         let mut stack: Vec<ExprId> = roots.to_vec();
@@ -309,6 +315,9 @@ impl Context {
             }
             seen[id.index()] = true;
             out.push(id);
+            if stop(id) {
+                continue;
+            }
             self.node(id).for_each_child(|c| {
                 if !seen[c.index()] {
                     stack.push(c)

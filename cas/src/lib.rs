@@ -73,6 +73,7 @@ pub mod series;
 mod subs;
 pub mod tape;
 
+pub use diff::KnownDerivatives;
 pub use expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, SymId};
 pub use num::{Num, Rational};
 pub use tape::{Op, Reg, Tape, TapeError, TapeStats, TapeWorkspace};

@@ -21,10 +21,10 @@
 //! are the input bounds, so the sparse QP has no general rows.
 
 use crate::rust::f64_expr;
+use crate::rust::indented;
 use ocp_cas::Tape;
 use ocp_dsl::ir::{Problem, Program};
 use ocp_dsl::kernels::{KernelKind, ModelKernels};
-use crate::rust::indented;
 use std::fmt::Write;
 
 /// Options of the QP-assembly emitter.

@@ -320,8 +320,10 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                         ctx.sub(d.actuation[i], loss)
                     })
                     .collect();
-                let rx = ctx.jacobian(&r, &xs);
-                let ru = ctx.jacobian(&r, &us);
+                // The segments' closed forms come with their derivatives (far smaller than the
+                // chain rule through their Horner chains).
+                let rx = ctx.jacobian_known(&r, &xs, &d.known_derivatives);
+                let ru = ctx.jacobian_known(&r, &us, &d.known_derivatives);
                 let sx = ctx.jacobian(&d.actuator_rates, &xs);
                 let su = ctx.jacobian(&d.actuator_rates, &us);
                 let mut outs: Vec<ExprId> = rx.iter().flatten().copied().collect();

@@ -298,7 +298,17 @@ pub fn mixed_chain_dynamics(
     let coriolis: Vec<ExprId> = bias_terms.iter().map(|t| ctx.add(t)).collect();
     let bias: Vec<ExprId> = coriolis.iter().zip(&gravity).map(|(&c, &g)| ctx.add2(c, g)).collect();
     let inverse_dynamics = super::recursive::composed_inverse_dynamics(ctx, &m, &bias, qdd);
-    Ok(MixedDynamics { mass_matrix: m, coriolis_matrix, coriolis, gravity, bias, inverse_dynamics, damping, spring })
+    Ok(MixedDynamics {
+        mass_matrix: m,
+        coriolis_matrix,
+        coriolis,
+        gravity,
+        bias,
+        inverse_dynamics,
+        damping,
+        spring,
+        known_derivatives: ocp_cas::KnownDerivatives::default(),
+    })
 }
 
 /// Rotation and position of the disc at `σ = l/h` of a continuum joint whose scaled coordinates

@@ -8,7 +8,7 @@ use super::rigid::{coriolis_matrix, rigid_dynamics};
 use super::segment::SegmentBody;
 use super::MechanicsError;
 use crate::ir::{Actuation, Dynamics, Element, Model};
-use ocp_cas::{Context, ExprId, SymId};
+use ocp_cas::{Context, ExprId, KnownDerivatives, SymId};
 
 /// M(q) q̈ + C(q, q̇) q̇ + g(q) + D q̇ + K q = τ(x, u) for one model, as expressions of the model's
 /// state and input symbols (and its parameters).
@@ -44,6 +44,9 @@ pub struct ModelDynamics {
     pub actuation: Vec<ExprId>,
     /// Derivatives of actuator states (ṗ = α (p_ref − p) for pressures; empty otherwise).
     pub actuator_rates: Vec<ExprId>,
+    /// Closed-form derivatives of intermediate expressions, for the Jacobian kernels (see
+    /// [`ChainDynamics::known_derivatives`]).
+    pub known_derivatives: KnownDerivatives,
 }
 
 /// Gauss–Legendre nodes per continuum joint in a mixed chain. The disc integrands are polynomials
@@ -92,6 +95,7 @@ pub fn model_dynamics(
             gravity: d.gravity,
             damping: d.damping,
             spring: d.spring,
+            known_derivatives: KnownDerivatives::default(),
         }
     } else if let (
         [Element::Continuum { mass, height, radius, spring, damping, .. }],
@@ -111,6 +115,7 @@ pub fn model_dynamics(
             bias,
             damping: qd.iter().map(|&x| ctx.mul2(*damping, x)).collect(),
             spring: q.iter().map(|&x| ctx.mul2(*spring, x)).collect(),
+            known_derivatives: KnownDerivatives::default(),
         }
     } else {
         match method {
@@ -119,7 +124,17 @@ pub fn model_dynamics(
             DiscIntegration::ClosedForm { .. } => mixed_chain_dynamics(ctx, mech, &q, &qd, &qdd, MIXED_CHAIN_NODES)?,
         }
     };
-    let ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias, inverse_dynamics, damping, spring } = d;
+    let ChainDynamics {
+        mass_matrix,
+        coriolis_matrix,
+        coriolis,
+        gravity,
+        bias,
+        inverse_dynamics,
+        damping,
+        spring,
+        known_derivatives,
+    } = d;
     let (actuation, actuator_rates) = match &mech.actuation {
         Actuation::Torque { input } => (inputs[input.range()].to_vec(), Vec::new()),
         Actuation::Impedance { input, kp, kd } => {
@@ -163,5 +178,6 @@ pub fn model_dynamics(
         spring,
         actuation,
         actuator_rates,
+        known_derivatives,
     })
 }

@@ -29,7 +29,7 @@ use super::segment::{segment, SegmentBody};
 use super::spatial::{ad, add6, momentum_bias, scale6, zero6, Pose, Six, SpatialInertia, Vec3};
 use super::MechanicsError;
 use crate::ir::{DhConvention, Element, JointKind, Mechanism};
-use ocp_cas::{Context, ExprId};
+use ocp_cas::{Context, ExprId, KnownDerivatives};
 
 /// Equations-of-motion terms of a chain (the one return type of every chain builder).
 #[derive(Clone, Debug)]
@@ -52,6 +52,10 @@ pub struct ChainDynamics {
     pub damping: Vec<ExprId>,
     /// Spring torque K q.
     pub spring: Vec<ExprId>,
+    /// Derivatives of intermediate expressions in closed form (a continuum segment's inertia,
+    /// pose and motion subspace in its own coordinates), for the Jacobian kernels; empty where
+    /// the chain rule through the DAG is all there is.
+    pub known_derivatives: KnownDerivatives,
 }
 
 /// `M q̈ + bias`, the inverse dynamics of a builder without a one-pass form.
@@ -170,8 +174,10 @@ fn dh_link(ctx: &mut Context, mech: &Mechanism, el: &Element, q: &[ExprId], j: &
     }
 }
 
-fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
+/// The chain's links, and the known derivatives of their segments' closed forms.
+fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Result<(Vec<Link>, KnownDerivatives), MechanicsError> {
     let mut out: Vec<Link> = Vec::new();
+    let mut known = KnownDerivatives::default();
     let mut pending = SpatialInertia::zero(ctx);
     let mut j = 0usize;
     for el in &mech.elements {
@@ -201,6 +207,15 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
             Element::Continuum { height, radius, mass, .. } => {
                 let (u, v) = (q[j], q[j + 1]);
                 let seg = segment(ctx, u, v, &SegmentBody { mass: *mass, height: *height, radius: *radius });
+                let (Some(su), Some(sv)) = (ctx.as_sym(u), ctx.as_sym(v)) else {
+                    return Err(MechanicsError::Integration(
+                        "a continuum joint's coordinates must be bare symbols".into(),
+                    ));
+                };
+                for &(e, [du, dv]) in &seg.derivatives {
+                    known.insert((e, su), du);
+                    known.insert((e, sv), dv);
+                }
                 let col = |m: &Vec<Vec<ExprId>>, b: usize| -> Six { [0, 1, 2, 3, 4, 5].map(|i| m[i][b]) };
                 let subspace = vec![col(&seg.subspace, 0), col(&seg.subspace, 1)];
                 let subspace_grad =
@@ -230,7 +245,7 @@ fn links(ctx: &mut Context, mech: &Mechanism, q: &[ExprId]) -> Vec<Link> {
         subspace_grad: Vec::new(),
         position_jacobian: None,
     });
-    out
+    Ok((out, known))
 }
 
 /// The rigid-body part (the base-twist block) of a segment's 𝕄.
@@ -398,7 +413,7 @@ pub fn recursive_chain_dynamics(
             return Err(MechanicsError::Dimension { what, expected: n, got: v.len() });
         }
     }
-    let links = links(ctx, mech, q);
+    let (links, known_derivatives) = links(ctx, mech, q)?;
     let mass_matrix = mass_matrix(ctx, &links, n);
     let z = ctx.zero();
     let no_gravity = [z; 3];
@@ -428,5 +443,15 @@ pub fn recursive_chain_dynamics(
         }
     }
     let coriolis_matrix = super::rigid::coriolis_matrix(ctx, &mass_matrix, q, qd)?;
-    Ok(ChainDynamics { mass_matrix, coriolis_matrix, coriolis, gravity, bias: both, inverse_dynamics, damping, spring })
+    Ok(ChainDynamics {
+        mass_matrix,
+        coriolis_matrix,
+        coriolis,
+        gravity,
+        bias: both,
+        inverse_dynamics,
+        damping,
+        spring,
+        known_derivatives,
+    })
 }

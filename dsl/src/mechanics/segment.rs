@@ -226,6 +226,17 @@ impl Poly {
 }
 
 impl Poly {
+    /// `∂^{order[0]}_u ∂^{order[1]}_v` by [`Poly::diff`].
+    pub fn derivative(&self, order: [u8; 2]) -> Poly {
+        let mut p = self.clone();
+        for (which, &times) in order.iter().enumerate() {
+            for _ in 0..times {
+                p = p.diff(which);
+            }
+        }
+        p
+    }
+
     /// `∫₀¹ … dσ` of a polynomial whose terms are linear in the Stumpff functions, each factor
     /// `c_n` carrying exactly `σⁿ` (`∫₀¹ σⁿ c_n(σ² s) dσ = c_{n+1}(s)`) or none (`∫₀¹ σ^a dσ =
     /// 1/(a+1)`). The result is written with σ = 1, its Stumpff arguments `s`; `None` when a
@@ -291,27 +302,39 @@ impl Poly {
 /// for `φ ≤` [`SERIES_PHI_MAX`]), the lower orders by `c_k = 1/k! − s c_{k+2}`, two operations
 /// each. Exact at `φ = 0` and free of division; the recurrence loses at most a digit to
 /// cancellation at `φ ≤ π` (the terms of `cos φ`'s Taylor sum stay below 5 there).
+///
+/// Their derivatives in `(u, v)` come with them: `∂c_k/∂u = u (k c_{k+2} − c_{k+1})` below the
+/// top two, the derivative series of those.
 #[derive(Clone, Debug)]
 pub struct StumpffTable {
     c: Vec<ExprId>,
+    /// `(c_k, [∂c_k/∂u, ∂c_k/∂v])`, see [`Segment::derivatives`].
+    pub derivatives: Vec<(ExprId, [ExprId; 2])>,
 }
 
 impl StumpffTable {
     /// `c_0(s) … c_{max_order}(s)` (at least up to order 1).
-    pub fn new(ctx: &mut Context, s: ExprId, max_order: u8) -> StumpffTable {
+    pub fn new(ctx: &mut Context, sym: &SegmentSymbols, max_order: u8) -> StumpffTable {
         let top = usize::from(max_order.max(1));
         let mut c = vec![ctx.zero(); top + 1];
+        let mut derivatives = Vec::new();
         for n in [top - 1, top] {
             let coeffs = stumpff_series(n as u8);
-            c[n] = horner(ctx, &coeffs, s);
+            c[n] = series_chain(ctx, &coeffs, sym, &mut derivatives);
         }
         for k in (0..top - 1).rev() {
             let inv_fact = (1..=k).fold(1.0f64, |a, i| a / i as f64);
             let f = ctx.float(inv_fact);
-            let t = ctx.mul2(s, c[k + 2]);
+            let t = ctx.mul2(sym.s, c[k + 2]);
             c[k] = ctx.sub(f, t);
+            let kk = ctx.int(k as i64);
+            let kc = ctx.mul2(kk, c[k + 2]);
+            let ds = ctx.sub(kc, c[k + 1]);
+            let du = ctx.mul2(sym.u, ds);
+            let dv = ctx.mul2(sym.v, ds);
+            derivatives.push((c[k], [du, dv]));
         }
-        StumpffTable { c }
+        StumpffTable { c, derivatives }
     }
 
     /// `c_n(s)`.
@@ -371,13 +394,22 @@ impl UvSeries {
             })
             .sum()
     }
-    /// The expression `Σ h^a r^b u^i v^j P(s)`, each `P` in Horner form (`which = None`), or its
-    /// derivative in `u` (`Some(0)`) or `v` (`Some(1)`), written with the same `P(s)` and their
-    /// `P'(s)`: `∂(u^i v^j P)/∂u = i u^{i−1} v^j P + 2 u^{i+1} v^j P'`.
+    /// The expression of `∂^{order[0]}_u ∂^{order[1]}_v Σ h^a r^b u^i v^j P(s)`, each `P` and
+    /// its derivatives `P^{(k)}(s)` in Horner form, by `∂(u^i v^j P^{(k)})/∂u = i u^{i−1} v^j
+    /// P^{(k)} + 2 u^{i+1} v^j P^{(k+1)}` (and alike in `v`): `order = [0, 0]` is the value,
+    /// `[1, 0]` its derivative in `u`, and so on.
     ///
     /// Each `P` is emitted as `c · P̂` with `P̂` scaled to a leading coefficient of 1, so series
     /// that differ by a sign or a power of two share one Horner chain.
-    pub fn emit(&self, ctx: &mut Context, sym: &SegmentSymbols, which: Option<usize>) -> ExprId {
+    ///
+    /// The chains' own derivatives go to `derivatives` (see [`series_chain`]).
+    pub fn emit(
+        &self,
+        ctx: &mut Context,
+        sym: &SegmentSymbols,
+        order: [u8; 2],
+        derivatives: &mut Vec<(ExprId, [ExprId; 2])>,
+    ) -> ExprId {
         let mut terms: Vec<ExprId> = Vec::new();
         for (&(a, b, i, j), c) in &self.0 {
             let Some(&lead) = c.iter().find(|x| **x != 0.0) else { continue };
@@ -385,37 +417,83 @@ impl UvSeries {
             let scale = ctx.float(lead);
             let ha = ctx.powi(sym.h, a.into());
             let rb = ctx.powi(sym.r, b.into());
-            let p = horner(ctx, &norm, sym.s);
-            let mono = |ctx: &mut Context, i: i64, j: i64| {
-                let ui = ctx.powi(sym.u, i);
-                let vj = ctx.powi(sym.v, j);
-                ctx.mul2(ui, vj)
-            };
-            let (i, j) = (i64::from(i), i64::from(j));
-            match which {
-                None => {
-                    let m = mono(ctx, i, j);
-                    terms.push(ctx.mul(&[scale, ha, rb, m, p]));
+            for ((ui, vj, k), factor) in monomial_derivative(i.into(), j.into(), order) {
+                // P̂^{(k)}: coefficient m is norm[m + k] (m + k)! / m!.
+                let dk: Vec<f64> = norm
+                    .iter()
+                    .enumerate()
+                    .skip(k)
+                    .map(|(m, x)| ((m - k + 1)..=m).fold(*x, |acc, f| acc * f as f64))
+                    .collect();
+                if dk.is_empty() {
+                    continue;
                 }
-                Some(w) => {
-                    let (power, di, dj) = if w == 0 { (i, 1, 0) } else { (j, 0, 1) };
-                    if power > 0 {
-                        let m = mono(ctx, i - di, j - dj);
-                        let k = ctx.int(power);
-                        terms.push(ctx.mul(&[k, scale, ha, rb, m, p]));
-                    }
-                    let dnorm: Vec<f64> = norm.iter().enumerate().skip(1).map(|(k, x)| k as f64 * x).collect();
-                    if !dnorm.is_empty() {
-                        let dp = horner(ctx, &dnorm, sym.s);
-                        let m = mono(ctx, i + di, j + dj);
-                        let two = ctx.int(2);
-                        terms.push(ctx.mul(&[two, scale, ha, rb, m, dp]));
-                    }
-                }
+                let p = series_chain(ctx, &dk, sym, derivatives);
+                let upow = ctx.powi(sym.u, ui);
+                let vpow = ctx.powi(sym.v, vj);
+                let mono = ctx.mul2(upow, vpow);
+                let f = ctx.int(factor);
+                terms.push(ctx.mul(&[f, scale, ha, rb, mono, p]));
             }
         }
         ctx.add(&terms)
     }
+}
+
+/// `∂^{order[0]}_u ∂^{order[1]}_v (u^i v^j P(s))` as `Σ factor · u^i' v^j' P^{(k)}(s)`, keyed by
+/// `(i', j', k)`.
+fn monomial_derivative(i: i64, j: i64, order: [u8; 2]) -> BTreeMap<(i64, i64, usize), i64> {
+    let mut terms = BTreeMap::from([((i, j, 0usize), 1i64)]);
+    for (axis, &times) in order.iter().enumerate() {
+        for _ in 0..times {
+            let mut next = BTreeMap::new();
+            for ((i, j, k), c) in terms {
+                let (power, lower, raise) =
+                    if axis == 0 { (i, (i - 1, j), (i + 1, j)) } else { (j, (i, j - 1), (i, j + 1)) };
+                if power > 0 {
+                    *next.entry((lower.0, lower.1, k)).or_insert(0) += c * power;
+                }
+                *next.entry((raise.0, raise.1, k + 1)).or_insert(0) += 2 * c;
+            }
+            terms = next;
+        }
+    }
+    terms.retain(|_, c| *c != 0);
+    terms
+}
+
+/// How many derivatives of a series' Horner chain are written with it: the dynamics use the
+/// first (`∂𝕄/∂u`), the Jacobian kernels differentiate those once more.
+const CHAIN_DERIVATIVES: u8 = 2;
+
+/// `P(s)` in Horner form, with `(P, [2u P'(s), 2v P'(s)])` pushed to `derivatives` and `P'` in
+/// turn written the same way, [`CHAIN_DERIVATIVES`] deep.
+fn series_chain(
+    ctx: &mut Context,
+    c: &[f64],
+    sym: &SegmentSymbols,
+    derivatives: &mut Vec<(ExprId, [ExprId; 2])>,
+) -> ExprId {
+    chain_to_depth(ctx, c, sym, derivatives, CHAIN_DERIVATIVES)
+}
+
+fn chain_to_depth(
+    ctx: &mut Context,
+    c: &[f64],
+    sym: &SegmentSymbols,
+    derivatives: &mut Vec<(ExprId, [ExprId; 2])>,
+    depth: u8,
+) -> ExprId {
+    let p = horner(ctx, c, sym.s);
+    if depth > 0 && c.len() > 1 {
+        let dc: Vec<f64> = c.iter().enumerate().skip(1).map(|(k, x)| k as f64 * x).collect();
+        let dp = chain_to_depth(ctx, &dc, sym, derivatives, depth - 1);
+        let two = ctx.int(2);
+        let du = ctx.mul(&[two, sym.u, dp]);
+        let dv = ctx.mul(&[two, sym.v, dp]);
+        derivatives.push((p, [du, dv]));
+    }
+    p
 }
 
 /// `c₀ + s (c₁ + s (c₂ + …))`.
@@ -723,8 +801,8 @@ pub struct LinearForms {
     pub angular: Vec<Vec<Poly>>,
     /// First moment per unit mass, `∫₀¹ p dσ = h [v c₃, −u c₃, c₂]`.
     pub moment: Vec<Poly>,
-    /// Highest Stumpff order among the forms and their first two derivatives (the size of the
-    /// [`StumpffTable`] they need).
+    /// Highest Stumpff order among the forms and their derivatives up to second order (third
+    /// for the moment): the size of the [`StumpffTable`] they need.
     pub max_order: u8,
 }
 
@@ -736,10 +814,14 @@ impl LinearForms {
         let position_jacobian = position.iter().map(|p| vec![p.diff(0), p.diff(1)]).collect();
         let jr = rodrigues(&Poly::c(2).scale(-1.0), &Poly::c(3));
         let angular = jr.iter().map(|row| vec![row[0].clone(), row[1].clone()]).collect();
-        let moment = d.p.iter().map(|p| p.integrate_sigma().expect("the disc position is linear in c_n")).collect();
-        let all = rotation.iter().chain(&position_jacobian).chain(&angular).flatten().chain(&position).chain(&moment);
-        let max_order =
-            all.map(|p| p.diff(0).diff(0).max_order().max(p.diff(0).diff(1).max_order())).max().unwrap_or(0);
+        let moment: Vec<Poly> =
+            d.p.iter().map(|p| p.integrate_sigma().expect("the disc position is linear in c_n")).collect();
+        // Each form is emitted with its derivatives up to second order (the dynamics use the
+        // first, the Jacobian kernels' known derivatives the second); the moment's derivatives
+        // are themselves rows of 𝕄, so it goes to third order.
+        let upto = |p: &Poly, d: u8| -> u8 { (0..=d).map(|a| p.derivative([a, d - a]).max_order()).max().unwrap_or(0) };
+        let forms = rotation.iter().chain(&position_jacobian).chain(&angular).flatten().chain(&position);
+        let max_order = forms.map(|p| upto(p, 2)).chain(moment.iter().map(|p| upto(p, 3))).max().unwrap_or(0);
         LinearForms { rotation, position, position_jacobian, angular, moment, max_order }
     }
 }
@@ -783,6 +865,14 @@ pub struct Segment {
     pub subspace: Vec<Vec<ExprId>>,
     /// ∂S/∂u and ∂S/∂v.
     pub subspace_grad: [Vec<Vec<ExprId>>; 2],
+    /// `(e, [∂e/∂u, ∂e/∂v])` for the Stumpff table and every Horner chain of the series above
+    /// (value and first-derivative chains): `2u P'(s)` written as a chain of its own, and the
+    /// table's `u (k c_{k+2} − c_{k+1})`, where the chain rule through the DAG would
+    /// differentiate the Horner steps and the recurrence instead. Everything built on these
+    /// (products, sums, the monomials in `u, v`) is left to the chain rule: these nodes stay
+    /// nodes wherever they are used, while the entries may be merged into larger sums and
+    /// products. The known derivatives ([`ocp_cas::KnownDerivatives`]) of the Jacobian kernels.
+    pub derivatives: Vec<(ExprId, [ExprId; 2])>,
 }
 
 /// The series and linear forms of a segment, computed once per process (they depend on
@@ -804,12 +894,21 @@ pub struct SegmentBody {
     pub radius: ExprId,
 }
 
+/// Where one entry of a segment's closed forms comes from.
+enum Source<'a> {
+    /// A polynomial linear in the Stumpff functions, written from the [`StumpffTable`].
+    Linear(Poly),
+    /// A series of products of Stumpff functions.
+    Series(&'a UvSeries),
+}
+
 /// Emits a segment's closed forms for coordinates `(u, v)` (bare symbols) and its body.
 ///
 /// What is linear in the Stumpff functions (the tip pose, `J_p`, the angular rows of `S`, and
 /// the rows of 𝕄 over the base's linear velocity: mass, first moment and `m ∫ J_p`) is written
 /// from one [`StumpffTable`]; the rest of 𝕄 and the linear rows of `S` (products of Stumpff
-/// functions) from their series.
+/// functions) from their series. The Horner chains and the table come with their derivatives
+/// in `(u, v)` ([`Segment::derivatives`]).
 pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, body: &SegmentBody) -> Segment {
     let SegmentBody { mass, height, radius } = *body;
     let (ins, tip, lin) = series();
@@ -817,65 +916,83 @@ pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, body: &SegmentBody) -> S
     let v2 = ctx.powi(v, 2);
     let s = ctx.add2(u2, v2);
     let sym = SegmentSymbols { u, v, s, h: height, r: radius };
-    let table = StumpffTable::new(ctx, s, lin.max_order);
-    let linear = |ctx: &mut Context, p: &Poly| -> ExprId {
-        p.emit_linear(ctx, &sym, &table).expect("the linear forms have single Stumpff factors")
-    };
-    let derived = |p: &Poly, which: Option<usize>| -> Poly {
-        match which {
-            None => p.clone(),
-            Some(w) => p.diff(w),
+    let table = StumpffTable::new(ctx, &sym, lin.max_order);
+    let mut derivatives = table.derivatives.clone();
+    // An entry (times `scale`) and its first derivatives. Its derivatives are known at two
+    // levels: the entry's (up to second order with `second`, for the entries whose first
+    // derivatives the dynamics use), with and without `scale`, where the entry stays a node of
+    // what uses it (the chain rule would rebuild `∂𝕄/∂u`, which the dynamics already have), and
+    // the chains' and the table's below it, where it is merged into larger sums and products.
+    let mut entry = |ctx: &mut Context, src: &Source, scale: Option<ExprId>, second: bool| -> (ExprId, [ExprId; 2]) {
+        let mut at = |ctx: &mut Context, order: [u8; 2]| -> ExprId {
+            match src {
+                Source::Linear(p) => p
+                    .derivative(order)
+                    .emit_linear(ctx, &sym, &table)
+                    .expect("the linear forms have single Stumpff factors"),
+                Source::Series(series) => series.emit(ctx, &sym, order, &mut derivatives),
+            }
+        };
+        let value = at(ctx, [0, 0]);
+        let grad = [at(ctx, [1, 0]), at(ctx, [0, 1])];
+        let mut known = vec![(value, grad)];
+        if second {
+            let uv = at(ctx, [1, 1]);
+            known.push((grad[0], [at(ctx, [2, 0]), uv]));
+            known.push((grad[1], [uv, at(ctx, [0, 2])]));
         }
+        let mut scaled = |e: ExprId| scale.map_or(e, |m| ctx.mul2(m, e));
+        let pairs: Vec<_> = known.iter().map(|&(e, [du, dv])| (scaled(e), [scaled(du), scaled(dv)])).collect();
+        derivatives.extend(known);
+        derivatives.extend(&pairs);
+        (pairs[0].0, pairs[0].1)
     };
     // The rows over the base's linear velocity, per unit mass: [I, −hat(c), ∂c/∂(u, v)].
     let moment_hat = hat(&[lin.moment[0].clone(), lin.moment[1].clone(), lin.moment[2].clone()]);
-    let linear_row = |i: usize, j: usize| -> Option<Poly> {
-        match j {
-            0..=2 => Some(Poly::constant(if i == j { 1.0 } else { 0.0 })),
-            3..=5 => Some(moment_hat[i][j - 3].scale(-1.0)),
-            _ => Some(lin.moment[i].diff(j - 6)),
-        }
-    };
-    let sym_mat = |ctx: &mut Context, which: Option<usize>| -> Vec<Vec<ExprId>> {
-        let n = ins.value.len();
-        let mut out = vec![vec![ctx.zero(); n]; n];
-        for i in 0..n {
-            for j in i..n {
-                let e = match (i < 3).then(|| linear_row(i, j)).flatten() {
-                    Some(p) => linear(ctx, &derived(&p, which)),
-                    None => ins.value[i][j].emit(ctx, &sym, which),
-                };
-                out[i][j] = ctx.mul2(mass, e);
-                out[j][i] = out[i][j];
+    let n = ins.value.len();
+    let z = ctx.zero();
+    let mut inertia = vec![vec![z; n]; n];
+    let mut inertia_grad = [vec![vec![z; n]; n], vec![vec![z; n]; n]];
+    for i in 0..n {
+        for j in i..n {
+            let src = match (i, j) {
+                (0..=2, 0..=2) => Source::Linear(Poly::constant(if i == j { 1.0 } else { 0.0 })),
+                (0..=2, 3..=5) => Source::Linear(moment_hat[i][j - 3].scale(-1.0)),
+                (0..=2, _) => Source::Linear(lin.moment[i].diff(j - 6)),
+                _ => Source::Series(&ins.value[i][j]),
+            };
+            let (e, grad) = entry(ctx, &src, Some(mass), true);
+            inertia[i][j] = e;
+            inertia[j][i] = e;
+            for w in 0..2 {
+                inertia_grad[w][i][j] = grad[w];
+                inertia_grad[w][j][i] = grad[w];
             }
         }
-        out
-    };
-    let inertia = sym_mat(ctx, None);
-    let inertia_grad = [sym_mat(ctx, Some(0)), sym_mat(ctx, Some(1))];
-    let rotation = [0, 1, 2].map(|i| [0, 1, 2].map(|j| linear(ctx, &lin.rotation[i][j])));
-    let position = [0, 1, 2].map(|i| linear(ctx, &lin.position[i]));
-    let position_jacobian =
-        lin.position_jacobian.iter().map(|row| row.iter().map(|p| linear(ctx, p)).collect()).collect();
+    }
+    let rotation =
+        [0, 1, 2].map(|i| [0, 1, 2].map(|j| entry(ctx, &Source::Linear(lin.rotation[i][j].clone()), None, false).0));
+    let position = [0, 1, 2].map(|i| entry(ctx, &Source::Linear(lin.position[i].clone()), None, false).0);
+    let position_jacobian = lin
+        .position_jacobian
+        .iter()
+        .map(|row| row.iter().map(|p| entry(ctx, &Source::Linear(p.clone()), None, false).0).collect())
+        .collect();
     // S: linear rows Rᵀ J_p from their series, angular rows J_r from the table.
-    let subspace_mat = |ctx: &mut Context, which: Option<usize>| -> Vec<Vec<ExprId>> {
-        (0..6)
-            .map(|i| {
-                (0..2)
-                    .map(|b| {
-                        if i < 3 {
-                            tip.subspace[i][b].emit(ctx, &sym, which)
-                        } else {
-                            linear(ctx, &derived(&lin.angular[i - 3][b], which))
-                        }
-                    })
-                    .collect()
-            })
-            .collect()
-    };
-    let subspace = subspace_mat(ctx, None);
-    let subspace_grad = [subspace_mat(ctx, Some(0)), subspace_mat(ctx, Some(1))];
-    Segment { inertia, inertia_grad, rotation, position, position_jacobian, subspace, subspace_grad }
+    let mut subspace = vec![vec![z; 2]; 6];
+    let mut subspace_grad = [vec![vec![z; 2]; 6], vec![vec![z; 2]; 6]];
+    for i in 0..6 {
+        for b in 0..2 {
+            let src =
+                if i < 3 { Source::Series(&tip.subspace[i][b]) } else { Source::Linear(lin.angular[i - 3][b].clone()) };
+            let (e, grad) = entry(ctx, &src, None, true);
+            subspace[i][b] = e;
+            for w in 0..2 {
+                subspace_grad[w][i][b] = grad[w];
+            }
+        }
+    }
+    Segment { inertia, inertia_grad, rotation, position, position_jacobian, subspace, subspace_grad, derivatives }
 }
 
 #[cfg(test)]
@@ -945,19 +1062,83 @@ mod tests {
     }
 
     /// The table's `c_0 … c_7` against the CAS's Stumpff functions (series or trigonometry),
-    /// from φ = 0 to 4 rad, relative to the largest of them.
+    /// from φ = 0 to 4 rad, relative to the largest of them; and the derivatives that come with
+    /// the table against the CAS's own derivative of `c_n(u² + v²)`.
     #[test]
     fn stumpff_table_matches_closed_forms() {
         let mut ctx = Context::new();
-        let s = ctx.symbol("s");
-        let table = StumpffTable::new(&mut ctx, s, 7);
+        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
+        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
+        let u2 = ctx.powi(u, 2);
+        let v2 = ctx.powi(v, 2);
+        let s = ctx.add2(u2, v2);
+        let sym = SegmentSymbols { u, v, s, h, r };
+        let table = StumpffTable::new(&mut ctx, &sym, 7);
+        for n in 0..=7u8 {
+            assert!(table.derivatives.iter().any(|&(e, _)| e == table.get(n)), "c_{n} has its derivatives");
+        }
         for phi in [0.0f64, 1e-300, 1e-12, 1e-6, 1e-3, 0.5, 1.5, 3.0, std::f64::consts::PI, 4.0] {
+            let (uu, vv) = (phi * 0.6, -phi * 0.8);
             let x = phi * phi;
             for n in 0..=7u8 {
-                let got = ctx.eval(table.get(n), &[x]);
+                let got = ctx.eval(table.get(n), &[uu, vv]);
                 let want = ocp_cas::arc::stumpff(n.into(), x);
                 let tol = if phi <= std::f64::consts::PI { 4e-16 } else { 4e-14 };
                 assert!((got - want).abs() <= tol, "c_{n}(φ = {phi}): {got} vs {want}");
+            }
+            for &(e, d) in &table.derivatives {
+                // (the top entries' derivative chains carry derivatives of their own)
+                let Some(n) = (0..=7u8).find(|&n| table.get(n) == e) else { continue };
+                let exact = ctx.stumpff(n.into(), s);
+                for (w, &dw) in d.iter().enumerate() {
+                    let want_e = ctx.diff(exact, ids[w]);
+                    let got = ctx.eval(dw, &[uu, vv]);
+                    let want = ctx.eval(want_e, &[uu, vv]);
+                    let tol = if phi <= std::f64::consts::PI { 1e-15 } else { 1e-13 };
+                    assert!((got - want).abs() <= tol, "∂c_{n}/∂{} (φ = {phi}): {got} vs {want}", ["u", "v"][w]);
+                }
+            }
+        }
+    }
+
+    /// The derivatives that come with the inertia series' Horner chains against central
+    /// differences of the chains.
+    #[test]
+    fn series_chain_derivatives_match_differences() {
+        let (ins, _, _) = series();
+        let mut ctx = Context::new();
+        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
+        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
+        let u2 = ctx.powi(u, 2);
+        let v2 = ctx.powi(v, 2);
+        let s = ctx.add2(u2, v2);
+        let sym = SegmentSymbols { u, v, s, h, r };
+        let mut derivatives = Vec::new();
+        for row in &ins.value {
+            for e in row.iter().skip(3) {
+                for order in [[0, 0], [1, 0], [0, 1]] {
+                    e.emit(&mut ctx, &sym, order, &mut derivatives);
+                }
+            }
+        }
+        assert!(derivatives.len() > 50, "{} chains", derivatives.len());
+        let eps = 1e-6;
+        for (uu, vv) in [(0.0, 0.0), (0.3, -0.2), (1.1, 0.9), (-2.0, 1.0)] {
+            for &(e, d) in &derivatives {
+                for (w, &dw) in d.iter().enumerate() {
+                    let mut at = [uu, vv, 0.25, 0.1];
+                    at[w] += eps;
+                    let up = ctx.eval(e, &at);
+                    at[w] -= 2.0 * eps;
+                    let down = ctx.eval(e, &at);
+                    let fd = (up - down) / (2.0 * eps);
+                    let got = ctx.eval(dw, &[uu, vv, 0.25, 0.1]);
+                    assert!(
+                        (got - fd).abs() <= 1e-7 * (1.0 + fd.abs()),
+                        "∂/∂{} at ({uu}, {vv}): {got} vs {fd}",
+                        ["u", "v"][w]
+                    );
+                }
             }
         }
     }
@@ -991,7 +1172,7 @@ mod tests {
         let v2 = ctx.powi(v, 2);
         let s = ctx.add2(u2, v2);
         let sym = SegmentSymbols { u, v, s, h, r };
-        let table = StumpffTable::new(&mut ctx, s, lin.max_order);
+        let table = StumpffTable::new(&mut ctx, &sym, lin.max_order);
         let mut pairs = Vec::new();
         for i in 0..3 {
             for j in 0..3 {
@@ -1011,7 +1192,8 @@ mod tests {
             for (k, (p, series, which)) in pairs.iter().enumerate() {
                 let e = p.emit_linear(&mut ctx, &sym, &table).expect("linear");
                 let got = ctx.eval_pairs(e, &vals);
-                let d = series.emit(&mut ctx, &sym, *which);
+                let order = which.map_or([0, 0], |w: usize| if w == 0 { [1, 0] } else { [0, 1] });
+                let d = series.emit(&mut ctx, &sym, order, &mut Vec::new());
                 let want = ctx.eval_pairs(d, &vals);
                 assert!((got - want).abs() <= 1e-14, "pair {k} at ({uu}, {vv}): {got} vs {want}");
             }
