@@ -13,8 +13,11 @@
 //! Large kernels are split into private `#[inline(never)]` parts of at most
 //! [`RustOptions::chunk_ops`] (1000) instructions each; values that cross parts live in the caller's
 //! scratch array `w` (slots reused once dead), so compile time grows linearly with the model.
-//! The text is laid out as rustfmt lays it out (checked by a test), so generated files pass
-//! `rustfmt --check`.
+//! An instruction read once in its part and not saved for later parts is written into the
+//! expression that reads it (nested at most [`MAX_NESTING`] deep, lines at most rustfmt's width)
+//! rather than as a `let` of its own: a quarter of the orange arm's front-end (type-check) time,
+//! for the same SSA in LLVM. The text is laid out as rustfmt lays it out (checked by a test), so
+//! generated files pass `rustfmt --check`.
 
 use crate::split::SplitPlan;
 use ocp_cas::tape::{Op, Reg};
@@ -301,9 +304,12 @@ impl<'k> Operands<'k> {
     }
 }
 
-fn expr_of(op: &Op, name: &dyn Fn(Reg) -> String) -> String {
-    let f1 = |f: Fn1, a: Reg| {
-        let a = name(a);
+/// The Rust expression of `op`, its operands written by `name(r, operator)` (`operator`: the
+/// operand of an arithmetic operator or a method's receiver, where a compound operand needs
+/// parentheses; not a function's argument).
+fn expr_of(op: &Op, name: &dyn Fn(Reg, bool) -> String) -> String {
+    let f1 = |f: Fn1, r: Reg| {
+        let a = name(r, true);
         match f {
             Fn1::Sin => format!("{a}.sin()"),
             Fn1::Cos => format!("{a}.cos()"),
@@ -311,25 +317,27 @@ fn expr_of(op: &Op, name: &dyn Fn(Reg) -> String) -> String {
             Fn1::Exp => format!("{a}.exp()"),
             Fn1::Log => format!("{a}.ln()"),
             Fn1::Abs => format!("{a}.abs()"),
-            Fn1::Sign => format!("rt::sign({a})"),
+            Fn1::Sign => format!("rt::sign({})", name(r, false)),
         }
     };
+    let op2 = |a: Reg, sym: &str, b: Reg| format!("{} {sym} {}", name(a, true), name(b, true));
+    let arg = |a: Reg| name(a, false);
     match *op {
-        Op::Add(a, b) => format!("{} + {}", name(a), name(b)),
-        Op::Sub(a, b) => format!("{} - {}", name(a), name(b)),
-        Op::Mul(a, b) => format!("{} * {}", name(a), name(b)),
-        Op::Div(a, b) => format!("{} / {}", name(a), name(b)),
-        Op::Neg(a) => format!("-{}", name(a)),
-        Op::Square(a) => format!("{0} * {0}", name(a)),
-        Op::Recip(a) => format!("R::ONE / {}", name(a)),
-        Op::Sqrt(a) => format!("{}.sqrt()", name(a)),
-        Op::PowI(a, n) => format!("rt::powi({}, {n})", name(a)),
-        Op::PowF(a, b) => format!("rt::pow({}, {})", name(a), name(b)),
+        Op::Add(a, b) => op2(a, "+", b),
+        Op::Sub(a, b) => op2(a, "-", b),
+        Op::Mul(a, b) => op2(a, "*", b),
+        Op::Div(a, b) => op2(a, "/", b),
+        Op::Neg(a) => format!("-{}", name(a, true)),
+        Op::Square(a) => format!("{0} * {0}", name(a, true)),
+        Op::Recip(a) => format!("R::ONE / {}", name(a, true)),
+        Op::Sqrt(a) => format!("{}.sqrt()", name(a, true)),
+        Op::PowI(a, n) => format!("rt::powi({}, {n})", arg(a)),
+        Op::PowF(a, b) => format!("rt::pow({}, {})", arg(a), arg(b)),
         Op::Fn1(f, a) => f1(f, a),
-        Op::Fn2(Fn2::Atan2, a, b) => format!("{}.atan2({})", name(a), name(b)),
-        Op::Fn2(Fn2::Min, a, b) => format!("rt::min({}, {})", name(a), name(b)),
-        Op::Fn2(Fn2::Max, a, b) => format!("rt::max({}, {})", name(a), name(b)),
-        Op::Stumpff(n, a) => format!("rt::stumpff({n}, {})", name(a)),
+        Op::Fn2(Fn2::Atan2, a, b) => format!("{}.atan2({})", name(a, true), arg(b)),
+        Op::Fn2(Fn2::Min, a, b) => format!("rt::min({}, {})", arg(a), arg(b)),
+        Op::Fn2(Fn2::Max, a, b) => format!("rt::max({}, {})", arg(a), arg(b)),
+        Op::Stumpff(n, a) => format!("rt::stumpff({n}, {})", arg(a)),
         Op::Cmp(c, a, b) => {
             let f = match c {
                 CmpOp::Lt => "lt",
@@ -339,9 +347,9 @@ fn expr_of(op: &Op, name: &dyn Fn(Reg) -> String) -> String {
                 CmpOp::Eq => "eq",
                 CmpOp::Ne => "ne",
             };
-            format!("rt::{f}({}, {})", name(a), name(b))
+            format!("rt::{f}({}, {})", arg(a), arg(b))
         }
-        Op::Select(c, a, b) => format!("rt::select({}, {}, {})", name(c), name(a), name(b)),
+        Op::Select(c, a, b) => format!("rt::select({}, {}, {})", arg(c), arg(a), arg(b)),
     }
 }
 
@@ -642,20 +650,6 @@ fn body(
     let base = ops.base;
     let range = plan.range(part);
     let unused = sines_only_wrapped(tape, &range, |i| plan.slot[i].is_some());
-    for i in range.clone() {
-        if unused.contains(&i) {
-            continue;
-        }
-        let e = match wrapped_angle(tape, i, &range) {
-            Some(a) => format!("rt::wrap_angle({})", ops.name(a)),
-            None => expr_of(&tape.ops()[i], &|r| ops.name(r)),
-        };
-        let _ = writeln!(s, "    let t{i} = {e};");
-        if let Some(slot) = plan.slot[i] {
-            let _ = writeln!(s, "    w[{slot}] = t{i};");
-        }
-    }
-    let _ = ops.kernel;
     // Outputs defined in this part.
     let mut offsets = Vec::with_capacity(k.outputs.len());
     let mut at = 0;
@@ -663,11 +657,100 @@ fn body(
         offsets.push(at);
         at += a.len;
     }
-    for &(g, j) in outputs {
-        let r = tape.outputs()[offsets[g] + j] as usize;
-        let _ = writeln!(s, "    {}[{j}] = t{};", k.outputs[g].name, r - base);
+    let output_regs: Vec<(usize, usize, Reg)> =
+        outputs.iter().map(|&(g, j)| (g, j, tape.outputs()[offsets[g] + j])).collect();
+    // How often each instruction of the part is written as an operand in it (`a * a` for a
+    // square: twice). One read and no save for later parts: written into that read instead of
+    // a `let` of its own, so the compiler's front end has fewer statements to check (LLVM sees
+    // the same SSA).
+    let local = |r: Reg| (r as usize).checked_sub(base).filter(|i| range.contains(i));
+    let mut reads = vec![0u32; range.len()];
+    let mut count = |r: Reg| {
+        if let Some(i) = local(r) {
+            reads[i - range.start] += 1;
+        }
+    };
+    for i in range.clone() {
+        if unused.contains(&i) {
+            continue;
+        }
+        match wrapped_angle(tape, i, &range) {
+            Some(a) => count(a),
+            None => {
+                let op = &tape.ops()[i];
+                op.for_each_operand(&mut count);
+                if let Op::Square(a) = op {
+                    count(*a);
+                }
+            }
+        }
+    }
+    for &(_, _, r) in &output_regs {
+        count(r);
+    }
+    let pending: std::cell::RefCell<Vec<Option<(String, u8)>>> = std::cell::RefCell::new(vec![None; range.len()]);
+    // What the expression being written took from `pending`, and how deep it nests.
+    let taken: std::cell::RefCell<Vec<(usize, String)>> = std::cell::RefCell::new(Vec::new());
+    let depth = std::cell::Cell::new(0u8);
+    let operand = |r: Reg, operator: bool| -> String {
+        if let Some(i) = local(r) {
+            if let Some((text, d)) = pending.borrow_mut()[i - range.start].take() {
+                depth.set(depth.get().max(d));
+                let out = if operator { format!("({text})") } else { text.clone() };
+                taken.borrow_mut().push((i, text));
+                return out;
+            }
+        }
+        ops.name(r)
+    };
+    // Writes `head{e};` for the expression `render()`; a line that would be too wide for
+    // rustfmt gets the operands it took as `let`s of their own first.
+    let line = |s: &mut String, head: &str, render: &dyn Fn() -> String| -> String {
+        taken.borrow_mut().clear();
+        depth.set(0);
+        let e = render();
+        if head.chars().count() + e.chars().count() < LINE_WIDTH {
+            return e;
+        }
+        for (j, text) in taken.borrow_mut().drain(..) {
+            let _ = writeln!(s, "    let t{j} = {text};");
+        }
+        depth.set(0);
+        render()
+    };
+    for i in range.clone() {
+        if unused.contains(&i) {
+            continue;
+        }
+        let head = format!("    let t{i} = ");
+        let e = line(s, &head, &|| match wrapped_angle(tape, i, &range) {
+            Some(a) => format!("rt::wrap_angle({})", operand(a, false)),
+            None => expr_of(&tape.ops()[i], &operand),
+        });
+        let saved = plan.slot[i].is_some();
+        if reads[i - range.start] == 1 && !saved && depth.get() < MAX_NESTING {
+            pending.borrow_mut()[i - range.start] = Some((e, depth.get() + 1));
+            continue;
+        }
+        let _ = writeln!(s, "{head}{e};");
+        if let Some(slot) = plan.slot[i] {
+            let _ = writeln!(s, "    w[{slot}] = t{i};");
+        }
+    }
+    let _ = ops.kernel;
+    for &(g, j, r) in &output_regs {
+        let head = format!("    {}[{j}] = ", k.outputs[g].name);
+        let e = line(s, &head, &|| operand(r, false));
+        let _ = writeln!(s, "{head}{e};");
     }
 }
+
+/// Widest line (with its `;`) the bodies are written in: rustfmt's 100, less the indent of a
+/// split kernel's parts.
+const LINE_WIDTH: usize = 95;
+
+/// How deep single-read instructions are nested into the expression that reads them.
+const MAX_NESTING: u8 = 8;
 
 fn tail(s: &mut String, ops: &Operands, outs: &[(usize, usize, Reg)], consts: &[bool], tape: &Tape, k: &Kernel) {
     if !consts.is_empty() {
