@@ -999,6 +999,16 @@ pub fn segment(ctx: &mut Context, u: ExprId, v: ExprId, body: &SegmentBody) -> S
 mod tests {
     use super::*;
 
+    /// Symbols `u, v, h, r` (their ids) and the segment's expressions of them.
+    fn test_symbols(ctx: &mut Context) -> ([ocp_cas::SymId; 4], SegmentSymbols) {
+        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
+        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
+        let u2 = ctx.powi(u, 2);
+        let v2 = ctx.powi(v, 2);
+        let s = ctx.add2(u2, v2);
+        (ids, SegmentSymbols { u, v, s, h, r })
+    }
+
     #[test]
     fn stumpff_series_match_closed_forms() {
         // c₁(σ²s) c₂(σ²s) at σ = 1 against the CAS's Stumpff functions (series or trig).
@@ -1067,12 +1077,7 @@ mod tests {
     #[test]
     fn stumpff_table_matches_closed_forms() {
         let mut ctx = Context::new();
-        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
-        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
-        let u2 = ctx.powi(u, 2);
-        let v2 = ctx.powi(v, 2);
-        let s = ctx.add2(u2, v2);
-        let sym = SegmentSymbols { u, v, s, h, r };
+        let (ids, sym) = test_symbols(&mut ctx);
         let table = StumpffTable::new(&mut ctx, &sym, 7);
         for n in 0..=7u8 {
             assert!(table.derivatives.iter().any(|&(e, _)| e == table.get(n)), "c_{n} has its derivatives");
@@ -1089,7 +1094,7 @@ mod tests {
             for &(e, d) in &table.derivatives {
                 // (the top entries' derivative chains carry derivatives of their own)
                 let Some(n) = (0..=7u8).find(|&n| table.get(n) == e) else { continue };
-                let exact = ctx.stumpff(n.into(), s);
+                let exact = ctx.stumpff(n.into(), sym.s);
                 for (w, &dw) in d.iter().enumerate() {
                     let want_e = ctx.diff(exact, ids[w]);
                     let got = ctx.eval(dw, &[uu, vv]);
@@ -1107,12 +1112,7 @@ mod tests {
     fn series_chain_derivatives_match_differences() {
         let (ins, _, _) = series();
         let mut ctx = Context::new();
-        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
-        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
-        let u2 = ctx.powi(u, 2);
-        let v2 = ctx.powi(v, 2);
-        let s = ctx.add2(u2, v2);
-        let sym = SegmentSymbols { u, v, s, h, r };
+        let (_, sym) = test_symbols(&mut ctx);
         let mut derivatives = Vec::new();
         for row in &ins.value {
             for e in row.iter().skip(3) {
@@ -1166,12 +1166,7 @@ mod tests {
     fn linear_forms_match_the_series() {
         let (_, tip, lin) = series();
         let mut ctx = Context::new();
-        let ids = ["u", "v", "h", "r"].map(|n| ctx.symbol_id(n));
-        let [u, v, h, r] = ids.map(|id| ctx.sym(id));
-        let u2 = ctx.powi(u, 2);
-        let v2 = ctx.powi(v, 2);
-        let s = ctx.add2(u2, v2);
-        let sym = SegmentSymbols { u, v, s, h, r };
+        let (ids, sym) = test_symbols(&mut ctx);
         let table = StumpffTable::new(&mut ctx, &sym, lin.max_order);
         let mut pairs = Vec::new();
         for i in 0..3 {
