@@ -425,6 +425,14 @@ proptest! {
         let (mut c, syms, f) = setup(&e);
         let Ok(poly) = c.taylor(f, syms[0], 8) else { return Err(TestCaseError::reject("not analytic")) };
         let v = c.eval(poly, &at_t);
+        // A pole (of tan, log, a reciprocal) within a few t of 0 leaves a degree-8 polynomial
+        // far from f(t) however right its coefficients are: a miss counts only where the terms
+        // of degree 9 to 12 at t are negligible (computed only then: they are costly).
+        if (v - rt.v).abs() > 1e-8 * (1.0 + rt.m) {
+            let Ok(longer) = c.taylor(f, syms[0], 12) else { return Err(TestCaseError::reject("not analytic")) };
+            let tail = (c.eval(longer, &at_t) - v).abs();
+            prop_assume!(tail <= 1e-10 * (1.0 + rt.m), "the series has not converged at t (tail {})", tail);
+        }
         prop_assert!((v - rt.v).abs() <= 1e-8 * (1.0 + rt.m), "taylor {} vs f(t) {}", v, rt.v);
     }
 }
