@@ -131,6 +131,18 @@ fn truth(a: Lanes, b: Lanes, c: impl Fn(f64, f64) -> bool) -> Lanes {
 impl Real for Lanes {
     const ZERO: Lanes = Lanes::splat(0.0);
     const ONE: Lanes = Lanes::splat(1.0);
+    const WIDTH: usize = LANES;
+    #[inline(always)]
+    fn lane_f64(self, i: usize) -> f64 {
+        self.0.get(i).copied().unwrap_or(f64::NAN)
+    }
+    #[inline(always)]
+    fn with_lane(mut self, i: usize, v: f64) -> Lanes {
+        if let Some(x) = self.0.get_mut(i) {
+            *x = v;
+        }
+        self
+    }
     #[inline(always)]
     fn lit(x: f64) -> Lanes {
         Lanes::splat(x)

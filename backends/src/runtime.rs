@@ -31,6 +31,41 @@ pub trait Real:
     const ZERO: Self;
     /// 1.
     const ONE: Self;
+    /// True for `f64` only, whose [`Real::as_f64s`] views are then `Some`. Kernels whose parts
+    /// are compiled for `f64` in crates of their own (`ocp build`'s part crates) branch on it:
+    /// `f64` calls that code directly, any other scalar runs it value by value through
+    /// [`lane`] and [`set_lane`] (the branch is decided at compile time).
+    const IS_F64: bool = false;
+    /// `x` as `f64`s when `Self` is `f64` (`None` otherwise).
+    #[inline(always)]
+    fn as_f64s<const N: usize>(_x: &[Self; N]) -> Option<&[f64; N]> {
+        None
+    }
+    /// `x` as mutable `f64`s when `Self` is `f64` (`None` otherwise).
+    #[inline(always)]
+    fn as_f64s_mut<const N: usize>(_x: &mut [Self; N]) -> Option<&mut [f64; N]> {
+        None
+    }
+    /// How many independent values one value holds: 1, or [`crate::lanes::LANES`] for lanes.
+    const WIDTH: usize = 1;
+    /// Value `i < WIDTH` of `self` as `f64` (NaN for `i` out of range).
+    #[inline(always)]
+    fn lane_f64(self, i: usize) -> f64 {
+        if i == 0 {
+            self.to_f64()
+        } else {
+            f64::NAN
+        }
+    }
+    /// `self` with value `i < WIDTH` set to `v` rounded (`self` for `i` out of range).
+    #[inline(always)]
+    fn with_lane(self, i: usize, v: f64) -> Self {
+        if i == 0 {
+            Self::lit(v)
+        } else {
+            self
+        }
+    }
     /// Rounds an `f64` constant to this type.
     fn lit(x: f64) -> Self;
     /// Widens to `f64`.
@@ -161,9 +196,32 @@ pub trait Real:
     }
 }
 
+/// Value `l` of every entry of `x`, as `f64` (see [`Real::WIDTH`]).
+#[inline]
+pub fn lane<R: Real, const N: usize>(x: &[R; N], l: usize) -> [f64; N] {
+    std::array::from_fn(|i| x[i].lane_f64(l))
+}
+
+/// Sets value `l` of every entry of `out` to `v`'s, rounded.
+#[inline]
+pub fn set_lane<R: Real, const N: usize>(out: &mut [R; N], l: usize, v: &[f64; N]) {
+    for (o, &x) in out.iter_mut().zip(v) {
+        *o = o.with_lane(l, x);
+    }
+}
+
 impl Real for f64 {
     const ZERO: f64 = 0.0;
     const ONE: f64 = 1.0;
+    const IS_F64: bool = true;
+    #[inline(always)]
+    fn as_f64s<const N: usize>(x: &[f64; N]) -> Option<&[f64; N]> {
+        Some(x)
+    }
+    #[inline(always)]
+    fn as_f64s_mut<const N: usize>(x: &mut [f64; N]) -> Option<&mut [f64; N]> {
+        Some(x)
+    }
     #[inline(always)]
     fn lit(x: f64) -> f64 {
         x
@@ -503,6 +561,41 @@ mod tests {
     use super::*;
     use ocp_cas::expr::{Fn1, Fn2};
     use ocp_cas::numeric;
+
+    /// `IS_F64` and the `f64` views agree: `Some` (the same array) for `f64` only.
+    fn views_agree<R: Real>(x: &mut [R; 3]) -> bool {
+        let shared = R::as_f64s(x).map(|v| v.as_ptr() as usize);
+        let mutable = R::as_f64s_mut(x).map(|v| v.as_ptr() as usize);
+        R::IS_F64 == shared.is_some() && shared == mutable && shared.is_none_or(|p| p == x.as_ptr() as usize)
+    }
+
+    #[test]
+    fn only_f64_has_f64_views() {
+        const { assert!(f64::IS_F64 && !f32::IS_F64 && !crate::lanes::Lanes::IS_F64) };
+        assert!(views_agree(&mut [1.0f64, 2.0, 3.0]));
+        assert!(views_agree(&mut [1.0f32, 2.0, 3.0]));
+        assert!(views_agree(&mut [crate::lanes::Lanes::splat(1.0); 3]));
+        assert_eq!(f64::as_f64s(&[1.0, 2.0]), Some(&[1.0, 2.0]));
+    }
+
+    #[test]
+    fn lanes_round_trip_value_by_value() {
+        use crate::lanes::Lanes;
+        let x = [Lanes([1.0, 2.0, 3.0, 4.0]), Lanes([-1.0, -2.0, -3.0, -4.0])];
+        assert_eq!(lane(&x, 2), [3.0, -3.0]);
+        assert!(lane(&x, 4).iter().all(|v| v.is_nan()));
+        let mut y = [Lanes::ZERO; 2];
+        for l in 0..Lanes::WIDTH {
+            set_lane(&mut y, l, &lane(&x, l));
+        }
+        assert_eq!(y.map(|v| v.0), x.map(|v| v.0));
+        assert_eq!(lane(&[1.5f32, 2.0], 0), [1.5, 2.0]);
+        assert!(lane(&[1.5f32], 1)[0].is_nan());
+        let mut z = [0.0f32; 2];
+        set_lane(&mut z, 0, &[0.1, 3.0]);
+        set_lane(&mut z, 1, &[9.0, 9.0]);
+        assert_eq!(z, [0.1f32, 3.0]);
+    }
 
     #[test]
     fn matches_the_cas_semantics_bit_for_bit() {

@@ -33,6 +33,14 @@ pub struct BuildArgs {
     /// fewer kernels.
     #[arg(long, default_value = "dynamics", value_name = "WHICH")]
     kernels: String,
+    /// Put the parts of large kernels in part crates of at most this many instructions (cargo
+    /// compiles them in parallel) once the split kernels total more; 0 keeps every part in
+    /// `src/model.rs`.
+    #[arg(long, default_value_t = ocp_codegen::controller_crate::PART_CRATE_OPS, value_name = "N")]
+    part_crate_ops: usize,
+    /// Split kernels into parts of at most this many instructions (the unit LLVM optimizes).
+    #[arg(long, default_value_t = ocp_codegen::RustOptions::default().chunk_ops, value_name = "N")]
+    chunk_ops: usize,
     /// The `ocp-backends` crate the generated crate depends on (default: this workspace's).
     #[arg(long, value_name = "DIR")]
     backends: Option<PathBuf>,
@@ -76,6 +84,9 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
                 .collect::<Result<Vec<_>, _>>()?,
         ),
     };
+    if args.chunk_ops == 0 {
+        return Err(Failure::new("--chunk-ops: a part holds at least 1 instruction".to_string()));
+    }
     let backends = args.backends.clone().unwrap_or_else(default_backends);
     let backends = backends.canonicalize().map_err(|e| {
         Failure::new(format!("cannot find the ocp-backends crate at {} ({e}); pass --backends DIR", backends.display()))
@@ -88,6 +99,8 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
         out: args.out.clone(),
         backends,
         kernels: KernelOptions { only, ..KernelOptions::default() },
+        part_crate_ops: args.part_crate_ops,
+        chunk_ops: args.chunk_ops,
     };
     let started = std::time::Instant::now();
     let report = write_controller_crate(&spec).map_err(|e| match e {

@@ -1,5 +1,6 @@
 //! `ocp build` end to end: generate controller crates for two models into a temporary folder,
-//! then build and test each with cargo, offline, against this workspace's `ocp-backends`.
+//! then build and test each with cargo, offline, against this workspace's `ocp-backends`; the
+//! second puts its kernels' parts in part crates (as the orange arm's crate does by default).
 //! Slow (it compiles the runtime once for both crates); part of CI on purpose.
 
 mod common;
@@ -20,9 +21,14 @@ fn cargo() -> Command {
 #[test]
 fn generated_crates_build_and_pass_their_tests() {
     let target = root().join("target").join("ocp-build-test").join("target");
-    for (file, extra, package) in [
-        ("models/pendulum.ocp", vec![], "pendulum-controller"),
-        ("models/nlink_planar.ocp", vec!["--const", "n=4"], "nlink-planar-controller"),
+    for (file, extra, package, part_crates) in [
+        ("models/pendulum.ocp", vec![], "pendulum-controller", 0),
+        (
+            "models/nlink_planar.ocp",
+            vec!["--const", "n=4", "--chunk-ops", "100", "--part-crate-ops", "500"],
+            "nlink-planar-controller",
+            2,
+        ),
     ] {
         let out = scratch(package);
         let out_s = out.display().to_string();
@@ -34,9 +40,26 @@ fn generated_crates_build_and_pass_their_tests() {
         for f in ["Cargo.toml", "src/lib.rs", "src/model.rs", "examples/simulate.rs", "tests/model.rs"] {
             assert!(out.join(f).is_file(), "{file}: {f} missing");
         }
+        let model_rs = std::fs::read_to_string(out.join("src/model.rs")).unwrap();
+        let parts: Vec<String> = match std::fs::read_dir(out.join("parts")) {
+            Ok(d) => d.flatten().map(|e| e.file_name().to_string_lossy().to_string()).collect(),
+            Err(_) => Vec::new(),
+        };
+        assert!(parts.len() >= part_crates, "{file}: part crates {parts:?}");
+        for p in &parts {
+            assert!(model_rs.contains(&format!("::{p}::")), "{file}: {p} is not called");
+            assert!(out.join("parts").join(p).join("Cargo.toml").is_file(), "{file}: {p}/Cargo.toml");
+        }
         // Unchanged model: not re-derived (cache hit) and nothing rewritten.
         let again = ocp(&args);
         assert!(stdout(&again).contains("model unchanged (cached), 0 files written"), "{}", stdout(&again));
+        if let Some(p) = parts.first() {
+            // A part crate gone: the model is derived again and the crate written back.
+            std::fs::remove_dir_all(out.join("parts").join(p)).unwrap();
+            let o = ocp(&args);
+            assert!(o.status.success() && !stdout(&o).contains("cached"), "{}", stdout(&o));
+            assert!(out.join("parts").join(p).join("src/lib.rs").is_file(), "{file}: {p} not rewritten");
+        }
 
         let test = cargo()
             .args(["test", "--offline", "--quiet", "--manifest-path"])
@@ -59,7 +82,9 @@ fn generated_crates_build_and_pass_their_tests() {
         assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
         assert!(String::from_utf8_lossy(&run.stdout).contains(" = "), "{}", String::from_utf8_lossy(&run.stdout));
         // The generated sources are rustfmt-clean (when rustfmt is installed).
-        if let Ok(fmt) = cargo().args(["fmt", "--check", "--manifest-path"]).arg(out.join("Cargo.toml")).output() {
+        if let Ok(fmt) =
+            cargo().args(["fmt", "--all", "--check", "--manifest-path"]).arg(out.join("Cargo.toml")).output()
+        {
             if fmt.status.success() || !String::from_utf8_lossy(&fmt.stderr).contains("not installed") {
                 assert!(fmt.status.success(), "cargo fmt --check: {}", String::from_utf8_lossy(&fmt.stdout));
             }

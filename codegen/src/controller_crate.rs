@@ -7,7 +7,10 @@
 //! `ocp_backends::CompiledModel`, the problem's horizon, step, bounds, parameterization and solver
 //! as constants, and a fixed-step RK4 plant step), `examples/simulate.rs` and `tests/model.rs`
 //! (the model's Jacobians against central differences of its ẋ, and RK4's fourth order).
-//! An unchanged model keeps its `src/model.rs` (cache key), so rebuilding the crate is free.
+//! A model whose split kernels are large puts their parts in part crates under `parts/`
+//! (see [`crate::rust::PartCrates`]), path dependencies that cargo compiles in parallel.
+//! An unchanged model keeps its `src/model.rs` and part crates (cache key), so rebuilding the
+//! crate is free.
 
 use crate::generate::{generate_cached, GenerateError, Request};
 use ocp_dsl::ir::{InputParameterization, Problem, SettingValue};
@@ -31,7 +34,17 @@ pub struct CrateSpec {
     pub backends: PathBuf,
     /// Kernels to build.
     pub kernels: ocp_dsl::kernels::KernelOptions,
+    /// Part crates of at most this many instructions once the split kernels are larger (0: none;
+    /// default [`PART_CRATE_OPS`]).
+    pub part_crate_ops: usize,
+    /// Kernels above this many instructions are split into parts of at most this size
+    /// ([`crate::RustOptions::chunk_ops`]).
+    pub chunk_ops: usize,
 }
+
+/// Default size of a part crate, in instructions: the orange arm's kernels (37.8k instructions)
+/// go into three, which build in about 0.6 of the time of one crate on two cores.
+pub const PART_CRATE_OPS: usize = 16_000;
 
 /// What was written.
 #[derive(Clone, Debug)]
@@ -100,7 +113,15 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
         // A standalone crate is built by its user: the SIMD-lane instance of a large model
         // (the orange arm's 10k-instruction dynamics: 86 s of LLVM in a release build, against
         // 2 s for the rest) is left out above STANDALONE_LANES_MAX_OPS.
-        rust: crate::RustOptions { lanes_max_ops: STANDALONE_LANES_MAX_OPS, ..crate::RustOptions::default() },
+        rust: crate::RustOptions {
+            chunk_ops: spec.chunk_ops,
+            lanes_max_ops: STANDALONE_LANES_MAX_OPS,
+            part_crates: (spec.part_crate_ops > 0).then(|| crate::rust::PartCrates {
+                prefix: format!("{model_name}_parts"),
+                max_ops: spec.part_crate_ops,
+            }),
+            ..crate::RustOptions::default()
+        },
         ..Request::default()
     };
     let src_dir = spec.out.join("src");
@@ -108,9 +129,31 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
         std::fs::create_dir_all(d).map_err(|e| io(d, e))?;
     }
     let generated = generate_cached(&spec.file, &request, Some(&src_dir))?;
-    let Some((model_code, regenerated)) = generated.into_iter().next() else {
+    let Some((mut model_code, mut regenerated)) = generated.into_iter().next() else {
         return Err(GenerateError::NoModel { path: shown, wanted: Some(model_name), available });
     };
+    let parts_dir = spec.out.join("parts");
+    let key = model_code.code.lines().next().unwrap_or("").to_string();
+    let names_of = |m: &crate::GeneratedModel, fresh: bool| -> Vec<String> {
+        if fresh {
+            m.part_crates.iter().map(|c| c.name.clone()).collect()
+        } else {
+            crate::rust::part_crates_of(&m.code)
+        }
+    };
+    let part_names = names_of(&model_code, regenerated);
+    let parts_intact = part_names.iter().all(|n: &String| {
+        std::fs::read_to_string(parts_dir.join(n).join("src").join("lib.rs")).is_ok_and(|t| t.starts_with(&key))
+    });
+    if !regenerated && !parts_intact {
+        // The model file is current but a part crate is missing or stale: derive again.
+        let fresh = crate::generate::generate(&shown, &source, &request)?;
+        let Some(m) = fresh.into_iter().next() else {
+            return Err(GenerateError::NoModel { path: shown, wanted: Some(model_name), available });
+        };
+        model_code = m;
+        regenerated = true;
+    }
     let package = format!("{}-controller", model_name.replace('_', "-"));
     let mut written = Vec::new();
     let mut put = |path: PathBuf, text: &str| -> Result<(), GenerateError> {
@@ -125,8 +168,17 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
         // allow after it.
         let (key, rest) = model_code.code.split_once('\n').unwrap_or((&model_code.code, ""));
         put(src_dir.join("model.rs"), &format!("{key}\n#![allow(clippy::all)]\n{rest}"))?;
+        for c in &model_code.part_crates {
+            let dir = parts_dir.join(&c.name);
+            let src = dir.join("src");
+            std::fs::create_dir_all(&src).map_err(|e| io(&src, e))?;
+            put(dir.join("Cargo.toml"), &part_cargo_toml(&c.name, &model_name, &spec.backends))?;
+            put(src.join("lib.rs"), &c.source)?;
+        }
     }
-    put(spec.out.join("Cargo.toml"), &cargo_toml(&package, &spec.backends))?;
+    let part_names = names_of(&model_code, regenerated);
+    remove_stale_part_crates(&parts_dir, &part_names)?;
+    put(spec.out.join("Cargo.toml"), &cargo_toml(&package, &spec.backends, &part_names))?;
     // rustfmt's defaults, whatever folder the crate sits in (rustfmt otherwise reads the nearest
     // enclosing rustfmt.toml).
     put(
@@ -135,7 +187,8 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
     )?;
     put(src_dir.join("lib.rs"), &lib_rs(&model_name, &shown, problem))?;
     put(spec.out.join("examples").join("simulate.rs"), &example_rs(&package))?;
-    put(spec.out.join("tests").join("model.rs"), &test_rs(&package))?;
+    let mechanical = model_code.code.contains("\npub const DOF: usize = ");
+    put(spec.out.join("tests").join("model.rs"), &test_rs(&package, mechanical))?;
     Ok(CrateReport { package, model: model_name, problem: problem.map(|p| p.name.clone()), written, regenerated })
 }
 
@@ -143,7 +196,49 @@ fn io(path: &Path, e: std::io::Error) -> GenerateError {
     GenerateError::Io { path: path.display().to_string(), message: e.to_string() }
 }
 
-fn cargo_toml(package: &str, backends: &Path) -> String {
+/// Removes the part crates under `parts` that `ocp build` wrote (their `lib.rs` starts with a
+/// cache key) and the model no longer calls; anything else there is left alone.
+fn remove_stale_part_crates(parts: &Path, keep: &[String]) -> Result<(), GenerateError> {
+    let Ok(entries) = std::fs::read_dir(parts) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        let generated = std::fs::read_to_string(e.path().join("src").join("lib.rs"))
+            .is_ok_and(|t| t.starts_with("// ocp-cache-key: "));
+        if generated && !keep.contains(&name) {
+            std::fs::remove_dir_all(e.path()).map_err(|err| io(&e.path(), err))?;
+        }
+    }
+    Ok(())
+}
+
+fn part_cargo_toml(name: &str, model: &str, backends: &Path) -> String {
+    format!(
+        r#"# @generated by `ocp build`: parts of the kernels of model `{model}` (rewritten with the model).
+[package]
+name = "{name}"
+version = "0.1.0"
+edition = "2021"
+publish = false
+
+[dependencies]
+ocp-backends = {{ path = {backends:?}, default-features = false }}
+"#,
+        backends = backends.display().to_string()
+    )
+}
+
+fn cargo_toml(package: &str, backends: &Path, parts: &[String]) -> String {
+    let part_deps: String = parts.iter().map(|n| format!("{n} = {{ path = \"parts/{n}\" }}\n")).collect();
+    let mut part_profiles = String::new();
+    if !parts.is_empty() {
+        part_profiles.push_str(
+            "\n# The part crates build in parallel with each other: one codegen unit each (no local\n\
+             # ThinLTO pass; the orange arm's crate builds in about 0.9 of the time, at the same speed).\n",
+        );
+        for n in parts {
+            let _ = write!(part_profiles, "[profile.release.package.{n}]\ncodegen-units = 1\n");
+        }
+    }
     format!(
         r#"# @generated by `ocp build`. Edit freely; `ocp build` rewrites only files it generated.
 [package]
@@ -154,8 +249,9 @@ publish = false
 
 [dependencies]
 ocp-backends = {{ path = {backends:?}, default-features = false }}
-
-# Standalone: not a member of any enclosing workspace.
+{part_deps}
+# Standalone: not a member of any enclosing workspace (the part crates under `parts/`, if any,
+# are members as path dependencies inside it, and share its profiles).
 [workspace]
 
 # Generated kernels are long straight-line functions: no debug info, many codegen units (the
@@ -163,7 +259,7 @@ ocp-backends = {{ path = {backends:?}, default-features = false }}
 [profile.release]
 debug = false
 codegen-units = 16
-
+{part_profiles}
 [profile.dev]
 debug = false
 
@@ -264,7 +360,9 @@ fn lib_rs(model: &str, file: &str, problem: Option<&Problem>) -> String {
     format!(
         r#"//! Controller crate for model `{model}`, generated by `ocp build` from `{file}`.
 //!
-//! [`model`] holds the compiled kernels (plain allocation-free Rust, generic over `f64`/`f32`);
+//! [`model`] holds the compiled kernels (plain allocation-free Rust, generic over `f64`/`f32`;
+//! the parts of large kernels live in the part crates under `parts/`, compiled there for `f64`,
+//! which other scalars run value by value);
 //! [`compiled`] wraps them as an `ocp_backends::CompiledModel`, the interface every controller of
 //! `ocp-backends` runs on; [`rk4_step`] advances the plant by one fixed step.
 {problem_doc}
@@ -297,16 +395,25 @@ pub fn rk4_step<M: Model>(
     )
 }
 
-/// The two `use` lines of the example and the test, in rustfmt's order.
-fn uses(krate: &str) -> String {
-    let mut lines = ["use ocp_backends::Model;".to_string(), format!("use {krate}::{{compiled, model, rk4_step}};")];
-    lines.sort();
+/// The `use` lines of the example and the test (`extra` besides the two they share), in
+/// rustfmt's order.
+fn uses(krate: &str, extra: &[&str]) -> String {
+    let mut lines =
+        vec!["use ocp_backends::Model;".to_string(), format!("use {krate}::{{compiled, model, rk4_step}};")];
+    lines.extend(extra.iter().map(|l| l.to_string()));
+    // rustfmt's order: path by path segment, a lowercase (module) segment before a capitalized one.
+    lines.sort_by_key(|l| {
+        l.trim_start_matches("use ")
+            .split("::")
+            .map(|seg| (seg.starts_with(char::is_uppercase), seg.to_string()))
+            .collect::<Vec<_>>()
+    });
     lines.join("\n")
 }
 
 fn example_rs(package: &str) -> String {
     let krate = package.replace('-', "_");
-    let uses = uses(&krate);
+    let uses = uses(&krate, &[]);
     format!(
         r#"//! Simulates the model for one second from a small offset, inputs at the middle of their
 //! bounds (0 where unbounded), and prints the final state.
@@ -346,12 +453,48 @@ fn main() {{
     )
 }
 
-fn test_rs(package: &str) -> String {
+/// The cases of the generated f32 test: the dynamics kernels with their inputs and output sizes.
+fn f32_cases(mechanical: bool) -> &'static str {
+    if mechanical {
+        r#"        let qdd: Vec<f64> = (0..model::DOF)
+            .map(|i| 0.2 * (i as f64 + 0.5).cos())
+            .collect();
+        let (n, na) = (model::DOF, model::NX - 2 * model::DOF);
+        [
+            (
+                KernelKind::DynamicsTerms,
+                vec![x.clone(), u.clone(), p.clone()],
+                vec![n * n, n, na],
+            ),
+            (
+                KernelKind::JacobianTerms,
+                vec![x, u, qdd, p],
+                vec![n * nx, n * nu, na * nx, na * nu],
+            ),
+        ]"#
+    } else {
+        r#"        [
+            (
+                KernelKind::Xdot,
+                vec![x.clone(), u.clone(), p.clone()],
+                vec![nx],
+            ),
+            (
+                KernelKind::Jacobians,
+                vec![x, u, p],
+                vec![nx, nx * nx, nx * nu],
+            ),
+        ]"#
+    }
+}
+
+fn test_rs(package: &str, mechanical: bool) -> String {
     let krate = package.replace('-', "_");
-    let uses = uses(&krate);
+    let uses = uses(&krate, &["use ocp_backends::runtime::Real;", "use ocp_backends::KernelKind;"]);
+    let cases = f32_cases(mechanical);
     format!(
-        r#"//! The generated model's own checks: A and B against central differences of ẋ, and RK4's
-//! fourth-order convergence.
+        r#"//! The generated model's own checks: A and B against central differences of ẋ, RK4's
+//! fourth-order convergence, and the kernels in `f32` against `f64`.
 
 {uses}
 
@@ -450,6 +593,80 @@ fn rk4_converges_at_fourth_order() {{
         "RK4 order: {{e1:e}} then {{e2:e}}"
     );
 }}
+
+/// Kernel `kind` in the scalar `R` on `inputs` (rounded to `R`), its outputs widened to `f64`.
+fn eval<R: Real>(kind: KernelKind, inputs: &[Vec<f64>], sizes: &[usize]) -> Vec<Vec<f64>> {{
+    let ins: Vec<Vec<R>> = inputs
+        .iter()
+        .map(|v| v.iter().map(|&a| R::lit(a)).collect())
+        .collect();
+    let refs: Vec<&[R]> = ins.iter().map(|v| v.as_slice()).collect();
+    let mut outs: Vec<Vec<R>> = sizes.iter().map(|&n| vec![R::ZERO; n]).collect();
+    let mut out_refs: Vec<&mut [R]> = outs.iter_mut().map(|v| v.as_mut_slice()).collect();
+    let mut w = vec![R::ZERO; model::WORKSPACE_LEN];
+    model::run::<R>(kind, &refs, &mut out_refs, &mut w).unwrap();
+    outs.iter()
+        .map(|v| v.iter().map(|a| a.to_f64()).collect())
+        .collect()
+}}
+
+/// The generic kernels in `f32` agree with `f64` (which may run the instance compiled in a part
+/// crate) to `f32` precision, output by output relative to the largest entry of its array.
+#[test]
+fn f32_kernels_agree_with_f64() {{
+    let (nx, nu) = (model::NX, model::NU);
+    let p = model::PARAM_DEFAULTS.to_vec();
+    let (x, u) = point();
+    let cases = {{
+{cases}
+    }};
+    for (kind, inputs, sizes) in cases {{
+        if !model::KERNELS.contains(&kind) {{
+            continue;
+        }}
+        let (wide, narrow) = (
+            eval::<f64>(kind, &inputs, &sizes),
+            eval::<f32>(kind, &inputs, &sizes),
+        );
+        for (a, b) in wide.iter().zip(&narrow) {{
+            let scale = a.iter().fold(1.0f64, |s, v| s.max(v.abs()));
+            for (i, (y, z)) in a.iter().zip(b).enumerate() {{
+                assert!(
+                    (y - z).abs() <= 1e-3 * scale,
+                    "{{kind:?}} output {{i}}: f64 {{y}}, f32 {{z}}"
+                );
+            }}
+        }}
+    }}
+}}
 "#
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The generated test file, mechanical and not, passes `rustfmt --check` (where installed).
+    #[test]
+    fn generated_tests_are_rustfmt_clean() {
+        let dir = std::env::temp_dir().join(format!("ocp_crate_tests_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
+        for mechanical in [true, false] {
+            let path = dir.join(format!("model_{mechanical}.rs"));
+            // A crate name that sorts before `ocp_backends` and one after.
+            let package = if mechanical { "arm-controller" } else { "some-model-controller" };
+            std::fs::write(&path, test_rs(package, mechanical)).unwrap();
+            match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
+                Ok(o) => assert!(
+                    o.status.success(),
+                    "tests/model.rs (mechanical: {mechanical}) is not rustfmt-clean:\n{}",
+                    String::from_utf8_lossy(&o.stdout)
+                ),
+                Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

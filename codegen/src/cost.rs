@@ -4,7 +4,7 @@
 //! `ocp_backends::control::CompiledCost`, which a `NonlinearProblem` uses in place of the
 //! interpreted Tapes (on SIMD lanes in the CPU engine's batched rollouts).
 
-use crate::rust::{function, RustOptions};
+use crate::rust::{function, Parts, RustOptions};
 use crate::split::SplitPlan;
 use ocp_cas::Tape;
 use ocp_dsl::cost::cost_tapes;
@@ -63,9 +63,9 @@ pub const TERMINAL_INPUTS: usize = {nt};
     );
     // inlined into `lanes::accelerated` (AVX2) on lanes, up to the model's lane budget
     let inline = |k: &Kernel| k.tape.ops().len() <= options.lanes_max_ops;
-    function(&mut body, "stage", "the stage cost ℓ(x, u, u⁻, p, r)", &ks, &ps, inline(&ks));
+    function(&mut body, "stage", "the stage cost ℓ(x, u, u⁻, p, r)", &ks, &ps, inline(&ks), &mut Parts::Inline);
     body.push('\n');
-    function(&mut body, "terminal", "the terminal cost ℓ_T(x, p, r)", &kt, &pt, inline(&kt));
+    function(&mut body, "terminal", "the terminal cost ℓ_T(x, p, r)", &kt, &pt, inline(&kt), &mut Parts::Inline);
     let _ = write!(
         body,
         "

@@ -11,7 +11,7 @@
 
 use crate::cost::emit_cost_modules;
 use crate::qp_assembly::{emit_problem_modules, QpOptions};
-use crate::rust::{emit_model, RustOptions};
+use crate::rust::{emit_model_with_parts, RustOptions};
 use ocp_dsl::check_source_with;
 use ocp_dsl::diag::render;
 use ocp_dsl::kernels::{model_kernels, KernelOptions};
@@ -28,6 +28,11 @@ pub struct GeneratedModel {
     pub model: String,
     /// The Rust items (starting with the cache-key line).
     pub code: String,
+    /// The part crates the items call, each `lib.rs` starting with the same key line (only with
+    /// [`RustOptions::part_crates`](crate::RustOptions::part_crates) and a model large enough;
+    /// a cache hit of [`generate_cached`] does not read them: see
+    /// [`part_crates_of`](crate::rust::part_crates_of)).
+    pub part_crates: Vec<crate::rust::PartCrate>,
 }
 
 /// Why generation failed.
@@ -193,8 +198,14 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
         let index = program.models.iter().position(|x| x.name == m.name).unwrap_or(usize::MAX);
         let qp = emit_problem_modules(&program, index, &kernels, &request.qp, &rust.runtime);
         let costs = emit_cost_modules(&program, index, &rust);
-        let code = format!("{key}\n{}{qp}{costs}", emit_model(&kernels, &rust));
-        out.push(GeneratedModel { module, model: m.name.clone(), code });
+        let emitted = emit_model_with_parts(&kernels, &rust);
+        let code = format!("{key}\n{}{qp}{costs}", emitted.model);
+        let part_crates = emitted
+            .part_crates
+            .into_iter()
+            .map(|c| crate::rust::PartCrate { source: format!("{key}\n{}", c.source), ..c })
+            .collect();
+        out.push(GeneratedModel { module, model: m.name.clone(), code, part_crates });
     }
     Ok(out)
 }
@@ -215,7 +226,12 @@ pub fn generate_cached(
             .iter()
             .map(|(module, model)| {
                 let code = std::fs::read_to_string(dir.join(format!("{module}.rs"))).ok()?;
-                code.starts_with(&key).then(|| GeneratedModel { module: module.clone(), model: model.clone(), code })
+                code.starts_with(&key).then(|| GeneratedModel {
+                    module: module.clone(),
+                    model: model.clone(),
+                    code,
+                    part_crates: Vec::new(),
+                })
             })
             .collect();
         if let Some(hits) = hits {

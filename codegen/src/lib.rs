@@ -23,4 +23,4 @@ pub use builder::{Builder, Built};
 pub use generate::{generate, generate_cached, GenerateError, GeneratedModel, Request};
 pub use qp_assembly::QpOptions;
 pub use rollout::{emit_rollout_shader, RolloutError, RolloutOptions, RolloutShaderSource};
-pub use rust::{emit_model, RustOptions};
+pub use rust::{emit_model, emit_model_with_parts, EmittedModel, PartCrate, PartCrates, RustOptions};

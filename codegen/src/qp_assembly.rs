@@ -351,6 +351,13 @@ fn const_array(s: &mut String, indent: &str, doc: &str, head: &str, items: &[Str
         let _ = writeln!(s, "{one_line}");
         return;
     }
+    // A short array that does not fit after its head goes on the next line, whole.
+    let next_line = format!("{indent}    {bracketed};");
+    if bracketed.chars().count() <= 60 && next_line.chars().count() <= 100 {
+        let _ = writeln!(s, "{indent}{}", head.trim_end());
+        let _ = writeln!(s, "{next_line}");
+        return;
+    }
     let _ = writeln!(s, "{indent}{head}[");
     if items.iter().all(|i| i.len() <= 10) {
         let mut line = format!("{indent}   ");

@@ -42,12 +42,61 @@ pub struct RustOptions {
     /// CPU rollout engine's batched path). Larger models leave it out, since the lane instance
     /// of a huge kernel costs minutes of compile time.
     pub lanes_max_ops: usize,
+    /// Part crates for the parts of large split kernels ([`emit_model_with_parts`]; `None`: every
+    /// part in the model's own file).
+    pub part_crates: Option<PartCrates>,
 }
 
 impl Default for RustOptions {
     fn default() -> Self {
-        RustOptions { chunk_ops: 1000, runtime: "::ocp_backends".into(), origin: String::new(), lanes_max_ops: 12_000 }
+        RustOptions {
+            chunk_ops: 1000,
+            runtime: "::ocp_backends".into(),
+            origin: String::new(),
+            lanes_max_ops: 12_000,
+            part_crates: None,
+        }
     }
+}
+
+/// Where a standalone crate (`ocp build`) puts the parts of its large kernels: in crates of their
+/// own, which cargo compiles in parallel, each for `f64` (its parts' machine code is made there,
+/// not in the model's crate). rustc type-checks one crate on one thread, so a model whose kernels
+/// are all in one file keeps one core busy for most of its build; the orange arm's crate builds
+/// in about 0.6 of the time in three part crates on two cores.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartCrates {
+    /// Crate names: this prefix and a number (`orange_arm_parts0`, …).
+    pub prefix: String,
+    /// When the parts of the model's split kernels total more than this many instructions, they
+    /// go to part crates of at most this many each (a module of parts is never divided).
+    pub max_ops: usize,
+}
+
+/// The Rust of a model: its file, and the part crates its kernels call (see [`PartCrates`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EmittedModel {
+    /// The model's items.
+    pub model: String,
+    /// The part crates, in the order the kernels call them.
+    pub part_crates: Vec<PartCrate>,
+}
+
+/// One part crate: its name and the text of its `src/lib.rs`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PartCrate {
+    /// Crate name (a Rust identifier).
+    pub name: String,
+    /// The text of its `lib.rs`.
+    pub source: String,
+}
+
+/// Where the parts of a split kernel go.
+pub(crate) enum Parts<'a> {
+    /// Modules `<kernel>_parts<g>` after the kernel, in the same file.
+    Inline,
+    /// Module `g` of the kernel in part crate `crate_of[g]`, whose text so far is `texts[…]`.
+    Crates { crate_of: &'a [usize], names: &'a [String], texts: &'a mut [String] },
 }
 
 /// The parts of a split kernel are emitted in modules of this many: rustc puts a module's
@@ -74,12 +123,67 @@ const WIDTH: usize = 100;
 /// literals and argument lists are broken over lines.
 const ARRAY_WIDTH: usize = 60;
 
-/// The Rust items of `model` (to be placed in a module of their own).
+/// The Rust items of `model` (to be placed in a module of their own), every part in this one
+/// text (`options.part_crates` is not read; see [`emit_model_with_parts`]).
 pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
+    emit_model_with_parts(model, &RustOptions { part_crates: None, ..options.clone() }).model
+}
+
+/// The part crate of each module of each split kernel of `plans` (`None`: no part crates, as
+/// the options ask for none or the parts are small enough to stay with the model).
+fn assign_part_crates(plans: &[SplitPlan], options: &RustOptions) -> Option<Vec<Vec<usize>>> {
+    let max = options.part_crates.as_ref()?.max_ops.max(1);
+    let modules: Vec<Vec<usize>> = plans
+        .iter()
+        .map(|p| {
+            if !p.is_split() {
+                return Vec::new();
+            }
+            (0..p.parts())
+                .step_by(PARTS_PER_MODULE)
+                .map(|first| (first..(first + PARTS_PER_MODULE).min(p.parts())).map(|q| p.range(q).len()).sum())
+                .collect()
+        })
+        .collect();
+    if modules.iter().flatten().sum::<usize>() <= max {
+        return None;
+    }
+    let (mut at, mut load) = (0, 0);
+    Some(
+        modules
+            .iter()
+            .map(|ops| {
+                ops.iter()
+                    .map(|&n| {
+                        if load > 0 && load + n > max {
+                            at += 1;
+                            load = 0;
+                        }
+                        load += n;
+                        at
+                    })
+                    .collect()
+            })
+            .collect(),
+    )
+}
+
+/// The Rust items of `model` and, when `options.part_crates` asks for them and its split
+/// kernels are large enough, the part crates that hold their parts.
+pub fn emit_model_with_parts(model: &ModelKernels, options: &RustOptions) -> EmittedModel {
     let rt = options.runtime.as_str();
     let mut plans: Vec<SplitPlan> =
         model.kernels.iter().map(|k| SplitPlan::new(&k.tape, options.chunk_ops.max(1))).collect();
     let workspace_len = plans.iter().map(|p| p.slots).max().unwrap_or(0);
+    let assignment = assign_part_crates(&plans, options);
+    let crate_names: Vec<String> = match (&assignment, &options.part_crates) {
+        (Some(a), Some(pc)) => {
+            let n = a.iter().flatten().max().map_or(0, |&m| m + 1);
+            (0..n).map(|i| format!("{}{i}", pc.prefix)).collect()
+        }
+        _ => Vec::new(),
+    };
+    let mut crate_texts = vec![String::new(); crate_names.len()];
     let mut s = String::new();
     let origin = if options.origin.is_empty() { String::new() } else { format!(" from {}", options.origin) };
     let _ = writeln!(s, "// @generated by ocp-codegen {}{origin}. Do not edit.", env!("CARGO_PKG_VERSION"));
@@ -92,13 +196,17 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::{{CompiledModel, KernelKind, ModelError, ModelInfo}};");
     s.push('\n');
-    constants(&mut s, model, workspace_len);
+    constants(&mut s, model, workspace_len, &crate_names);
     let terms = model.kernel(KernelKind::DynamicsTerms).filter(|_| model.dof.is_some());
     let assembled = terms.is_some();
     let lanes = terms.is_some_and(|k| k.tape.ops().len() <= options.lanes_max_ops);
-    for (k, plan) in model.kernels.iter().zip(plans.iter_mut()) {
+    for (i, (k, plan)) in model.kernels.iter().zip(plans.iter_mut()).enumerate() {
         s.push('\n');
-        kernel_fn(&mut s, k, plan, lanes);
+        let mut parts = match &assignment {
+            Some(a) => Parts::Crates { crate_of: &a[i], names: &crate_names, texts: &mut crate_texts },
+            None => Parts::Inline,
+        };
+        kernel_fn(&mut s, k, plan, lanes, &mut parts);
     }
     if assembled {
         s.push('\n');
@@ -106,8 +214,49 @@ pub fn emit_model(model: &ModelKernels, options: &RustOptions) -> String {
     }
     s.push('\n');
     kernels_impl(&mut s, model, rt, assembled, lanes);
-    s
+    let n = crate_names.len();
+    let part_crates = crate_names
+        .into_iter()
+        .zip(crate_texts)
+        .enumerate()
+        .map(|(i, (name, modules))| {
+            let mut t = String::new();
+            let _ = writeln!(t, "// @generated by ocp-codegen {}{origin}. Do not edit.", env!("CARGO_PKG_VERSION"));
+            let _ = writeln!(
+                t,
+                "//! Part crate {} of {n} of model `{}`: parts of its split kernels in `f64`, compiled",
+                i + 1,
+                model.name
+            );
+            let _ = writeln!(t, "//! in parallel with the other part crates and called by the model's crate.");
+            let _ = writeln!(t, "#![allow(clippy::all)]");
+            t.push('\n');
+            let _ = writeln!(t, "#[allow(unused_imports)]");
+            let _ = writeln!(t, "use {rt}::runtime::{{self as rt, Real}};");
+            t.push('\n');
+            let _ = writeln!(t, "/// Length of the model's scratch array `w` (its `WORKSPACE_LEN`).");
+            let _ = writeln!(t, "pub const WORKSPACE_LEN: usize = {workspace_len};");
+            t.push('\n');
+            let _ = writeln!(t, "/// The scalar of this crate's code.");
+            let _ = writeln!(t, "type R = f64;");
+            t.push_str(&modules);
+            PartCrate { name, source: t }
+        })
+        .collect();
+    EmittedModel { model: s, part_crates }
 }
+
+/// The part crates a file emitted by [`emit_model_with_parts`] calls, read back from its
+/// `PART_CRATES` constant (empty when it has none).
+pub fn part_crates_of(code: &str) -> Vec<String> {
+    let Some(at) = code.find(PART_CRATES_ITEM) else { return Vec::new() };
+    let rest = &code[at + PART_CRATES_ITEM.len()..];
+    let list = rest.split("];").next().unwrap_or("");
+    list.split(',').map(|n| n.trim().trim_matches('"').to_string()).filter(|n| !n.is_empty()).collect()
+}
+
+/// The head of the `PART_CRATES` item (what [`part_crates_of`] looks for).
+const PART_CRATES_ITEM: &str = "pub const PART_CRATES: &[&str] = &[";
 
 /// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_backends`
 /// (`#[inline(always)]` with `lanes`, as they are then compiled inside `lanes::accelerated`).
@@ -163,7 +312,7 @@ fn summary(model: &ModelKernels) -> String {
 
 // ---------------------------------------------------------------- constants
 
-fn constants(s: &mut String, model: &ModelKernels, workspace_len: usize) {
+fn constants(s: &mut String, model: &ModelKernels, workspace_len: usize, part_crates: &[String]) {
     let item = |s: &mut String, doc: &str, head: &str, value: &str| {
         let _ = writeln!(s, "/// {doc}");
         let _ = writeln!(s, "{head} = {value};");
@@ -203,6 +352,14 @@ fn constants(s: &mut String, model: &ModelKernels, workspace_len: usize) {
     );
     let kinds: Vec<String> = model.kernels.iter().map(|k| format!("KernelKind::{:?}", k.kind)).collect();
     array_item(s, "The kernels this model provides.", "pub const KERNELS: &[KernelKind] = &", &kinds);
+    if !part_crates.is_empty() {
+        array_item(
+            s,
+            "The part crates that hold the parts of the split kernels (compiled there for `f64`).",
+            &PART_CRATES_ITEM[..PART_CRATES_ITEM.len() - 1],
+            &strs(part_crates),
+        );
+    }
 }
 
 /// `head[items];` laid out as rustfmt does: one line if it fits, else rustfmt's "mixed" layout
@@ -381,9 +538,9 @@ fn call(s: &mut String, indent: &str, name: &str, args: &[String]) {
     let _ = writeln!(s, "{indent});");
 }
 
-fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan, lanes: bool) {
+fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan, lanes: bool, parts: &mut Parts) {
     let inline = lanes && k.kind == KernelKind::DynamicsTerms;
-    function(s, k.kind.name(), describe(k.kind), k, plan, inline);
+    function(s, k.kind.name(), describe(k.kind), k, plan, inline, parts);
 }
 
 /// The function `name` computing `k`'s Tape (`what` is its doc line); `k.kind` is not read, so
@@ -392,8 +549,16 @@ fn kernel_fn(s: &mut String, k: &Kernel, plan: &SplitPlan, lanes: bool) {
 /// `inline`: the function is called on lanes inside `lanes::accelerated` (AVX2) and should be
 /// compiled there, so it is `#[inline(always)]` — unless it is split into parts (more than
 /// `RustOptions::chunk_ops` instructions), which stay `#[inline(never)]` to bound LLVM's work
-/// per function (and so run without the vector features).
-pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan: &SplitPlan, inline: bool) {
+/// per function (and so run without the vector features). The parts go where `parts` says.
+pub(crate) fn function(
+    s: &mut String,
+    name: &str,
+    what: &str,
+    k: &Kernel,
+    plan: &SplitPlan,
+    inline: bool,
+    parts: &mut Parts,
+) {
     let tape = &k.tape;
     let ops = Operands::new(k);
     let split = plan.is_split();
@@ -479,6 +644,15 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         groups.iter().map(|a| format!("{}[{}]", a.name, a.len)).collect::<Vec<_>>().join(", ")
     };
     // The public function.
+    let where_parts = match parts {
+        Parts::Crates { crate_of, names, .. } if split => {
+            let mut used: Vec<&str> = crate_of.iter().map(|&c| names[c].as_str()).collect();
+            used.dedup();
+            let list: Vec<String> = used.iter().map(|n| format!("`{n}`")).collect();
+            format!(" compiled in {}", list.join(", "))
+        }
+        _ => String::new(),
+    };
     let _ = writeln!(
         s,
         "/// `{name}({}) → {}`: {} ({} instructions{}).",
@@ -486,7 +660,7 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         doc_args(&k.outputs),
         what,
         tape.ops().len(),
-        if split { format!(", in {n_parts} parts") } else { String::new() }
+        if split { format!(", in {n_parts} parts{where_parts}") } else { String::new() }
     );
     if split {
         let mut in_used = group_used[n_parts].clone();
@@ -501,40 +675,92 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         for u in out_used.iter_mut() {
             *u = true;
         }
-        signature(s, "", &format!("pub fn {name}<R: Real>"), &params(&in_used, &out_used, true), "");
-        let names: Vec<String> =
-            k.inputs.iter().map(|a| a.name.to_string()).chain(k.outputs.iter().map(|a| a.name.to_string())).collect();
-        for p in 0..n_parts {
-            let mut args = names.clone();
-            args.push("w".into());
-            call(s, "    ", &format!("{name}_parts{}::{name}_part{p}", p / PARTS_PER_MODULE), &args);
-        }
-        tail(s, &ops, &tail_outputs, &const_used[n_parts], tape, k);
-        let _ = writeln!(s, "}}");
-        for (g, first) in (0..n_parts).step_by(PARTS_PER_MODULE).enumerate() {
-            let last = (first + PARTS_PER_MODULE).min(n_parts) - 1;
-            s.push('\n');
-            let _ = writeln!(s, "/// Parts {first} to {last} of [`{name}`].");
-            let _ = writeln!(s, "mod {name}_parts{g} {{");
-            let _ = writeln!(s, "    #[allow(unused_imports)]");
-            let _ = writeln!(s, "    use super::*;");
-            for p in first..=last {
+        let all = params(&in_used, &out_used, true);
+        signature(s, "", &format!("pub fn {name}<R: Real>"), &all, "");
+        let names: Vec<String> = k
+            .inputs
+            .iter()
+            .map(|a| a.name.to_string())
+            .chain(k.outputs.iter().map(|a| a.name.to_string()))
+            .chain(["w".to_string()])
+            .collect();
+        match parts {
+            Parts::Inline => {
+                for p in 0..n_parts {
+                    call(s, "    ", &format!("{name}_parts{}::{name}_part{p}", p / PARTS_PER_MODULE), &names);
+                }
+                tail(s, &ops, &tail_outputs, &const_used[n_parts], tape, k);
+                let _ = writeln!(s, "}}");
+            }
+            Parts::Crates { crate_of, names: crates, .. } => {
+                f64_dispatch(s, name, k, &names);
+                let _ = writeln!(s, "}}");
                 s.push('\n');
-                let _ = writeln!(s, "    #[inline(never)]");
-                let w_used = plan.range(p).any(|i| plan.slot[i].is_some()) || !plan.loads(tape, p).is_empty();
-                signature(
-                    s,
-                    "    ",
-                    &format!("pub(super) fn {name}_part{p}<R: Real>"),
-                    &params(&group_used[p], &outputs_written_in(p), w_used),
-                    "",
-                );
+                let _ =
+                    writeln!(s, "/// [`{name}`] in `f64`: the parts in the part crates, then the outputs they leave.");
+                let _ = writeln!(s, "mod {name}_f64 {{");
+                let _ = writeln!(s, "    #[allow(unused_imports)]");
+                let _ = writeln!(s, "    use super::*;");
+                s.push('\n');
+                let _ = writeln!(s, "    type R = f64;");
+                s.push('\n');
+                signature(s, "    ", "pub(super) fn run", &all, "");
                 let mut text = String::new();
-                body(&mut text, &ops, plan, p, &const_used[p], tape, k, &op_outputs[p]);
+                for (g, &c) in crate_of.iter().enumerate() {
+                    call(&mut text, "    ", &format!("::{}::{name}_parts{g}::run", crates[c]), &names);
+                }
+                tail(&mut text, &ops, &tail_outputs, &const_used[n_parts], tape, k);
                 indented(s, "    ", &text);
                 let _ = writeln!(s, "    }}");
+                let _ = writeln!(s, "}}");
             }
-            let _ = writeln!(s, "}}");
+        }
+        for (g, first) in (0..n_parts).step_by(PARTS_PER_MODULE).enumerate() {
+            let last = (first + PARTS_PER_MODULE).min(n_parts) - 1;
+            let in_crate = matches!(parts, Parts::Crates { .. });
+            let mut m = String::new();
+            m.push('\n');
+            if in_crate {
+                let _ = writeln!(
+                    m,
+                    "/// Parts {first} to {last} of `{name}`, called in order by [`run`]({name}_parts{g}::run)."
+                );
+                let _ = writeln!(m, "pub mod {name}_parts{g} {{");
+            } else {
+                let _ = writeln!(m, "/// Parts {first} to {last} of [`{name}`].");
+                let _ = writeln!(m, "mod {name}_parts{g} {{");
+            }
+            let _ = writeln!(m, "    #[allow(unused_imports)]");
+            let _ = writeln!(m, "    use super::*;");
+            if in_crate {
+                m.push('\n');
+                let _ = writeln!(m, "    /// Parts {first} to {last} in order.");
+                signature(&mut m, "    ", "pub fn run", &all, "");
+                for p in first..=last {
+                    call(&mut m, "        ", &format!("{name}_part{p}"), &names);
+                }
+                let _ = writeln!(m, "    }}");
+            }
+            for p in first..=last {
+                m.push('\n');
+                let _ = writeln!(m, "    #[inline(never)]");
+                let w_used = plan.range(p).any(|i| plan.slot[i].is_some()) || !plan.loads(tape, p).is_empty();
+                let head = if in_crate {
+                    format!("fn {name}_part{p}")
+                } else {
+                    format!("pub(super) fn {name}_part{p}<R: Real>")
+                };
+                signature(&mut m, "    ", &head, &params(&group_used[p], &outputs_written_in(p), w_used), "");
+                let mut text = String::new();
+                body(&mut text, &ops, plan, p, &const_used[p], tape, k, &op_outputs[p]);
+                indented(&mut m, "    ", &text);
+                let _ = writeln!(m, "    }}");
+            }
+            let _ = writeln!(m, "}}");
+            match parts {
+                Parts::Inline => s.push_str(&m),
+                Parts::Crates { crate_of, texts, .. } => texts[crate_of[g]].push_str(&m),
+            }
         }
     } else {
         let mut out_used = outputs_written_in(0);
@@ -558,6 +784,51 @@ pub(crate) fn function(s: &mut String, name: &str, what: &str, k: &Kernel, plan:
         let _ = writeln!(s, "}}");
     }
 }
+
+/// The body of a kernel whose parts are in part crates: in `f64` the `f64` code (the branch is
+/// decided at compile time, so the model's crate compiles nothing else for `f64`); in any other
+/// [`Real`] the same code value by value ([`Real::WIDTH`] of them: one for `f32`, one per SIMD
+/// lane), rounded back. `args` are the names of the kernel's arguments, `w` last.
+fn f64_dispatch(s: &mut String, name: &str, k: &Kernel, args: &[String]) {
+    let _ = writeln!(s, "    if R::IS_F64 {{");
+    let groups = k.inputs.iter().map(|a| (a, false)).chain(k.outputs.iter().map(|a| (a, true)));
+    for a in args {
+        let view = if a == "w" || k.outputs.iter().any(|o| o.name == *a) { "as_f64s_mut" } else { "as_f64s" };
+        let one = format!("let Some({a}) = R::{view}({a}) else {{ return }};");
+        if one.chars().count() <= LET_ELSE_WIDTH {
+            let _ = writeln!(s, "        {one}");
+        } else {
+            let _ = writeln!(s, "        let Some({a}) = R::{view}({a}) else {{");
+            let _ = writeln!(s, "            return;");
+            let _ = writeln!(s, "        }};");
+        }
+    }
+    call(s, "        ", &format!("{name}_f64::run"), args);
+    let _ = writeln!(s, "    }} else {{");
+    let _ = writeln!(s, "        for l in 0..R::WIDTH {{");
+    let mut lane_args = Vec::new();
+    for (a, out) in groups {
+        if out {
+            let _ = writeln!(s, "            let mut {}_l = [0.0; {}];", a.name, a.len);
+            lane_args.push(format!("&mut {}_l", a.name));
+        } else {
+            let _ = writeln!(s, "            let {0}_l = rt::lane({0}, l);", a.name);
+            lane_args.push(format!("&{}_l", a.name));
+        }
+    }
+    let _ = writeln!(s, "            let mut w_l = [0.0; WORKSPACE_LEN];");
+    lane_args.push("&mut w_l".into());
+    call(s, "            ", &format!("{name}_f64::run"), &lane_args);
+    for a in &k.outputs {
+        let _ = writeln!(s, "            rt::set_lane({0}, l, &{0}_l);", a.name);
+    }
+    let _ = writeln!(s, "        }}");
+    let _ = writeln!(s, "    }}");
+}
+
+/// rustfmt's `single_line_let_else_max_width` (half the line width by default): longer
+/// `let … else { return };` statements are broken over three lines.
+const LET_ELSE_WIDTH: usize = 50;
 
 fn describe(kind: KernelKind) -> &'static str {
     match kind {

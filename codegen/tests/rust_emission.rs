@@ -2,17 +2,72 @@
 //! split and unsplit. (Numerical agreement with the interpreter is tested in `ocp-models`, which
 //! compiles every model.)
 
-use ocp_codegen::rust::{emit_model, RustOptions};
-use ocp_dsl::kernels::{model_kernels, KernelOptions};
+use ocp_codegen::rust::{emit_model, emit_model_with_parts, part_crates_of, PartCrates, RustOptions};
+use ocp_dsl::kernels::{model_kernels, KernelOptions, ModelKernels};
 
-fn emit(file: &str, consts: &[(&str, f64)], chunk_ops: usize) -> String {
+fn kernels(file: &str, consts: &[(&str, f64)]) -> ModelKernels {
     let path = format!("{}/../models/{file}", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(path).unwrap();
     let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
     let mut program = ocp_dsl::check_source_with(&src, &consts).program.unwrap();
     let model = program.models[0].clone();
-    let k = model_kernels(&mut program.ctx, &model, &KernelOptions::default()).unwrap();
-    emit_model(&k, &RustOptions { chunk_ops, ..Default::default() })
+    model_kernels(&mut program.ctx, &model, &KernelOptions::default()).unwrap()
+}
+
+fn emit(file: &str, consts: &[(&str, f64)], chunk_ops: usize) -> String {
+    emit_model(&kernels(file, consts), &RustOptions { chunk_ops, ..Default::default() })
+}
+
+/// `code` passes `rustfmt --check` (skipped where rustfmt is not installed).
+fn assert_rustfmt_clean(what: &str, code: &str) {
+    let dir = std::env::temp_dir().join(format!("ocp_rustfmt_parts_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
+    let path = dir.join("code.rs");
+    std::fs::write(&path, code).unwrap();
+    match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
+        Ok(o) => assert!(
+            o.status.success(),
+            "{what} is not rustfmt-clean:\n{}",
+            String::from_utf8_lossy(&o.stdout).lines().take(40).collect::<Vec<_>>().join("\n")
+        ),
+        Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn part_crates_hold_every_part_once_and_are_rustfmt_clean() {
+    let k = kernels("puma560.ocp", &[]);
+    let options = |max_ops| RustOptions {
+        chunk_ops: 37,
+        part_crates: Some(PartCrates { prefix: "puma_parts".into(), max_ops }),
+        ..Default::default()
+    };
+    // Parts that fit in one crate stay with the model: the same text as without part crates.
+    let whole = emit_model_with_parts(&k, &options(usize::MAX));
+    assert!(whole.part_crates.is_empty());
+    assert_eq!(whole.model, emit_model(&k, &RustOptions { chunk_ops: 37, ..Default::default() }));
+    assert!(part_crates_of(&whole.model).is_empty());
+
+    let split = emit_model_with_parts(&k, &options(2000));
+    let names: Vec<String> = split.part_crates.iter().map(|c| c.name.clone()).collect();
+    assert!(names.len() >= 2, "{names:?}");
+    assert_eq!(part_crates_of(&split.model), names);
+    assert!(!split.model.contains("_part0<R: Real>("), "parts left in the model");
+    assert!(split.model.contains("if R::IS_F64 {") && split.model.contains("for l in 0..R::WIDTH {"));
+    for c in &split.part_crates {
+        assert!(split.model.contains(&format!("::{}::", c.name)), "{} is not called", c.name);
+        assert!(c.source.contains("type R = f64;") && !c.source.contains("<R: Real>"), "{}: not f64", c.name);
+        assert_rustfmt_clean(&c.name, &c.source);
+    }
+    assert_rustfmt_clean("the model with part crates", &split.model);
+    // Every part of the model without part crates is defined in exactly one part crate.
+    let all: String = split.part_crates.iter().map(|c| c.source.as_str()).collect();
+    for line in whole.model.lines().filter(|l| l.trim_start().starts_with("pub(super) fn ")) {
+        let head = line.trim_start().trim_start_matches("pub(super) ").split('<').next().unwrap().to_string();
+        assert_eq!(all.matches(&format!("\n    {head}(")).count(), 1, "{head}");
+    }
 }
 
 #[test]
