@@ -15,7 +15,7 @@ use ocp_backends::lmpc::controller::IntegralAction;
 use ocp_backends::lmpc::cost::CostSource;
 use ocp_backends::lmpc::linearize::Discretization;
 use ocp_backends::lmpc::{
-    diagonal, ControlStep, Formulation, LinearMpc, LinearMpcSettings, MpcStatus, TrackingWeights,
+    diagonal, ControlStep, Formulation, LinearMpc, LinearMpcSettings, MpcError, MpcStatus, TrackingWeights,
 };
 use ocp_backends::parameterize::InputParameterization as Ip;
 use ocp_backends::qp::RowLabel;
@@ -299,4 +299,24 @@ fn settings_are_checked_when_the_controller_is_made() {
         settings(Formulation::Sparse, "auto")
     )
     .is_err());
+}
+
+/// A NaN or empty bound is refused when the controller is built (it would reach `f64::clamp`,
+/// which panics on it), with the bound named.
+#[test]
+fn nan_or_empty_bounds_are_refused_up_front() {
+    for (inputs, states, what) in [
+        (vec![(f64::NAN, f64::NAN)], vec![(-INF, INF); 2], "input"),
+        (vec![(-UMAX, f64::NAN)], vec![(-INF, INF); 2], "input"),
+        (vec![(UMAX, -UMAX)], vec![(-INF, INF); 2], "input"),
+        (vec![(-UMAX, UMAX)], vec![(-INF, INF), (f64::NAN, 1.0)], "state"),
+    ] {
+        let s =
+            LinearMpcSettings { input_bounds: inputs, state_bounds: states, ..settings(Formulation::Sparse, "auto") };
+        match LinearMpc::new(pendulum(), PARAMS.to_vec(), CostSource::Tracking(weights()), s) {
+            Err(e @ MpcError::EmptyBound { .. }) => assert!(e.to_string().contains(what), "{e}"),
+            Err(e) => panic!("wrong error: {e}"),
+            Ok(_) => panic!("{what} bounds with NaN or lo > hi were accepted"),
+        }
+    }
 }

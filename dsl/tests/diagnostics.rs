@@ -608,3 +608,43 @@ fn spans_end_at_the_last_token() {
         assert_eq!(&src[s.start..s.end], "der x = v");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Values that are not numbers (issue #21: NaN never passes as a number)
+// ---------------------------------------------------------------------------------------------
+
+#[test]
+fn nan_bound_by_zero_over_zero() {
+    let src = "model m {\n  state x\n  input tau in [0/0, 2]\n  der x = -x + tau\n}\n";
+    check("nan_bound_by_zero_over_zero", src, (3, 19));
+}
+
+#[test]
+fn nan_param_default() {
+    let src = "model m {\n  param mass = 0/0\n  state x\n  der x = -x / mass\n}\n";
+    check("nan_param_default", src, (2, 18));
+}
+
+#[test]
+fn infinite_const_by_division() {
+    let src = "const k = 1/0\nmodel m {\n  state x\n  der x = -k * x\n}\n";
+    check("infinite_const_by_division", src, (1, 13));
+}
+
+#[test]
+fn zero_to_a_negative_power() {
+    let src = "model m {\n  param k = 0^(-2)\n  state x\n  der x = -k * x\n}\n";
+    check("zero_to_a_negative_power", src, (2, 13));
+}
+
+#[test]
+fn overflowing_constant_bound() {
+    let src = "model m {\n  state x\n  input tau in [-1, exp(1000)]\n  der x = -x + tau\n}\n";
+    check("overflowing_constant_bound", src, (3, 21));
+}
+
+#[test]
+fn scenario_duration_given_twice() {
+    let src = with_problem("scenario s for p {\n  duration 5\n  duration 6\n}\n");
+    check("scenario_duration_given_twice", &src, (16, 3));
+}

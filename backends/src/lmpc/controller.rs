@@ -187,6 +187,12 @@ impl<M: Model> LinearMpc<M> {
         if settings.input_bounds.len() != nu {
             return Err(MpcError::Dimension { what: "input bounds", expected: nu, found: settings.input_bounds.len() });
         }
+        // A NaN or empty bound would reach `f64::clamp`, which panics on it.
+        for (what, bounds) in [("state", &settings.state_bounds), ("input", &settings.input_bounds)] {
+            if let Some(index) = bounds.iter().position(|&(lo, hi)| lo.is_nan() || hi.is_nan() || lo > hi) {
+                return Err(MpcError::EmptyBound { what, index });
+            }
+        }
         if let Some(ia) = &settings.integral {
             if let Some(&(g, s)) =
                 ia.pairs.iter().find(|&&(g, s)| s >= nx || cost.goal_len().is_some_and(|n| g >= n) || g >= nx + nu)

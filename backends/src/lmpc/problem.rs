@@ -262,7 +262,9 @@ impl fmt::Display for MpcError {
                 write!(f, "{what} has {found} entries, expected {expected}")
             }
             MpcError::NotFinite(what) => write!(f, "{what} contains NaN or infinite values"),
-            MpcError::EmptyBound { what, index } => write!(f, "the bounds of {what} {index} are empty (lo > hi)"),
+            MpcError::EmptyBound { what, index } => {
+                write!(f, "the bounds of {what} {index} are empty or NaN (need lo ≤ hi)")
+            }
             MpcError::Parameterization(s) => write!(f, "input parameterization: {s}"),
             MpcError::NotConvex(s) => write!(f, "the cost is not convex: {s}"),
             MpcError::Setting(s) => f.write_str(s),

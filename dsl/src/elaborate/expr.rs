@@ -335,6 +335,13 @@ impl<'a> Elab<'a> {
                     );
                     return None;
                 };
+                if self.ctx.is_zero(y) {
+                    self.error(
+                        Diagnostic::error("division by zero", sb, "this is 0")
+                            .with_help("a quotient with a zero divisor has no value (∞ or NaN)"),
+                    );
+                    return None;
+                }
                 Some(a.map(|x| self.ctx.div(x, y)))
             }
             BinOp::Pow => {
@@ -346,6 +353,14 @@ impl<'a> Elab<'a> {
                     );
                     return None;
                 };
+                if self.ctx.is_zero(*x) && self.ctx.as_num(*y).is_some_and(|n| n.is_negative() || n.is_zero()) {
+                    self.error(
+                        Diagnostic::error("0 to a power ≤ 0", span, "has no value")
+                            .with_note(sb, "this exponent is not positive")
+                            .with_help("0^0 and 0 to a negative power are ∞ or undefined"),
+                    );
+                    return None;
+                }
                 Some(Scalar(self.ctx.pow(*x, *y)))
             }
             BinOp::Eq | BinOp::Ne | BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge | BinOp::And | BinOp::Or => {

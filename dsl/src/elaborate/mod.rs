@@ -553,7 +553,11 @@ impl<'a> Elab<'a> {
 
     /// Checks that every element is a number.
     pub(crate) fn require_numbers(&mut self, v: Value, span: Span, what: &str) -> Option<Value> {
-        if v.numbers(&self.ctx).is_some() {
+        if let Some(xs) = v.numbers(&self.ctx) {
+            if let Some(x) = xs.iter().find(|x| !x.is_finite()) {
+                self.error(Diagnostic::error(format!("{what} is not finite ({x})"), span, "not a finite number"));
+                return None;
+            }
             Some(v)
         } else {
             self.error(Diagnostic::error(format!("{what} must be a constant"), span, "not constant"));
@@ -565,8 +569,12 @@ impl<'a> Elab<'a> {
     pub(crate) fn const_f64(&mut self, e: &'a ast::Expr, what: &str) -> Option<f64> {
         let v = self.eval(e, Mode::Const)?;
         match v {
-            Value::Scalar(x) => match self.ctx.as_num(x) {
-                Some(n) => Some(n.to_f64()),
+            Value::Scalar(x) => match value::constant_value(&self.ctx, x) {
+                Some(v) if !v.is_finite() => {
+                    self.error(Diagnostic::error(format!("{what} is not finite ({v})"), e.span, "not a finite number"));
+                    None
+                }
+                Some(v) => Some(v),
                 None => {
                     self.error(Diagnostic::error(format!("{what} must be a constant"), e.span, "not constant"));
                     None

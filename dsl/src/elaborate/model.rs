@@ -267,6 +267,15 @@ impl<'a> Elab<'a> {
         let h = self.const_values(hi, n)?;
         let mut out = Vec::with_capacity(n);
         for (i, (a, b)) in l.into_iter().zip(h).enumerate() {
+            if let Some((x, e)) = [(a, lo), (b, hi)].into_iter().find(|(x, _)| !x.is_finite()) {
+                let which = if n > 1 { format!(" (element {i})") } else { String::new() };
+                self.error(
+                    Diagnostic::error(format!("bound {x} is not a finite number{which}"), e.span, "not finite")
+                        .with_note(span, note.to_string())
+                        .with_help("leave a side unbounded by writing no bounds, or give a finite number"),
+                );
+                return None;
+            }
             if a > b {
                 let which = if n > 1 { format!(" (element {i})") } else { String::new() };
                 self.error(

@@ -42,6 +42,29 @@ impl<'a> Elab<'a> {
         let mut control_rate = None;
         let mut plant_rate = None;
         let mut seed = 0u64;
+        // `duration`, the rates and `seed` at most once each, as a problem's statements.
+        let mut given: Vec<(&'static str, Span)> = Vec::new();
+        for st in &s.stmts {
+            let what = match st {
+                ScenarioStmt::Duration(_, span) => Some(("duration", *span)),
+                ScenarioStmt::Rate(RateKind::Control, _, span) => Some(("control_rate", *span)),
+                ScenarioStmt::Rate(RateKind::Plant, _, span) => Some(("plant_rate", *span)),
+                ScenarioStmt::Seed(_, span) => Some(("seed", *span)),
+                _ => None,
+            };
+            let Some((what, span)) = what else { continue };
+            if let Some(&(_, first)) = given.iter().find(|(w, _)| *w == what) {
+                self.error(
+                    Diagnostic::error(format!("`{what}` is given twice"), span, "second time")
+                        .with_note(first, "first time")
+                        .with_help(
+                            "a scenario states each of duration, control_rate, plant_rate and seed at most once",
+                        ),
+                );
+            } else {
+                given.push((what, span));
+            }
+        }
         for st in &s.stmts {
             if let ScenarioStmt::Duration(e, _) = st {
                 duration = self.positive(e, "the duration");

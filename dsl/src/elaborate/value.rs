@@ -90,8 +90,18 @@ impl Value {
         }
     }
 
-    /// Numeric elements, when every element is a constant.
+    /// Numeric elements, when every element is a constant: a number, or an expression of no
+    /// symbol (`exp(1)`, `pi/2`), evaluated. The values may be ±∞ or NaN (`exp(1000)`); callers
+    /// that need numbers check.
     pub fn numbers(&self, ctx: &Context) -> Option<Vec<f64>> {
-        self.elems().iter().map(|&e| ctx.as_num(e).map(|n| n.to_f64())).collect()
+        self.elems().iter().map(|&e| constant_value(ctx, e)).collect()
     }
+}
+
+/// The value of `e` when it is a constant: a number, or an expression of no symbol, evaluated.
+pub fn constant_value(ctx: &Context, e: ExprId) -> Option<f64> {
+    if let Some(n) = ctx.as_num(e) {
+        return Some(n.to_f64());
+    }
+    ctx.free_symbols(&[e]).is_empty().then(|| ctx.eval_with(&[e], |_| f64::NAN)[0])
 }
