@@ -284,7 +284,12 @@ fn one_iteration_on_a_linear_quadratic_problem_is_the_riccati_optimum() {
         s.constraint = constraint;
         let mut ddp = DdpMpc::new(model.clone(), pb.clone(), s.clone()).expect("controller");
         let out = ddp.control(&x0);
-        assert_eq!(out.status, MpcStatus::Solved);
+        // One iteration is the optimum, but the cap stops the solver before it can see that.
+        assert!(
+            matches!(&out.status, MpcStatus::NotConverged(m) if m.contains("after 1 iteration ")),
+            "{constraint:?}: {}",
+            out.status
+        );
         assert_eq!(out.iterations, 1);
         println!("{constraint:?}: u0 {:?} vs Riccati {u0:?}; J {} vs {j_opt}", out.u, out.objective);
         assert!(rel_err(&out.u, &u0) < 1e-9, "{constraint:?}: u0 {:?} vs {u0:?}", out.u);
@@ -467,7 +472,8 @@ fn swing_up(s: DdpSettings) -> Run {
         total_s += dt;
         max_s = max_s.max(dt);
         total_it += out.iterations;
-        assert_eq!(out.status, MpcStatus::Solved, "step {k}");
+        // A few iterations a step (real-time iteration): not converged is an honest status here.
+        assert!(out.status.plan_applied(), "step {k}: {}", out.status);
         assert!(out.u.iter().all(|v| v.is_finite() && v.abs() <= 10.0));
         cost += (0..3).map(|j| w[j] * wrap(x[j] - goal[j]).powi(2)).sum::<f64>()
             + r * out.u.iter().map(|v| v * v).sum::<f64>();

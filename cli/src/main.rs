@@ -34,6 +34,7 @@ mod experiment;
 mod export;
 mod plan;
 mod plots;
+mod private_dir;
 mod simulate;
 mod source;
 mod studies;
@@ -79,8 +80,11 @@ states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spri
 cost (wrapped angles, if, abs). --goal is a state; it sets the problem's references named after state groups \
 (q_goal, q_ref, q_des, q_cmd or goal_q for a state group q) and scales EMPC/NEMPC's mutation noise. \
 JSON keys: model, problem, inputs, u0, plan (inputs per step), objective (for sampling solvers the best rollout's \
-cost), status (solved, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, solver, horizon, \
-knots; QP solves add assembly_time_s and formulation, nonlinear ones device (where the rollouts ran).")]
+cost), status (solved, not_converged, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, \
+solver, horizon, knots; QP solves add assembly_time_s and formulation, nonlinear ones device (where the rollouts \
+ran). Exit status: 0 solved; 2 not converged (an iteration cap, a regularization limit, reduced accuracy or most \
+rollouts diverged: the plan is still the solver's); 3 infeasible; 4 failed (3 and 4 apply a safe input); 1 an \
+error in the input, before any step. The JSON or table is printed in every case but 1.")]
     Plan(plan::PlanArgs),
     /// Simulate a problem's controller in closed loop against its scenario's plant (parameter
     /// mismatch, disturbances, noise): metrics table (rise time, overshoot, settling, steady-state
@@ -135,7 +139,10 @@ fn execute(cli: Cli) -> ExitCode {
         Command::Eval(args) => eval::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Build(args) => build::run(&args),
-        Command::Plan(args) => plan::run(&args),
+        Command::Plan(args) => match plan::run(&args) {
+            Ok(code) => return code,
+            Err(f) => Err(f),
+        },
         Command::Simulate(args) => simulate::run(&args),
         Command::Experiment(args) => experiment::run(&args),
         Command::Demo(args) => demo::run(&args),

@@ -19,6 +19,7 @@ use ocp_backends::{interpret, Model};
 use ocp_dsl::ir;
 use ocp_dsl::kernels::KernelOptions;
 use std::path::PathBuf;
+use std::process::ExitCode;
 
 /// Arguments of `ocp plan`.
 #[derive(clap::Args, Clone)]
@@ -80,8 +81,20 @@ struct Setup {
     refs: Vec<f64>,
 }
 
-/// Runs `ocp plan`.
-pub fn run(args: &PlanArgs) -> Result<(), Failure> {
+/// The exit code of `ocp plan` for a step that ended with `status` (documented in `--help`): 0
+/// solved, 2 not converged (the plan is still applied), 3 infeasible, 4 failed; 1 is a usage or
+/// input error, before any step.
+pub fn exit_code(status: &MpcStatus) -> ExitCode {
+    ExitCode::from(match status {
+        MpcStatus::Solved => 0,
+        MpcStatus::NotConverged(_) => 2,
+        MpcStatus::Infeasible { .. } => 3,
+        MpcStatus::Failed(_) => 4,
+    })
+}
+
+/// Runs `ocp plan`; the exit code says how the step ended ([`exit_code`]).
+pub fn run(args: &PlanArgs) -> Result<ExitCode, Failure> {
     let (loaded, rest) = load_with_consts(&args.file, &args.p)?;
     let Some(mut program) = loaded.checked.program else {
         return Err(Failure::new(format!("{} has errors; fix them first (see `ocp check`)", loaded.name)));
@@ -161,7 +174,7 @@ pub fn run(args: &PlanArgs) -> Result<(), Failure> {
     let nu = mpc.model().info().nu();
     let report = Report { setup: &setup, step: &step, nu };
     source::print(&if args.json { report.json() } else { report.table() });
-    Ok(())
+    Ok(exit_code(&step.status))
 }
 
 pub(crate) fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&str>) -> Result<usize, Failure> {
@@ -350,7 +363,7 @@ impl Report<'_> {
             out.push_str(&format!(" {name} = {}", num(*v)));
         }
         out.push('\n');
-        if !matches!(st.status, MpcStatus::Solved) {
+        if !st.status.plan_applied() {
             out.push_str("(a safe input: the last plan shifted, or the last input, clamped to the bounds)\n");
         }
         out
@@ -368,7 +381,7 @@ fn run_nonlinear(
     refs: Vec<f64>,
     x0: Vec<f64>,
     u_prev: Vec<f64>,
-) -> Result<(), Failure> {
+) -> Result<ExitCode, Failure> {
     let overrides = Overrides {
         population: args.sampling.population,
         generations: args.sampling.generations,
@@ -438,10 +451,10 @@ fn run_nonlinear(
             out.push_str(&format!(" {name} = {}", num(*v)));
         }
         out.push('\n');
-        if !matches!(step.status, MpcStatus::Solved) {
+        if !step.status.plan_applied() {
             out.push_str("(a safe input: the last plan shifted, or the last input, clamped to the bounds)\n");
         }
         source::print(&out);
     }
-    Ok(())
+    Ok(exit_code(&step.status))
 }

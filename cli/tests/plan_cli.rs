@@ -23,11 +23,23 @@ fn plan_json(extra: &[&str]) -> Value {
     run_json(&args)
 }
 
+/// The JSON of `ocp plan ARGS`, after checking that the exit status is the one its status
+/// documents (0 solved, 2 not converged, 3 infeasible, 4 failed).
 fn run_json(args: &[&str]) -> Value {
     let o = ocp(args);
-    assert_eq!(o.status.code(), Some(0), "ocp {args:?} failed:\n{}", stderr(&o));
     let text = stdout(&o);
-    serde_json::from_str(text.trim()).unwrap_or_else(|e| panic!("stdout is not one JSON value ({e}):\n{text}"))
+    let v: Value = serde_json::from_str(text.trim()).unwrap_or_else(|e| {
+        panic!("ocp {args:?} (exit {:?}): stdout is not one JSON value ({e}):\n{text}\n{}", o.status.code(), stderr(&o))
+    });
+    let expected = match v["status"].as_str() {
+        Some("solved") => 0,
+        Some("not_converged") => 2,
+        Some("infeasible") => 3,
+        Some("failed") => 4,
+        other => panic!("ocp {args:?}: unknown status {other:?}"),
+    };
+    assert_eq!(o.status.code(), Some(expected), "ocp {args:?}: exit status for {}:\n{}", v["status"], stderr(&o));
+    v
 }
 
 /// Runs `ocp` expecting exit code 1 with an `error:` line containing `needle` (and no panic).
@@ -227,6 +239,17 @@ fn the_problems_solver_words_and_settings_are_used() {
 
 const PENDULUM: &str = "models/pendulum.ocp";
 
+/// DDP stopped by its iteration cap says so: status `not_converged` (with the iterations in the
+/// message), exit status 2, its plan still applied (inside the bounds). `run_json` checks the code.
+#[test]
+fn an_iteration_cap_is_not_converged_and_exits_2() {
+    let args = ["plan", PENDULUM, "--problem", "swingup_limited", "--x0", "0.3,0", "--json", "--solver", "ddp"];
+    let v = run_json(&args.iter().copied().chain(["--iterations", "1"]).collect::<Vec<_>>());
+    assert_eq!(v["status"], "not_converged", "{v}");
+    assert!(v["message"].as_str().unwrap().contains("after 1 iteration"), "{v}");
+    assert!(numbers(&v["u0"]).iter().all(|u| u.abs() <= 1.0 + 1e-12), "{v}");
+}
+
 /// `--solver empc|nempc|mppi|ddp`: the JSON keys, inputs within the bounds, a finite objective that
 /// is the cost of the returned plan, and the same seed giving the same answer.
 #[test]
@@ -267,6 +290,12 @@ fn nonlinear_solvers_plan_the_torque_limited_swing_up() {
     assert!(objectives.iter().filter(|(s, _)| *s != "mppi").all(|(_, j)| *j < 411.0), "{objectives:?}");
 }
 
+/// Whether a test may pass without a GPU adapter: unless `OCP_REQUIRE_GPU=1` (as `.ci/run`, which
+/// installs lavapipe, sets it), or with `OCP_SKIP_GPU=1`.
+fn gpu_optional() -> bool {
+    std::env::var("OCP_SKIP_GPU").is_ok() || std::env::var("OCP_REQUIRE_GPU").as_deref() != Ok("1")
+}
+
 /// NEMPC with `--device gpu` runs on the adapter (lavapipe in CI) or says once that it falls back;
 /// the same seed gives the same population, so the CPU and GPU best costs agree to f32 precision.
 #[test]
@@ -278,8 +307,8 @@ fn nempc_on_the_gpu_agrees_with_the_cpu() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let gpu: Value = serde_json::from_str(stdout(&o).trim()).unwrap();
     let device = gpu["device"].as_str().unwrap();
-    if std::env::var("OCP_SKIP_GPU").is_ok() && !device.starts_with("gpu") {
-        eprintln!("OCP_SKIP_GPU set and no adapter: skipped");
+    if gpu_optional() && !device.starts_with("gpu") {
+        eprintln!("no GPU adapter and OCP_REQUIRE_GPU is not 1: skipped");
         return;
     }
     assert!(device.starts_with("gpu"), "no GPU adapter ({device}): {}", stderr(&o));
@@ -317,7 +346,7 @@ fn nempc_feedback_settings_are_used_and_checked() {
         let (a, b) = (cpu["objective"].as_f64().unwrap(), gpu["objective"].as_f64().unwrap());
         assert!((a - b).abs() <= 1e-3 * a.abs(), "cpu {a} vs gpu {b}");
     } else {
-        assert!(std::env::var("OCP_SKIP_GPU").is_ok(), "no GPU adapter: {}", stderr(&o));
+        assert!(gpu_optional(), "no GPU adapter: {}", stderr(&o));
     }
     let bad = with("generations = 1, integrator = rk4, feedback = maybe");
     fails(&["plan", bad.as_str(), "--x0", "3.0,0,0,0,0,0"], "feedback");

@@ -314,9 +314,20 @@ impl<M: Model> Controller for DdpMpc<M> {
         pb.clamp_input(&mut u);
         self.last_u.copy_from_slice(&u);
         self.plan = Some(plan.clone());
+        let n = info.iterations;
+        let iterations = format!("{n} iteration{}", if n == 1 { "" } else { "s" });
+        let status = if info.converged {
+            MpcStatus::Solved
+        } else if info.regularization_limit {
+            MpcStatus::NotConverged(format!(
+                "the regularization passed its maximum after {iterations} (no descent step found)"
+            ))
+        } else {
+            MpcStatus::NotConverged(format!("stopped after {iterations} without meeting the tolerance"))
+        };
         ControlStep {
             u,
-            status: MpcStatus::Solved,
+            status,
             plan,
             objective,
             linearize_time_s: 0.0,

@@ -18,6 +18,9 @@ pub(crate) struct SolveInfo {
     pub cost: f64,
     /// Whether the relative decrease fell below the tolerance.
     pub converged: bool,
+    /// The regularization μ passed its maximum (Q_uu never positive definite, or no step
+    /// decreased the cost): the solve stopped there.
+    pub regularization_limit: bool,
 }
 
 /// Buffers of the iteration (sizes fixed by nx, nu and T; nothing allocates per iteration).
@@ -557,7 +560,7 @@ impl DdpCore {
         s: &DdpSettings,
     ) -> Result<SolveInfo, String> {
         let mut mu = s.regularization;
-        let mut info = SolveInfo { iterations: 0, cost: self.cost, converged: false };
+        let mut info = SolveInfo { iterations: 0, cost: self.cost, converged: false, regularization_limit: false };
         self.kff.fill(0.0);
         let mut fresh = false;
         'outer: while info.iterations < max_iterations {
@@ -573,6 +576,7 @@ impl DdpCore {
                     None => {
                         mu = (mu * s.regularization_factor).max(s.regularization_min);
                         if mu > s.regularization_max {
+                            info.regularization_limit = true;
                             break 'outer;
                         }
                         self.kff.fill(0.0);
@@ -618,6 +622,7 @@ impl DdpCore {
                 None => {
                     mu = (mu * s.regularization_factor).max(s.regularization_min);
                     if mu > s.regularization_max {
+                        info.regularization_limit = true;
                         break;
                     }
                 }

@@ -74,6 +74,9 @@ pub enum MpcStatus {
         /// The constraints named by the infeasibility certificate (earliest stage first).
         constraints: Vec<RowLabel>,
     },
+    /// The solver stopped short of its tolerance (an iteration cap, a regularization limit,
+    /// reduced accuracy, most rollouts diverged): why. Its plan's first input is applied.
+    NotConverged(String),
     /// The solver failed or the data were bad; a safe input is applied.
     Failed(String),
 }
@@ -83,9 +86,16 @@ impl MpcStatus {
     pub fn word(&self) -> &'static str {
         match self {
             MpcStatus::Solved => "solved",
+            MpcStatus::NotConverged(_) => "not_converged",
             MpcStatus::Infeasible { .. } => "infeasible",
             MpcStatus::Failed(_) => "failed",
         }
+    }
+
+    /// Whether the input applied is the solver's plan (solved, or not converged), not a safe
+    /// fallback.
+    pub fn plan_applied(&self) -> bool {
+        matches!(self, MpcStatus::Solved | MpcStatus::NotConverged(_))
     }
 }
 
@@ -110,6 +120,7 @@ impl fmt::Display for MpcStatus {
                 }
                 Ok(())
             }
+            MpcStatus::NotConverged(why) => write!(f, "not converged: {why}"),
             MpcStatus::Failed(why) => write!(f, "failed: {why}"),
         }
     }
@@ -387,9 +398,14 @@ impl<M: Model> LinearMpc<M> {
                 self.last_u = u.clone();
                 self.last_plan = Some((sol.plan.clone(), 0));
                 self.last_knots = Some(sol.knots.clone());
+                let status = if sol.status == QpStatus::AlmostSolved {
+                    MpcStatus::NotConverged("the QP solver reached reduced accuracy only (almost solved)".into())
+                } else {
+                    MpcStatus::Solved
+                };
                 ControlStep {
                     u,
-                    status: MpcStatus::Solved,
+                    status,
                     plan: sol.plan.clone(),
                     objective: sol.objective,
                     linearize_time_s: t_lin,

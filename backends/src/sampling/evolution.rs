@@ -41,7 +41,7 @@
 use super::batched::{closed_loop_inputs_lanes, LaneScratch};
 use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine, RolloutFeedback};
 use super::rng::Stream;
-use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
+use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
 use crate::discretize::Integrator;
 use crate::lanes::LANES;
@@ -759,7 +759,7 @@ impl<M: Model> Controller for Evolution<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: MpcStatus::Solved,
+            status: super::rollout_status(&self.costs),
             plan: self.plan.clone(),
             objective: self.parent_costs[0],
             linearize_time_s,

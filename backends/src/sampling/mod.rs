@@ -18,3 +18,27 @@ pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, 
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuAdapter, GpuEngine, GpuError, GpuOptions, GpuShader, LOOPS_CUT_BITS};
 pub use mppi::{Mppi, MppiSettings};
+
+/// The status of a sampling step from the costs of its last batch of rollouts: solved unless
+/// fewer than half of them stayed finite (the plan then rests on the few that did).
+pub(crate) fn rollout_status(costs: &[f64]) -> crate::control::MpcStatus {
+    let finite = costs.iter().filter(|c| c.is_finite()).count();
+    if costs.is_empty() || 2 * finite >= costs.len() {
+        crate::control::MpcStatus::Solved
+    } else {
+        crate::control::MpcStatus::NotConverged(format!("only {finite} of {} rollouts stayed finite", costs.len()))
+    }
+}
+
+#[cfg(test)]
+mod status_tests {
+    #[test]
+    fn most_rollouts_diverging_is_not_solved() {
+        use crate::control::MpcStatus;
+        let inf = f64::INFINITY;
+        assert_eq!(super::rollout_status(&[1.0, 2.0, inf, f64::NAN]), MpcStatus::Solved);
+        let st = super::rollout_status(&[inf, 3.0, f64::NAN, inf]);
+        assert!(matches!(&st, MpcStatus::NotConverged(m) if m.contains("1 of 4")), "{st}");
+        assert!(st.plan_applied());
+    }
+}

@@ -11,7 +11,7 @@
 
 use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
 use super::rng::Stream;
-use crate::control::{ControlStep, Controller, MpcError, MpcStatus, NonlinearProblem};
+use crate::control::{ControlStep, Controller, MpcError, NonlinearProblem};
 use crate::model::Model;
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -236,7 +236,7 @@ impl<M: Model> Controller for Mppi<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: MpcStatus::Solved,
+            status: super::rollout_status(&self.costs),
             plan,
             objective,
             linearize_time_s: 0.0,

@@ -1,13 +1,17 @@
 //! The closed loop: a scenario, the simulation loop and its recorded result.
 
 use super::plant::Plant;
-use crate::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
+use crate::control::{Controller, CostEvaluator, NonlinearProblem};
 use crate::model::Model;
 use crate::sampling::rng::Stream;
 use ocp_dsl::cost::CostKernels;
 use std::fmt;
 use std::sync::Arc;
 use std::time::Instant;
+
+/// The most memory a run's recorded trajectory may take (states, measurements, inputs,
+/// references, solve times and statuses of every control step).
+pub const MAX_RECORD_BYTES: usize = 4_000_000_000;
 
 /// Why a simulation could not run (or stopped).
 #[derive(Clone, Debug, PartialEq)]
@@ -134,9 +138,14 @@ impl SimResult {
         self.solve_time_s.iter().filter(|&&s| s > self.period).count()
     }
 
-    /// Steps that did not end `solved` (failed or infeasible: the controller applied its safe input).
+    /// Steps that failed or were infeasible (the controller applied its safe input).
     pub fn failures(&self) -> usize {
-        self.status.iter().filter(|s| **s != "solved").count()
+        self.status.iter().filter(|s| **s != "solved" && **s != "not_converged").count()
+    }
+
+    /// Steps whose solver stopped short of its tolerance (its plan applied all the same).
+    pub fn not_converged(&self) -> usize {
+        self.status.iter().filter(|s| **s == "not_converged").count()
     }
 
     /// Eq. 5.4: Σ_k ℓ(x_k, u_k, u_{k−1}, p, r_k) over the recorded steps with the cost `cost` at
@@ -210,6 +219,19 @@ pub fn simulate<M: Model>(
         None => vec![0.0; nu],
     };
     let steps = ((sc.duration / sc.control_period) - 1e-9).ceil().max(1.0) as usize;
+    // The run keeps its trajectory in memory: refuse up front what would not fit.
+    let per_step = 8 * (2 * nx + nu + nr + 2) + std::mem::size_of::<&str>();
+    let bytes = (steps as f64 + 1.0) * per_step as f64;
+    if bytes > MAX_RECORD_BYTES as f64 {
+        return Err(SimError::Setup(format!(
+            "{} s at {} Hz is {steps} control steps, whose trajectory would take about {:.1} GB in memory \
+             (the limit is {} GB): shorten the duration or lower the control rate",
+            sc.duration,
+            1.0 / sc.control_period,
+            bytes / 1e9,
+            MAX_RECORD_BYTES / 1_000_000_000
+        )));
+    }
     let mut res = SimResult {
         nx,
         nu,
@@ -259,7 +281,7 @@ pub fn simulate<M: Model>(
         res.r.extend_from_slice(&refs);
         res.solve_time_s.push(solve);
         res.status.push(step.status.word());
-        if step.status != MpcStatus::Solved && res.first_failure.is_none() {
+        if !step.status.plan_applied() && res.first_failure.is_none() {
             res.first_failure = Some((t, step.status.to_string()));
         }
         let t_next = ((k + 1) as f64 * sc.control_period).min(sc.duration);
