@@ -274,8 +274,9 @@ fn vec_json(v: &[f64]) -> String {
 type PythonResults = HashMap<(usize, usize, String), PythonCell>;
 
 fn run_python(py: &str, cases: &[(usize, usize, Vec<Case>)], repeats: usize) -> Result<PythonResults, String> {
-    let dir = std::env::temp_dir().join(format!("ocp-qp-scaling-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).map_err(|e| e.to_string())?;
+    // A private directory: the script and its input are not where another user could plant them.
+    let private = crate::private_dir::PrivateDir::new("ocp-qp-scaling").map_err(|e| e.to_string())?;
+    let dir = private.path();
     let script = {
         let local = Path::new(env!("CARGO_MANIFEST_DIR")).join("../bench/reference/qp_osqp.py");
         if local.exists() {
@@ -325,7 +326,7 @@ fn run_python(py: &str, cases: &[(usize, usize, Vec<Case>)], repeats: usize) -> 
         .env("MKL_NUM_THREADS", "1")
         .output()
         .map_err(|e| e.to_string())?;
-    let _ = std::fs::remove_dir_all(&dir);
+    drop(private);
     if !out.status.success() {
         return Err(format!(
             "exit status {}: {}",

@@ -46,8 +46,12 @@ fn generated_crates_build_and_pass_their_tests() {
             Err(_) => Vec::new(),
         };
         assert!(parts.len() >= part_crates, "{file}: part crates {parts:?}");
+        let lib_rs = std::fs::read_to_string(out.join("src/lib.rs")).unwrap();
+        assert!(lib_rs.contains("\n#![forbid(unsafe_code)]\n"), "{file}: lib.rs allows unsafe code");
         for p in &parts {
             assert!(model_rs.contains(&format!("::{p}::")), "{file}: {p} is not called");
+            let part_rs = std::fs::read_to_string(out.join("parts").join(p).join("src/lib.rs")).unwrap();
+            assert!(part_rs.contains("\n#![forbid(unsafe_code)]\n"), "{file}: {p} allows unsafe code");
             assert!(out.join("parts").join(p).join("Cargo.toml").is_file(), "{file}: {p}/Cargo.toml");
         }
         // Unchanged model: not re-derived (cache hit) and nothing rewritten.
@@ -85,7 +89,9 @@ fn generated_crates_build_and_pass_their_tests() {
         if let Ok(fmt) =
             cargo().args(["fmt", "--all", "--check", "--manifest-path"]).arg(out.join("Cargo.toml")).output()
         {
-            if fmt.status.success() || !String::from_utf8_lossy(&fmt.stderr).contains("not installed") {
+            let missing = !fmt.status.success() && String::from_utf8_lossy(&fmt.stderr).contains("not installed");
+            assert!(!missing || std::env::var_os("OCP_REQUIRE_RUSTFMT").is_none(), "rustfmt is required here");
+            if !missing {
                 assert!(fmt.status.success(), "cargo fmt --check: {}", String::from_utf8_lossy(&fmt.stdout));
             }
         }

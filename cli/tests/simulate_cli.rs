@@ -169,6 +169,9 @@ fn simulate_runs_a_nonlinear_controller_and_rejects_bad_input() {
         (vec!["--controller", "lqr"], "unknown"),
         (vec!["--scenario", "nope"], "no scenario"),
         (vec!["--duration=-1"], "--duration"),
+        // Issue #21: once aborted the process ("memory allocation of 400000000000008 bytes failed").
+        (vec!["--duration", "1e12"], "GB in memory"),
+        (vec!["--duration", "1e8"], "shorten the duration"),
         (vec!["--plant-rate", "0"], "plant rate"),
         (vec!["--p", "zz=1"], "unknown parameter"),
     ] {

@@ -366,6 +366,8 @@ fn lib_rs(model: &str, file: &str, problem: Option<&Problem>) -> String {
 //! [`compiled`] wraps them as an `ocp_backends::CompiledModel`, the interface every controller of
 //! `ocp-backends` runs on; [`rk4_step`] advances the plant by one fixed step.
 {problem_doc}
+#![forbid(unsafe_code)]
+
 /// The generated kernels (rewritten by `ocp build` when the model changes; do not edit).
 pub mod model;
 
@@ -664,7 +666,10 @@ mod tests {
                     "tests/model.rs (mechanical: {mechanical}) is not rustfmt-clean:\n{}",
                     String::from_utf8_lossy(&o.stdout)
                 ),
-                Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
+                Err(e) => {
+                    assert!(std::env::var_os("OCP_REQUIRE_RUSTFMT").is_none(), "rustfmt is required here: {e}");
+                    eprintln!("rustfmt not available ({e}); layout not checked")
+                }
             }
         }
         let _ = std::fs::remove_dir_all(&dir);

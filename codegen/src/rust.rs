@@ -230,6 +230,7 @@ pub fn emit_model_with_parts(model: &ModelKernels, options: &RustOptions) -> Emi
             );
             let _ = writeln!(t, "//! in parallel with the other part crates and called by the model's crate.");
             let _ = writeln!(t, "#![allow(clippy::all)]");
+            let _ = writeln!(t, "#![forbid(unsafe_code)]");
             t.push('\n');
             let _ = writeln!(t, "#[allow(unused_imports)]");
             let _ = writeln!(t, "use {rt}::runtime::{{self as rt, Real}};");

@@ -3,6 +3,8 @@
 //! planar chain's mass matrix), the JSON Tape interpreted against the kernel, LaTeX and C smoke
 //! tests, and the errors.
 
+mod common;
+use common::assert_rustfmt_clean;
 use ocp_cas::parse::parse_sympy;
 use ocp_cas::Context;
 use ocp_codegen::export::{export, ExportError, Format, What};
@@ -312,12 +314,5 @@ fn rust_export_is_rustfmt_clean_generated_code() {
     let (mut prog, model) = load("puma560.ocp", &[]);
     let text = export(&mut prog, &model, What::Mass, Format::Rust).unwrap();
     assert!(text.contains("pub fn mass_matrix<R: Real>(") && text.contains("pub const NX: usize = 12;"), "{text}");
-    let path = std::env::temp_dir().join(format!("ocp_export_rustfmt_{}.rs", std::process::id()));
-    std::fs::write(&path, &text).unwrap();
-    let out = std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output();
-    let _ = std::fs::remove_file(&path);
-    match out {
-        Ok(o) => assert!(o.status.success(), "rustfmt --check:\n{}", String::from_utf8_lossy(&o.stdout)),
-        Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
-    }
+    assert_rustfmt_clean("the Rust export", &text);
 }

@@ -2,6 +2,8 @@
 //! disabled), with the structure the symbolic Jacobians give, and rustfmt-clean. Their values
 //! are checked against the runtime formulations in `models/tests/qp_assembly.rs`.
 
+mod common;
+use common::assert_rustfmt_clean;
 use ocp_codegen::{generate, QpOptions, Request};
 
 fn source(file: &str) -> String {
@@ -25,27 +27,11 @@ fn qp_problems_get_a_module_and_it_is_rustfmt_clean() {
     // n = 3 Euler: q rows [I dt·I] (2 each), q̇ rows on q_2, q_3 and q̇ (M(q) and C(q, q̇) do not
     // depend on q_1): 3·2 + 3·5 = 21.
     assert!(code.contains("pub const A_NNZ: usize = 21;"), "{}", &code[code.find("A_NNZ").unwrap()..][..40]);
-    assert_rustfmt_clean(&code);
+    assert_rustfmt_clean("the QP modules", &code);
     // The orange arm's 12 inputs: a column-pointer array that fits on the line after its head.
     let code = emit("orange_arm.ocp", &[], QpOptions::default());
     assert!(code.contains("pub const B_COLPTR: [usize; NU + 1] =\n"), "layout case not exercised");
-    assert_rustfmt_clean(&code);
-}
-
-fn assert_rustfmt_clean(code: &str) {
-    let dir = std::env::temp_dir().join(format!("ocp_qp_rustfmt_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
-    let path = dir.join("qp.rs");
-    std::fs::write(&path, code).unwrap();
-    match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
-        Ok(out) => assert!(
-            out.status.success(),
-            "not rustfmt-clean:\n{}",
-            String::from_utf8_lossy(&out.stdout).lines().take(40).collect::<Vec<_>>().join("\n")
-        ),
-        Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
-    }
+    assert_rustfmt_clean("the QP modules", &code);
 }
 
 #[test]

@@ -2,6 +2,8 @@
 //! split and unsplit. (Numerical agreement with the interpreter is tested in `ocp-models`, which
 //! compiles every model.)
 
+mod common;
+use common::assert_rustfmt_clean;
 use ocp_codegen::rust::{emit_model, emit_model_with_parts, part_crates_of, PartCrates, RustOptions};
 use ocp_dsl::kernels::{model_kernels, KernelOptions, ModelKernels};
 
@@ -16,24 +18,6 @@ fn kernels(file: &str, consts: &[(&str, f64)]) -> ModelKernels {
 
 fn emit(file: &str, consts: &[(&str, f64)], chunk_ops: usize) -> String {
     emit_model(&kernels(file, consts), &RustOptions { chunk_ops, ..Default::default() })
-}
-
-/// `code` passes `rustfmt --check` (skipped where rustfmt is not installed).
-fn assert_rustfmt_clean(what: &str, code: &str) {
-    let dir = std::env::temp_dir().join(format!("ocp_rustfmt_parts_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
-    let path = dir.join("code.rs");
-    std::fs::write(&path, code).unwrap();
-    match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
-        Ok(o) => assert!(
-            o.status.success(),
-            "{what} is not rustfmt-clean:\n{}",
-            String::from_utf8_lossy(&o.stdout).lines().take(40).collect::<Vec<_>>().join("\n")
-        ),
-        Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
-    }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -82,27 +66,13 @@ fn generated_rust_is_rustfmt_clean() {
         ("continuum_joint.ocp", &[], 500),
         ("arm7_impedance.ocp", &[], 2000),
     ];
-    let dir = std::env::temp_dir().join(format!("ocp_rustfmt_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    // Defaults, whatever rustfmt.toml encloses the temporary folder.
-    std::fs::write(dir.join("rustfmt.toml"), "edition = \"2021\"\n").unwrap();
-    for (i, (file, consts, chunk)) in cases.iter().enumerate() {
+    for (file, consts, chunk) in cases.iter() {
         let code = emit(file, consts, *chunk);
         if *chunk < 100 {
             assert!(code.contains("_part1<R: Real>("), "{file}: expected split kernels");
         }
-        let path = dir.join(format!("case{i}.rs"));
-        std::fs::write(&path, &code).unwrap();
-        match std::process::Command::new("rustfmt").args(["--edition", "2021", "--check"]).arg(&path).output() {
-            Ok(o) => assert!(
-                o.status.success(),
-                "{file} (chunk {chunk}) is not rustfmt-clean:\n{}",
-                String::from_utf8_lossy(&o.stdout).lines().take(40).collect::<Vec<_>>().join("\n")
-            ),
-            Err(e) => eprintln!("rustfmt not available ({e}); layout not checked"),
-        }
+        assert_rustfmt_clean(&format!("{file} (chunk {chunk})"), &code);
     }
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// The stage and terminal functions of the generated cost module of `src`'s first problem.

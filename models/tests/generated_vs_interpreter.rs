@@ -174,7 +174,10 @@ fn generated_kernels_match_the_interpreter() {
                 let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
                 for ((&g, &g32), &r) in got.iter().zip(&got32).zip(&want) {
                     let rel = (g - r).abs() / r.abs().max(1e-300);
-                    if (g - r).abs() > 1e-12 * r.abs() {
+                    // Written so that a NaN on one side fails (`NaN > x` is false); NaN on both
+                    // sides is the same value.
+                    let same = g == r || (g.is_nan() && r.is_nan()) || (g - r).abs() <= 1e-12 * r.abs();
+                    if !same {
                         panic!("{} {}: generated {g} vs interpreted {r}", case.module, k.kind.name());
                     }
                     worst64 = worst64.max(if g == r { 0.0 } else { rel });

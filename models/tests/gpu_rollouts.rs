@@ -9,8 +9,8 @@
 //! not a wrong cost).
 //!
 //! On a machine without a GPU these run on Mesa's lavapipe (software Vulkan, installed by
-//! `.ci/run`). Without any adapter they FAIL, unless `OCP_SKIP_GPU=1` is set explicitly, which
-//! skips them with a notice.
+//! `.ci/run`). Without any adapter they FAIL where `OCP_REQUIRE_GPU=1` (as `.ci/run` sets it) and
+//! skip with a notice elsewhere; `OCP_SKIP_GPU=1` skips them explicitly.
 //!
 //! Tolerance: the GPU computes in f32, the CPU in f64. A cost is a sum of T = 40–90 stage terms,
 //! each from states that carry the f32 rounding of every step before, amplified by the
@@ -122,7 +122,12 @@ fn gpu_with(label: &str, mk: &ModelKernels, cost: &CostKernels, options: &Rollou
             Some(e)
         }
         Err(e @ GpuError::NoAdapter(_)) => {
-            panic!("{label}: {e}. GPU tests fail without an adapter; set OCP_SKIP_GPU=1 to skip them explicitly")
+            assert!(
+                std::env::var("OCP_REQUIRE_GPU").as_deref() != Ok("1"),
+                "{label}: {e}. OCP_REQUIRE_GPU=1: GPU tests fail without an adapter (.ci/run installs lavapipe)"
+            );
+            eprintln!("{label}: {e}; GPU rollouts not tested (OCP_REQUIRE_GPU=1 makes this a failure)");
+            None
         }
         Err(e) => panic!("{label}: {e}"),
     }
