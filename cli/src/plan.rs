@@ -134,7 +134,7 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode, Failure> {
     let nx = model.states.vars.len();
     let x0 = parse_values("--x0", &args.x0)?;
     if x0.len() != nx {
-        return Err(crate::eval::dimension_error("--x0", x0.len(), "states", &model.name, &model.states.vars));
+        return Err(crate::eval::dimension_error("--x0", x0.len(), "state", &model.name, &model.states.vars));
     }
     let u_prev = match &args.u_prev {
         Some(t) => {
@@ -143,7 +143,7 @@ pub fn run(args: &PlanArgs) -> Result<ExitCode, Failure> {
                 return Err(crate::eval::dimension_error(
                     "--u-prev",
                     u.len(),
-                    "inputs",
+                    "input",
                     &model.name,
                     &model.inputs.vars,
                 ));
@@ -216,7 +216,7 @@ fn reference_values(model: &ir::Model, problem: &ir::Problem, args: &PlanArgs) -
     if let Some(goal) = &args.goal {
         let g = parse_values("--goal", goal)?;
         if g.len() != model.states.vars.len() {
-            return Err(crate::eval::dimension_error("--goal", g.len(), "states", &model.name, &model.states.vars));
+            return Err(crate::eval::dimension_error("--goal", g.len(), "state", &model.name, &model.states.vars));
         }
         let mut mapped = 0;
         for rg in &problem.reference_groups {

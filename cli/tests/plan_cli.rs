@@ -166,7 +166,7 @@ fn bad_arguments_are_errors_not_panics() {
     let base = ["plan", ARM, "--p", "n=3"];
     let with =
         |extra: &[&'static str]| -> Vec<&'static str> { base.iter().copied().chain(extra.iter().copied()).collect() };
-    fails(&with(&["--x0", "0,0", "--goal", GOAL]), "--x0: got 2 values");
+    fails(&with(&["--x0", "0,0", "--goal", GOAL]), "--x0: got 2 values, but model nlink_planar has 6 states (");
     fails(&with(&["--x0", X0, "--goal", "0,0"]), "--goal: got 2 values");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--problem", "nope"]), "no problem `nope`");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--formulation", "banded"]), "unknown formulation `banded`");
@@ -181,6 +181,12 @@ fn bad_arguments_are_errors_not_panics() {
         "population must be at least 2",
     );
     fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "mppi", "--horizon", "0"]), "--horizon");
+    // Issue #21: sizes whose arrays cannot be allocated are refused up front, with the estimate.
+    fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "mppi", "--horizon", "100000"]), "GB for its arrays");
+    fails(
+        &with(&["--x0", X0, "--goal", GOAL, "--solver", "nempc", "--population", "1000000000"]),
+        "lower the population",
+    );
     fails(&with(&["--x0", X0, "--goal", GOAL, "--solver", "osqp"]), "unknown QP solver `osqp`");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--horizon", "0"]), "--horizon");
     fails(&with(&["--x0", X0, "--goal", GOAL, "--discretization", "tustin"]), "unknown discretization");

@@ -335,6 +335,21 @@ fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: &str) -> (u
     };
     expected.sort_unstable();
     expected.dedup();
+    if let Some((at, header)) = missing_item_brace(source, pos) {
+        let w: String = source[at..].chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
+        let what = match source[at..].chars().next() {
+            None => "end of file".to_string(),
+            Some(_) if !w.is_empty() => format!("`{w}`"),
+            Some(c) => format!("`{c}`"),
+        };
+        let d = Diagnostic::error(
+            format!("expected `{{` after `{header}`, found {what}"),
+            Span::new(at, at),
+            "expected `{`",
+        )
+        .with_help(format!("an item's body is written in braces: `{header} {{ … }}`"));
+        return (at, d);
+    }
     let msg = format!("unexpected {found_text}");
     let label =
         if expected.is_empty() { "not expected here".to_string() } else { format!("expected {}", join_or(&expected)) };
@@ -354,6 +369,39 @@ fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: &str) -> (u
         d = d.with_note(Span::new(at, at + 1), format!("this `{c}` is not closed"));
     }
     (pos, d)
+}
+
+/// Where an item's header at `pos` (`model NAME`, `problem NAME for MODEL`, `scenario NAME for
+/// PROBLEM`), complete in itself, is not followed by `{`: the position after it and the header.
+/// (The grammar then fails the whole item, and pest reports its first word.)
+fn missing_item_brace(source: &str, pos: usize) -> Option<(usize, String)> {
+    let rest = &source[pos..];
+    let word =
+        |s: &str| -> usize { s.chars().take_while(|c| c.is_alphanumeric() || *c == '_').map(char::len_utf8).sum() };
+    let skip_ws = |s: &str| -> usize { s.chars().take_while(|c| c.is_whitespace()).map(char::len_utf8).sum() };
+    let kw_len = word(rest);
+    let kw = &rest[..kw_len];
+    let parts = match kw {
+        "model" => 1,
+        "problem" | "scenario" => 3,
+        _ => return None,
+    };
+    let mut at = kw_len;
+    for i in 0..parts {
+        let ws = skip_ws(&rest[at..]);
+        if ws == 0 {
+            return None;
+        }
+        at += ws;
+        let n = word(&rest[at..]);
+        if n == 0 || (i == 1 && &rest[at..at + n] != "for") {
+            return None;
+        }
+        at += n;
+    }
+    let header = rest[..at].split_whitespace().collect::<Vec<_>>().join(" ");
+    at += skip_ws(&rest[at..]);
+    (!rest[at..].starts_with('{')).then(|| (pos + at, header))
 }
 
 /// The innermost bracket still open at `pos` (skipping comments), with its position.

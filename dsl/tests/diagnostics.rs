@@ -648,3 +648,17 @@ fn scenario_duration_given_twice() {
     let src = with_problem("scenario s for p {\n  duration 5\n  duration 6\n}\n");
     check("scenario_duration_given_twice", &src, (16, 3));
 }
+
+/// `ocp plan` refused `knots(1, linear)` that `ocp check` passed (issue #21): the checker says it.
+#[test]
+fn one_linear_knot_over_several_steps() {
+    let src = with_model("problem p for m {\n  horizon 10\n  step 0.1\n  minimize x^2\n  inputs knots(1, linear)\n}\n");
+    check("one_linear_knot_over_several_steps", &src, (11, 16));
+}
+
+/// `model pendulum` then no `{` said "unexpected `model`, expected … `model` …" (issue #21).
+#[test]
+fn syntax_model_without_brace() {
+    let src = "model pendulum\n  state x\n  der x = -x\n}\n";
+    check("syntax_model_without_brace", src, (2, 3));
+}

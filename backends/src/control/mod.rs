@@ -33,3 +33,21 @@ pub trait Controller {
     /// mutation noise); NaN entries are ignored. The default does nothing.
     fn set_goal_state(&mut self, _goal: &[f64]) {}
 }
+
+/// The most memory a controller's own arrays (populations, samples, interpolation matrices) may
+/// take: larger settings are refused when the controller is built, not when the allocation fails.
+pub const MAX_CONTROLLER_BYTES: f64 = 4e9;
+
+/// Refuses `what` (a controller) whose arrays would hold `values` `f64`s, more than
+/// [`MAX_CONTROLLER_BYTES`], naming the estimate and what to lower.
+pub(crate) fn check_memory(what: &str, values: f64, lower: &str) -> Result<(), MpcError> {
+    let bytes = 8.0 * values;
+    if bytes.is_finite() && bytes <= MAX_CONTROLLER_BYTES {
+        return Ok(());
+    }
+    Err(MpcError::Setting(format!(
+        "{what} would need about {:.1} GB for its arrays (the limit is {:.0} GB): lower {lower}",
+        bytes / 1e9,
+        MAX_CONTROLLER_BYTES / 1e9
+    )))
+}

@@ -360,9 +360,16 @@ impl<M: Model> Evolution<M> {
         problem.validate(&*model)?;
         settings.validate()?;
         let t = problem.horizon;
+        let knots = free_inputs(settings.parameterization, t);
+        // Φ (and its pseudo-inverse with feedback), the population with its children, the costs.
+        let (tf, kf, pf) = (t as f64, knots as f64, settings.population as f64);
+        crate::control::check_memory(
+            "EMPC/NEMPC",
+            2.0 * tf * kf + pf * (3.0 * kf * problem.nu() as f64 + 1.0),
+            "the population, the horizon or the number of knots",
+        )?;
         let phi = interpolation_matrix(settings.parameterization, t)
             .map_err(|e| MpcError::Parameterization(e.to_string()))?;
-        let knots = free_inputs(settings.parameterization, t);
         // the step at which each knot acts alone (its largest weight), for shifting
         let anchor = (0..knots)
             .map(|j| (0..t).max_by(|&a, &b| phi[a * knots + j].total_cmp(&phi[b * knots + j])).unwrap_or(0))

@@ -84,6 +84,12 @@ impl<M: Model> Mppi<M> {
         problem.validate(&*model)?;
         settings.validate()?;
         let (t, nu) = (problem.horizon, problem.nu());
+        let (tf, samples) = (t as f64, settings.samples as f64);
+        crate::control::check_memory(
+            "MPPI",
+            tf * tf + samples * (tf * nu as f64 + 1.0),
+            "the number of samples or the horizon",
+        )?;
         let mut phi = vec![0.0; t * t];
         for k in 0..t {
             phi[k * t + k] = 1.0;

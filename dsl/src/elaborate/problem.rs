@@ -441,6 +441,19 @@ impl<'a> Elab<'a> {
                     self.error(Diagnostic::error("a cubic spline needs at least 2 knots", count.span, "too few knots"));
                     return None;
                 }
+                // The same rule the controllers apply (`ocp_backends::parameterize`), here once.
+                if !cubic && p < 2 && horizon.is_some_and(|t| t > 1) {
+                    self.error(
+                        Diagnostic::error(
+                            "linear knots need at least 2: one at each end of the horizon",
+                            count.span,
+                            "too few knots",
+                        )
+                        .with_note(span, "in this parameterization")
+                        .with_help("use `knots(2, linear)`, or `hold(1)` for one input held over the horizon"),
+                    );
+                    return None;
+                }
                 Some(if cubic {
                     ir::InputParameterization::CubicKnots(p)
                 } else {
