@@ -604,3 +604,14 @@ impl Outcome {
         out
     }
 }
+
+/// Creates `dir` if needed and checks that files can be written there, so that a run whose
+/// results could not be saved fails before it starts, not after.
+pub fn writable_dir(dir: &Path) -> Result<(), Failure> {
+    let bad = |e: std::io::Error| Failure::new(format!("{}: not a writable directory ({e})", dir.display()));
+    std::fs::create_dir_all(dir).map_err(bad)?;
+    let probe = dir.join(format!(".ocp-write-test-{}", std::process::id()));
+    std::fs::write(&probe, b"").map_err(bad)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}

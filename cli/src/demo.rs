@@ -54,6 +54,8 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
     if let Some(k) = kinds.iter().find(|k| !["qp", "nempc"].contains(&k.as_str())) {
         return Err(Failure::new(format!("--controllers: unknown `{k}` (use qp, nempc)")));
     }
+    // Before minutes of simulation whose results could then not be saved.
+    closed_loop::writable_dir(&args.out)?;
     let mut program = match &args.file {
         None => match ocp_dsl::check_source(ORANGE_ARM).program {
             Some(p) => p,

@@ -101,6 +101,9 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
         duration: args.duration,
         progress: true,
     };
+    if let Some(out) = &args.out {
+        closed_loop::writable_dir(out)?;
+    }
     let outcome = closed_loop::run(&mut program, pi, si, params, &o)?;
     for n in &outcome.notices {
         source::eprint(&format!("{n}\n"));

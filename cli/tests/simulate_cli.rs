@@ -181,6 +181,20 @@ fn simulate_runs_a_nonlinear_controller_and_rejects_bad_input() {
         assert_eq!(o.status.code(), Some(1), "{a:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{a:?}: {}", stderr(&o));
     }
+    // An output folder inside a file (issue #21): refused before the run, for simulate and demo.
+    let file_as_dir = d.join("a_file");
+    std::fs::write(&file_as_dir, "x").unwrap();
+    let inside = file_as_dir.join("sub");
+    for args in [
+        vec!["simulate", f, "--duration", "100", "--out", inside.to_str().unwrap()],
+        vec!["demo", "--out", inside.to_str().unwrap()],
+    ] {
+        let o = ocp(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains("not a writable directory"), "{args:?}: {}", stderr(&o));
+        // Refused before the run: nothing was simulated, so nothing was printed.
+        assert!(!stdout(&o).contains("wall"), "{args:?}: ran first:\n{}", stdout(&o));
+    }
     let bad = d.join("bad.ocp");
     std::fs::write(&bad, "model m { state x\n der x = y }").unwrap();
     let o = ocp(&["simulate", bad.to_str().unwrap()]);
