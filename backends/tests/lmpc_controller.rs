@@ -320,3 +320,26 @@ fn nan_or_empty_bounds_are_refused_up_front() {
         }
     }
 }
+
+/// Fault injection (issue #21): Clarabel held to one iteration stops at its iteration limit; the
+/// step says so (`failed`, naming the solver and the cause) and applies a safe input (no plan
+/// yet: the last input, clamped). The same step without the limit solves, so the limit is the
+/// cause. (The shifted-plan fallback is tested with an unmeetable bound above.)
+#[test]
+fn an_iteration_limit_fails_safely_with_its_cause() {
+    let mut s = settings(Formulation::Sparse, "clarabel");
+    s.solver_options.max_iter = Some(1);
+    let mut mpc = controller(s);
+    let st = mpc.step(&[0.3, 0.0], &[0.5, 0.0]);
+    assert!(
+        matches!(&st.status, MpcStatus::Failed(m) if m.contains("clarabel") && m.contains("max_iterations")),
+        "{}",
+        st.status
+    );
+    assert_safe(&st);
+    assert_eq!(st.u, vec![0.0], "no plan yet: the last input");
+    let mut good = controller(settings(Formulation::Sparse, "clarabel"));
+    let first = good.step(&[0.3, 0.0], &[0.5, 0.0]);
+    assert_eq!(first.status, MpcStatus::Solved);
+    assert!(first.u[0].abs() > 1e-6, "a plan that moves: {:?}", first.u);
+}

@@ -10,7 +10,9 @@
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 
-use ocp_backends::qp::{BoxQpSolver, ClarabelSolver, Csc, DenseQp, QpRef, QpSolver, QpStatus, RowLabel, SparseQp};
+use ocp_backends::qp::{
+    AutoSolver, BoxQpSolver, ClarabelSolver, Csc, DenseQp, QpRef, QpSolver, QpStatus, RowLabel, SparseQp,
+};
 use proptest::prelude::*;
 
 /// A small deterministic generator (SplitMix64) driven by a proptest seed.
@@ -514,4 +516,31 @@ fn the_box_solver_refuses_sparse_and_general_rows() {
     assert!(!BoxQpSolver::new().supports(QpRef::Dense(&d)));
     let sol = BoxQpSolver::new().solve(QpRef::Dense(&d), None);
     assert!(matches!(sol.status, QpStatus::Failed(_)), "{}", sol.status);
+}
+
+/// `auto`'s fallback exercised (issue #21): a box QP the box solver cannot finish (P = 0, a
+/// linear objective in a box: no Newton step) goes to Clarabel, whose answer `auto` returns —
+/// the corner z = (−1, 1) with objective −3.
+#[test]
+fn auto_falls_back_from_the_box_solver_to_clarabel() {
+    let d = DenseQp {
+        n: 2,
+        p: vec![0.0; 4],
+        q: vec![1.0, -2.0],
+        c: 0.0,
+        lo: vec![-1.0; 2],
+        hi: vec![1.0; 2],
+        bound_labels: (0..2).map(RowLabel::Variable).collect(),
+        g: Vec::new(),
+        m: 0,
+        glo: Vec::new(),
+        ghi: Vec::new(),
+        g_labels: Vec::new(),
+    };
+    let alone = BoxQpSolver::new().solve(QpRef::Dense(&d), None);
+    assert!(!alone.status.is_solved(), "the box solver finished on its own ({:?}): no fallback tested", alone.status);
+    let auto = AutoSolver::new().solve(QpRef::Dense(&d), None);
+    assert!(auto.status.is_solved(), "{:?}", auto.status);
+    assert!(max_diff(&auto.z, &[-1.0, 1.0]) < 1e-6, "{:?}", auto.z);
+    assert!((auto.objective + 3.0).abs() < 1e-6, "{}", auto.objective);
 }
