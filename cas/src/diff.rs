@@ -7,7 +7,7 @@
 //! `d select(c, a, b) = select(c, da, db)`, comparisons have derivative 0. Stumpff functions
 //! stay in their family: `c_n'(s) = (n c_{n+2}(s) − c_{n+1}(s)) / 2`.
 
-use crate::expr::{Context, ExprId, Fn1, Fn2, Node, SymId};
+use crate::expr::{Context, ExprId, Fn1, Fn2, Node, NodeLimitExceeded, SymId};
 use rustc_hash::FxHashMap;
 
 /// Derivatives of intermediate expressions that the caller knows in a better form than the
@@ -62,6 +62,26 @@ impl Context {
             }
         }
         rows
+    }
+
+    /// [`Context::jacobian_known`] that checks the node limit after each column and stops with
+    /// the number of columns done when it is exceeded.
+    pub fn try_jacobian_known(
+        &mut self,
+        fs: &[ExprId],
+        vars: &[SymId],
+        known: &KnownDerivatives,
+    ) -> Result<Vec<Vec<ExprId>>, (usize, NodeLimitExceeded)> {
+        let mut rows = vec![Vec::with_capacity(vars.len()); fs.len()];
+        for (done, &v) in vars.iter().enumerate() {
+            self.check_node_limit().map_err(|e| (done, e))?;
+            let col = self.diff_many_known(fs, v, known);
+            for (row, c) in rows.iter_mut().zip(col) {
+                row.push(c);
+            }
+        }
+        self.check_node_limit().map_err(|e| (vars.len(), e))?;
+        Ok(rows)
     }
 
     /// Hessian of `e`, row-major (symmetric; the upper triangle is mirrored, not recomputed).
@@ -195,6 +215,34 @@ impl Context {
 #[cfg(test)]
 mod tests {
     use crate::Context;
+
+    /// The size counts nodes and operands; a Jacobian stops at the limit with the columns done,
+    /// and passes with the limit at the size it needs.
+    #[test]
+    fn jacobian_stops_at_the_size_limit() {
+        let mut c = Context::new();
+        let xs: Vec<_> = (0..6).map(|i| c.symbol(&format!("x{i}"))).collect();
+        let syms: Vec<_> = xs.iter().map(|&x| c.as_sym(x).unwrap()).collect();
+        let before = c.size();
+        let s = c.add(&xs);
+        assert_eq!(c.size(), before + 1 + 6, "a sum of six terms is one node and six operands");
+        let sines: Vec<_> = xs.iter().map(|&x| c.sin(x)).collect();
+        let p = c.mul(&sines);
+        let fs = [s, p];
+        let mut free = c.clone();
+        let start = free.size();
+        let full = free.try_jacobian_known(&fs, &syms, &Default::default()).expect("no limit");
+        let needed = free.size();
+        assert_eq!(full, free.jacobian(&fs, &syms));
+        let mut exact = c.clone();
+        exact.set_node_limit(Some(needed));
+        assert!(exact.try_jacobian_known(&fs, &syms, &Default::default()).is_ok());
+        let mut tight = c.clone();
+        tight.set_node_limit(Some(start + (needed - start) / 3));
+        let (done, e) = tight.try_jacobian_known(&fs, &syms, &Default::default()).expect_err("over the limit");
+        assert!(done < syms.len(), "stopped after {done} columns");
+        assert!(e.nodes > e.limit && tight.check_node_limit().is_err());
+    }
 
     #[test]
     fn basic_rules() {

@@ -188,7 +188,30 @@ pub struct Context {
     lookup: FxHashMap<Node, ExprId>,
     symbols: Vec<String>,
     symbol_lookup: FxHashMap<String, SymId>,
+    operands: usize,
+    node_limit: Option<usize>,
 }
+
+/// A derivation found the arena over its size limit ([`Context::set_node_limit`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct NodeLimitExceeded {
+    /// [`Context::size`] when the limit was found exceeded.
+    pub nodes: usize,
+    /// The limit.
+    pub limit: usize,
+}
+
+impl std::fmt::Display for NodeLimitExceeded {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the symbolic work went over its budget: {} expression nodes and operands, the limit is {}",
+            self.nodes, self.limit
+        )
+    }
+}
+
+impl std::error::Error for NodeLimitExceeded {}
 
 impl Context {
     /// An empty context.
@@ -203,6 +226,9 @@ impl Context {
             return id;
         }
         let id = ExprId(u32::try_from(self.nodes.len()).expect("CAS arena exceeds 2^32 nodes"));
+        let mut operands = 0;
+        node.for_each_child(|_| operands += 1);
+        self.operands += operands;
         self.nodes.push(node.clone());
         self.lookup.insert(node, id);
         id
@@ -221,6 +247,33 @@ impl Context {
     /// True when the arena holds no node.
     pub fn is_empty(&self) -> bool {
         self.nodes.is_empty()
+    }
+
+    /// The arena's size: its nodes plus their operands (a sum of n terms counts n + 1), which is
+    /// what its memory and the time to build it grow with.
+    pub fn size(&self) -> usize {
+        self.nodes.len() + self.operands
+    }
+
+    /// Caps the arena's [`Context::size`] for the derivations that check it ([`Context::check_node_limit`]
+    /// between their steps: the equations of motion link by link, Jacobians column by column), so
+    /// that a model too large to derive is refused after bounded work instead of exhausting memory.
+    /// Builders themselves never fail; `None` (the default of a new context) is no limit.
+    pub fn set_node_limit(&mut self, limit: Option<usize>) {
+        self.node_limit = limit;
+    }
+
+    /// The node limit, if any.
+    pub fn node_limit(&self) -> Option<usize> {
+        self.node_limit
+    }
+
+    /// `Err` when the arena's [`Context::size`] is over its limit.
+    pub fn check_node_limit(&self) -> Result<(), NodeLimitExceeded> {
+        match self.node_limit {
+            Some(limit) if self.size() > limit => Err(NodeLimitExceeded { nodes: self.size(), limit }),
+            _ => Ok(()),
+        }
     }
 
     /// The symbol with this name, created on first use.

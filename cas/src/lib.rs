@@ -74,6 +74,6 @@ mod subs;
 pub mod tape;
 
 pub use diff::KnownDerivatives;
-pub use expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, SymId};
+pub use expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, NodeLimitExceeded, SymId};
 pub use num::{Num, Rational};
 pub use tape::{Op, Reg, Tape, TapeError, TapeStats, TapeWorkspace};

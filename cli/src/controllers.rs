@@ -196,6 +196,13 @@ pub fn build_with<M: Model + 'static>(
                 ..d
             };
             let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
+            let generations = settings.generations.max(settings.cold_generations);
+            let work = work_notice(
+                kind,
+                &[settings.population, horizon, problem.substeps, generations],
+                "population × horizon × substeps × generations (the first call's)",
+            );
+            let notice = join_notices(notice, work);
             let c = Evolution::new(model, problem.clone(), settings, engine).map_err(err)?;
             Ok(Built { controller: Box::new(c), problem, device, notice, parameterization })
         }
@@ -209,6 +216,12 @@ pub fn build_with<M: Model + 'static>(
                 seed,
             };
             let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
+            let work = work_notice(
+                kind,
+                &[settings.samples, horizon, problem.substeps, settings.iterations],
+                "samples × horizon × substeps × iterations",
+            );
+            let notice = join_notices(notice, work);
             let c = Mppi::new(model, problem.clone(), settings, engine).map_err(err)?;
             Ok(Built {
                 controller: Box::new(c),
@@ -231,6 +244,12 @@ pub fn build_with<M: Model + 'static>(
             };
             let notice =
                 (device == "gpu").then(|| "ddp runs on the CPU (--device gpu applies to sampling solvers)".into());
+            let work = work_notice(
+                kind,
+                &[settings.cold_iterations, horizon, problem.substeps],
+                "iterations × horizon × substeps, each step with its Jacobian",
+            );
+            let notice = join_notices(notice, work);
             let c = DdpMpc::new(model, problem.clone(), settings).map_err(err)?;
             Ok(Built {
                 controller: Box::new(c),
@@ -243,6 +262,43 @@ pub fn build_with<M: Model + 'static>(
         other => {
             Err(Failure::new(format!("unknown nonlinear solver `{other}` (use {})", NONLINEAR_SOLVERS.join(", "))))
         }
+    }
+}
+
+/// Model steps of one controller call above which the user is told up front what it will cost.
+pub const LARGE_CALL_STEPS: f64 = 1e8;
+
+/// A notice when one call of a `kind` controller takes more than [`LARGE_CALL_STEPS`] model steps,
+/// the product of `factors` (named by `what`), with the time that takes at the 10⁶–10⁷ steps a
+/// second the CPU engines reach on the built-in models.
+fn work_notice(kind: &str, factors: &[usize], what: &str) -> Option<String> {
+    let steps: f64 = factors.iter().map(|&f| f as f64).product();
+    (steps > LARGE_CALL_STEPS).then(|| {
+        format!(
+            "notice: one {kind} call takes about {steps:.1e} model steps ({what}); at the 1e6 to 1e7 steps a \
+             second of the CPU engines that is {} to {} — lower them for faster calls",
+            duration_words(steps / 1e7),
+            duration_words(steps / 1e6)
+        )
+    })
+}
+
+fn duration_words(s: f64) -> String {
+    if s < 120.0 {
+        format!("{s:.0} s")
+    } else if s < 7200.0 {
+        format!("{:.0} min", s / 60.0)
+    } else if s < 2.0 * 86400.0 {
+        format!("{:.0} h", s / 3600.0)
+    } else {
+        format!("{:.0} days", s / 86400.0)
+    }
+}
+
+fn join_notices(a: Option<String>, b: Option<String>) -> Option<String> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(format!("{a}\n{b}")),
+        (a, b) => a.or(b),
     }
 }
 
@@ -450,4 +506,18 @@ pub fn build_qp_with<M: Model + 'static>(
     let parameterization = settings.parameterization;
     let controller = linear_controller(program, pi, params, references, settings, model)?;
     Ok(Built { controller, problem, device: "cpu".into(), notice: None, parameterization })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::work_notice;
+
+    #[test]
+    fn large_calls_are_announced_with_their_size_and_time() {
+        assert_eq!(work_notice("nempc", &[512, 100, 1, 1], "p × T"), None);
+        let n = work_notice("nempc", &[100_000, 100_000, 1, 1], "p × T").expect("1e10 steps");
+        assert!(n.contains("1.0e10 model steps") && n.contains("17 min to 3 h"), "{n}");
+        let n = work_notice("mppi", &[1_000_000, 1_000, 1, 1_000], "s × T × i").expect("1e12 steps");
+        assert!(n.contains("days"), "{n}");
+    }
 }

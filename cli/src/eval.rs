@@ -174,7 +174,7 @@ fn load_with_structural_overrides(args: &EvalArgs) -> Result<(source::Loaded, Ev
 /// among `p` applied and returns the remaining (parameter) overrides.
 pub(crate) fn load_with_consts(file: &std::path::Path, p: &[String]) -> Result<(source::Loaded, Vec<String>), Failure> {
     let text = source::read(file)?;
-    let first = ocp_dsl::check_source(&text);
+    let first = source::check(&text, &[]);
     let params: Vec<String> = first
         .program
         .as_ref()
@@ -197,7 +197,7 @@ pub(crate) fn load_with_consts(file: &std::path::Path, p: &[String]) -> Result<(
         return Ok((source::load(file)?, rest));
     }
     let name = file.display().to_string();
-    let checked = ocp_dsl::check_source_with(&text, &consts);
+    let checked = source::check(&text, &consts);
     if let Some(d) = checked.diagnostics.iter().find(|d| d.message.starts_with("no constant")) {
         let known = first.program.as_ref().and_then(|p| p.models.first()).map(names_of_params).unwrap_or_default();
         let what = d.message.trim_start_matches("no constant ").trim_end_matches(" to override");

@@ -48,6 +48,12 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Budget of the symbolic derivations (equations of motion, Jacobians, regressor, quadratic
+    /// costs) in expression nodes and operands, about 60 bytes each; a model that needs more is
+    /// refused with what it would take. Default 10,000,000 (about 0.6 GB; the orange arm needs 0.28
+    /// million, a 40-link planar chain 9.3 million, 50 links 20.6 million).
+    #[arg(long, global = true, value_name = "NODES")]
+    symbolic_nodes: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -134,6 +140,7 @@ fn main() -> ExitCode {
 }
 
 fn execute(cli: Cli) -> ExitCode {
+    source::set_symbolic_nodes(cli.symbolic_nodes);
     let result = match cli.command {
         Command::Check { files } => check::run(&files),
         Command::Eval(args) => eval::run(&args),

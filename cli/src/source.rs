@@ -43,11 +43,29 @@ fn io_reason(e: &std::io::Error) -> String {
     }
 }
 
+static SYMBOLIC_NODES: std::sync::OnceLock<Option<usize>> = std::sync::OnceLock::new();
+
+/// Sets the node budget of the symbolic derivations of every file checked from now on (`None`:
+/// [`ocp_dsl::DEFAULT_NODE_LIMIT`]); the global `--symbolic-nodes`. The first call wins.
+pub fn set_symbolic_nodes(nodes: Option<usize>) {
+    let _ = SYMBOLIC_NODES.set(nodes);
+}
+
+/// [`ocp_dsl::check_source_with`] with the node budget of `--symbolic-nodes`.
+pub fn check(text: &str, const_overrides: &[(String, f64)]) -> Checked {
+    let mut checked = ocp_dsl::check_source_with(text, const_overrides);
+    if let (Some(program), Some(Some(nodes))) = (checked.program.as_mut(), SYMBOLIC_NODES.get()) {
+        let limit = program.ctx.size().saturating_add(*nodes);
+        program.ctx.set_node_limit(Some(limit));
+    }
+    checked
+}
+
 /// Reads and checks `path`, printing every diagnostic (warnings too) to stderr.
 pub fn load(path: &Path) -> Result<Loaded, Failure> {
     let text = read(path)?;
     let name = path.display().to_string();
-    let checked = ocp_dsl::check_source(&text);
+    let checked = check(&text, &[]);
     if !checked.diagnostics.is_empty() {
         eprint(&diag::render(&name, &text, &checked.diagnostics));
     }

@@ -358,3 +358,20 @@ fn nempc_feedback_settings_are_used_and_checked() {
     fails(&["plan", bad.as_str(), "--x0", "3.0,0,0,0,0,0"], "feedback");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A model too large to derive is refused after bounded work (here up front, from the size of the
+/// 1000-link chain's dense cost Hessian), naming the budget and how to raise it; a budget set with
+/// `--symbolic-nodes` is honoured by every command.
+#[test]
+fn a_model_over_the_symbolic_budget_is_refused_with_the_way_to_raise_it() {
+    let x0 = vec!["0.1"; 2000].join(",");
+    let err = fails(&["plan", ARM, "--p", "n=1000", "--x0", &x0], "symbolic budget");
+    assert!(err.contains("--symbolic-nodes"), "{err}");
+    let q = ["0.1"; 10].join(",");
+    let o = ocp(&["--symbolic-nodes", "20000", "eval", ARM, "--p", "n=10", "--q", &q]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("symbolic budget") && e.contains("finishing it needs"), "{e}");
+    let o = ocp(&["--symbolic-nodes", "20000000", "eval", ARM, "--p", "n=10", "--q", &q, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+}

@@ -117,22 +117,15 @@ fn compile(program: &Program, outs: &[ExprId], inputs: &[SymId], which: &'static
     Tape::compile(ctx, outs, inputs).map_err(|e: TapeError| CostError { which, message: e.to_string() })
 }
 
-fn with_derivatives(program: &mut Program, cost: ExprId, z: &[SymId]) -> Vec<ExprId> {
-    let ctx = &mut program.ctx;
-    let n = z.len();
-    let grad: Vec<ExprId> = z.iter().map(|&s| ctx.diff(cost, s)).collect();
-    let mut hess = vec![ctx.zero(); n * n];
-    for i in 0..n {
-        for j in i..n {
-            let h = ctx.diff(grad[i], z[j]);
-            hess[i * n + j] = h;
-            hess[j * n + i] = h;
-        }
-    }
+/// `[cost, ∇cost, ∇²cost]`, or `None` when the derivatives would pass the symbolic budget (they
+/// are optional: the controllers then difference the cost).
+fn with_derivatives(program: &mut Program, cost: ExprId, z: &[SymId], which: &str) -> Option<Vec<ExprId>> {
+    let stage = format!("the derivatives of the {which} cost");
+    let (grad, hess) = crate::quadratic::gradient_and_hessian(&mut program.ctx, cost, z, &stage).ok()?;
     let mut outs = vec![cost];
     outs.extend(grad);
     outs.extend(hess);
-    outs
+    Some(outs)
 }
 
 /// Compiles `problem`'s stage and terminal costs and their derivatives.
@@ -147,12 +140,12 @@ pub fn cost_kernels(program: &mut Program, problem: usize) -> Result<CostKernels
     let stage_in: Vec<SymId> = stage_inputs(program, &pb);
     let terminal_in: Vec<SymId> = terminal_inputs(program, &pb);
     let z: Vec<SymId> = xs.iter().chain(&us).copied().collect();
-    let outs = with_derivatives(program, pb.stage_cost, &z);
-    let stage_derivatives =
-        compile(program, &outs, &stage_in, "stage").ok().filter(|t| t.ops().len() <= DERIVATIVE_OP_BUDGET);
-    let outs = with_derivatives(program, pb.terminal_cost, &xs);
-    let terminal_derivatives =
-        compile(program, &outs, &terminal_in, "terminal").ok().filter(|t| t.ops().len() <= DERIVATIVE_OP_BUDGET);
+    let stage_derivatives = with_derivatives(program, pb.stage_cost, &z, "stage")
+        .and_then(|outs| compile(program, &outs, &stage_in, "stage").ok())
+        .filter(|t| t.ops().len() <= DERIVATIVE_OP_BUDGET);
+    let terminal_derivatives = with_derivatives(program, pb.terminal_cost, &xs, "terminal")
+        .and_then(|outs| compile(program, &outs, &terminal_in, "terminal").ok())
+        .filter(|t| t.ops().len() <= DERIVATIVE_OP_BUDGET);
     Ok(CostKernels {
         nx,
         nu,

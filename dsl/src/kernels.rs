@@ -15,8 +15,9 @@
 use crate::ir::{Dynamics, Model};
 use crate::mechanics::continuum::DiscIntegration;
 use crate::mechanics::regressor::{regressor, RegressorError};
+use crate::mechanics::BudgetExceeded;
 use crate::mechanics::{model_dynamics, MechanicsError};
-use ocp_cas::{Context, ExprId, SymId, Tape, TapeError};
+use ocp_cas::{Context, ExprId, KnownDerivatives, SymId, Tape, TapeError};
 use std::fmt;
 
 /// Which function a [`Kernel`] computes.
@@ -185,6 +186,8 @@ pub enum KernelError {
     Regressor(RegressorError),
     /// Internal inconsistency (sizes).
     Internal(String),
+    /// Deriving a kernel went over the context's node limit.
+    Budget(BudgetExceeded),
 }
 
 impl fmt::Display for KernelError {
@@ -194,13 +197,39 @@ impl fmt::Display for KernelError {
             KernelError::Tape(k, e) => write!(f, "cannot compile `{}`: {e}", k.name()),
             KernelError::Regressor(e) => write!(f, "regressor: {e}"),
             KernelError::Internal(s) => write!(f, "internal error: {s}"),
+            KernelError::Budget(e) => write!(f, "{e}"),
         }
     }
 }
 
 impl std::error::Error for KernelError {}
 
+/// The Jacobian of `fs` with respect to `vars`, stopping at the context's node limit.
+fn jacobian_within_budget(
+    ctx: &mut Context,
+    stage: &str,
+    fs: &[ExprId],
+    vars: &[SymId],
+    known: &KnownDerivatives,
+) -> Result<Vec<Vec<ExprId>>, KernelError> {
+    let start = ctx.size();
+    ctx.try_jacobian_known(fs, vars, known).map_err(|(done, e)| {
+        KernelError::Budget(BudgetExceeded {
+            stage: stage.to_string(),
+            done,
+            of: vars.len(),
+            unit: "columns",
+            start,
+            nodes: e.nodes,
+            limit: e.limit,
+        })
+    })
+}
+
 /// Builds the kernels of `model` (whose expressions live in `ctx`).
+///
+/// Derivations stop with [`KernelError::Budget`] when `ctx` goes over its node limit
+/// ([`Context::set_node_limit`]; [`crate::check_source`] sets [`crate::DEFAULT_NODE_LIMIT`]).
 pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) -> Result<ModelKernels, KernelError> {
     let mut out = ModelKernels {
         name: model.name.clone(),
@@ -229,8 +258,9 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                 out.kernels.push(compile(ctx, KernelKind::Xdot, &rhs, &ins, args.clone(), vec![arg("xdot", nx)])?);
             }
             if options.jacobians && options.wants(KernelKind::Jacobians) {
-                let a = ctx.jacobian(&rhs, &xs);
-                let b = ctx.jacobian(&rhs, &us);
+                let no = KnownDerivatives::default();
+                let a = jacobian_within_budget(ctx, "∂f/∂x of `jacobians`", &rhs, &xs, &no)?;
+                let b = jacobian_within_budget(ctx, "∂f/∂u of `jacobians`", &rhs, &us, &no)?;
                 let mut outs = rhs.clone();
                 outs.extend(a.iter().flatten());
                 outs.extend(b.iter().flatten());
@@ -246,7 +276,10 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             }
         }
         Dynamics::Mechanical(_) => {
-            let d = model_dynamics(ctx, model, options.disc).map_err(KernelError::Mechanics)?;
+            let d = model_dynamics(ctx, model, options.disc).map_err(|e| match e {
+                MechanicsError::Budget(b) => KernelError::Budget(b),
+                e => KernelError::Mechanics(e),
+            })?;
             let n = d.dof;
             let na = nx.checked_sub(2 * n).ok_or_else(|| KernelError::Internal("fewer states than 2 dof".into()))?;
             if d.actuator_rates.len() != na || d.mass_matrix.len() != n || d.coriolis.len() != n {
@@ -322,10 +355,12 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                     .collect();
                 // The segments' closed forms come with their derivatives (far smaller than the
                 // chain rule through their Horner chains).
-                let rx = ctx.jacobian_known(&r, &xs, &d.known_derivatives);
-                let ru = ctx.jacobian_known(&r, &us, &d.known_derivatives);
-                let sx = ctx.jacobian(&d.actuator_rates, &xs);
-                let su = ctx.jacobian(&d.actuator_rates, &us);
+                let known = &d.known_derivatives;
+                let no = KnownDerivatives::default();
+                let rx = jacobian_within_budget(ctx, "∂r/∂x of `jacobian_terms`", &r, &xs, known)?;
+                let ru = jacobian_within_budget(ctx, "∂r/∂u of `jacobian_terms`", &r, &us, known)?;
+                let sx = jacobian_within_budget(ctx, "∂(rates)/∂x of `jacobian_terms`", &d.actuator_rates, &xs, &no)?;
+                let su = jacobian_within_budget(ctx, "∂(rates)/∂u of `jacobian_terms`", &d.actuator_rates, &us, &no)?;
                 let mut outs: Vec<ExprId> = rx.iter().flatten().copied().collect();
                 outs.extend(ru.iter().flatten());
                 outs.extend(sx.iter().flatten());
@@ -345,7 +380,11 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                 let qdd_ref = ctx.fresh_symbols("qdd_ref", n);
                 let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();
                 let qdd_e: Vec<ExprId> = qdd_ref.iter().map(|&s| ctx.sym(s)).collect();
-                match regressor(ctx, model, &d, &qd_e, &qdd_e) {
+                let start = ctx.size();
+                let built = regressor(ctx, model, &d, &qd_e, &qdd_e);
+                crate::mechanics::check_budget(ctx, "the regressor", (1, 1, "passes"), start)
+                    .map_err(KernelError::Budget)?;
+                match built {
                     Ok(reg) => {
                         let k = reg.columns.len();
                         let mut outs: Vec<ExprId> = reg.y.iter().flatten().copied().collect();

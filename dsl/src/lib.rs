@@ -34,10 +34,20 @@ pub fn check_source(source: &str) -> Checked {
     check_source_with(source, &[])
 }
 
+/// The size limit [`check_source`] gives a program's context ([`ocp_cas::Context::size`]: nodes
+/// and their operands, about [`mechanics::BYTES_PER_UNIT`] bytes each): the derivations of its
+/// kernels (equations of motion, Jacobians, regressor, quadratic costs) stop with a budget error
+/// past 10 million beyond the elaborated program (about 0.6 GB and 8 s of derivation), five times
+/// what the largest built-in model needs by the energy method (the orange arm: 2.1 million; 0.28
+/// million by the default recursions); a 40-link planar chain needs 9.3 million, 50 links 20.6
+/// million. Change it with [`ocp_cas::Context::set_node_limit`] on [`ir::Program::ctx`].
+pub const DEFAULT_NODE_LIMIT: usize = 10_000_000;
+
 /// Like [`check_source`], with `const` values overridden (e.g. `n = 13` links).
 pub fn check_source_with(source: &str, const_overrides: &[(String, f64)]) -> Checked {
     let (file, mut diagnostics) = parse::parse_file(source);
-    let (program, semantic) = elaborate::elaborate_with(&file, const_overrides);
+    let (mut program, semantic) = elaborate::elaborate_with(&file, const_overrides);
+    program.ctx.set_node_limit(Some(program.ctx.size().saturating_add(DEFAULT_NODE_LIMIT)));
     diagnostics.extend(semantic);
     let failed = diagnostics.iter().any(Diagnostic::is_error);
     Checked { program: if failed { None } else { Some(program) }, diagnostics }

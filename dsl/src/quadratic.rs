@@ -9,6 +9,7 @@
 //! solver instead.
 
 use crate::ir::{Problem, Program};
+use crate::mechanics::{check_budget, BudgetExceeded};
 use ocp_cas::{ExprId, SymId, Tape};
 use std::fmt;
 
@@ -51,26 +52,86 @@ impl fmt::Display for NotQuadratic {
 
 impl std::error::Error for NotQuadratic {}
 
+/// Why a problem's quadratic form could not be built.
+#[derive(Clone, Debug, PartialEq)]
+pub enum QuadraticError {
+    /// The cost is not quadratic.
+    NotQuadratic(NotQuadratic),
+    /// Its derivatives went over the context's node limit.
+    Budget(BudgetExceeded),
+}
+
+impl fmt::Display for QuadraticError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            QuadraticError::NotQuadratic(e) => write!(f, "{e}"),
+            QuadraticError::Budget(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for QuadraticError {}
+
+impl From<NotQuadratic> for QuadraticError {
+    fn from(e: NotQuadratic) -> Self {
+        QuadraticError::NotQuadratic(e)
+    }
+}
+
+/// The gradient of `e` with respect to `vars` and its Hessian (row-major, dense), column by column
+/// (one forward pass per variable over the gradient's tail, as `Context::hessian`), within the
+/// context's size limit: refused up front when the dense Hessian's n² entries alone would pass it,
+/// stopped at the first column that does.
+pub(crate) fn gradient_and_hessian(
+    ctx: &mut ocp_cas::Context,
+    e: ExprId,
+    vars: &[SymId],
+    stage: &str,
+) -> Result<(Vec<ExprId>, Vec<ExprId>), BudgetExceeded> {
+    let n = vars.len();
+    let start = ctx.size();
+    if let Some(limit) = ctx.node_limit() {
+        let need = start.saturating_add(n.saturating_mul(n));
+        if need > limit {
+            return Err(BudgetExceeded {
+                stage: stage.to_string(),
+                done: 0,
+                of: 0,
+                unit: "",
+                start,
+                nodes: need,
+                limit,
+            });
+        }
+    }
+    let grad: Vec<ExprId> = ctx.gradient(e, vars);
+    check_budget(ctx, stage, (0, n, "columns"), start)?;
+    let mut hess = vec![ctx.zero(); n * n];
+    for j in 0..n {
+        let col = ctx.diff_many(&grad[j..], vars[j]);
+        for (k, h) in col.into_iter().enumerate() {
+            hess[(j + k) * n + j] = h;
+            hess[j * n + j + k] = h;
+        }
+        check_budget(ctx, stage, (j + 1, n, "columns"), start)?;
+    }
+    Ok((grad, hess))
+}
+
 fn quadratic_form(
     program: &mut Program,
     cost: ExprId,
     w: &[SymId],
     pr: &[SymId],
     which: &'static str,
-) -> Result<Tape, NotQuadratic> {
+) -> Result<Tape, QuadraticError> {
     let ctx = &mut program.ctx;
-    let n = w.len();
-    let grad: Vec<ExprId> = w.iter().map(|&s| ctx.diff(cost, s)).collect();
-    let mut hess = vec![None; n * n];
-    for i in 0..n {
-        for j in i..n {
-            let h = ctx.diff(grad[i], w[j]);
-            if let Some(&s) = w.iter().find(|&&s| ctx.depends_on(h, s)) {
-                return Err(NotQuadratic { which, variable: ctx.symbol_name(s).to_string() });
-            }
-            hess[i * n + j] = Some(h);
-            hess[j * n + i] = Some(h);
-        }
+    let (grad, hess) =
+        gradient_and_hessian(ctx, cost, w, &format!("the {which} cost's Hessian")).map_err(QuadraticError::Budget)?;
+    // One scan of every second derivative for the variables (not one per entry and variable).
+    let curved = ctx.free_symbols(&hess);
+    if let Some(&s) = w.iter().find(|s| curved.binary_search(s).is_ok()) {
+        return Err(NotQuadratic { which, variable: ctx.symbol_name(s).to_string() }.into());
     }
     let zero = ctx.zero();
     let pairs: Vec<(SymId, ExprId)> = w.iter().map(|&s| (s, zero)).collect();
@@ -78,16 +139,16 @@ fn quadratic_form(
     for &g in &grad {
         outs.push(ctx.substitute_symbols(g, &pairs));
     }
-    outs.extend(hess.into_iter().flatten());
+    outs.extend(hess);
     // anything left must be a parameter or a reference
     if let Some(s) = ctx.free_symbols(&outs).into_iter().find(|s| !pr.contains(s)) {
-        return Err(NotQuadratic { which, variable: ctx.symbol_name(s).to_string() });
+        return Err(NotQuadratic { which, variable: ctx.symbol_name(s).to_string() }.into());
     }
-    Tape::compile(ctx, &outs, pr).map_err(|e| NotQuadratic { which, variable: format!("(tape: {e})") })
+    Tape::compile(ctx, &outs, pr).map_err(|e| NotQuadratic { which, variable: format!("(tape: {e})") }.into())
 }
 
 /// Checks and compiles the quadratic form of `problem`'s stage and terminal costs.
-pub fn quadratic_cost(program: &mut Program, problem: usize) -> Result<QuadraticCostKernels, NotQuadratic> {
+pub fn quadratic_cost(program: &mut Program, problem: usize) -> Result<QuadraticCostKernels, QuadraticError> {
     let pb: Problem = program.problems[problem].clone();
     let model = &program.models[pb.model];
     let xs = model.states.syms();

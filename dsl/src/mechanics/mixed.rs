@@ -210,7 +210,9 @@ pub fn mixed_chain_dynamics(
     let mut m = vec![vec![z; n]; n];
     let mut bias_terms: Vec<Vec<ExprId>> = vec![Vec::new(); n];
     let mut potential_terms = Vec::new();
-    for b in &bodies {
+    let start = ctx.size();
+    for (done, b) in bodies.iter().enumerate() {
+        super::check_budget(ctx, "the bodies' energy (energy method)", (done, bodies.len(), "bodies"), start)?;
         let mut kk = K { c: ctx };
         let rc = kk.matvec(&b.r, &b.com);
         let x = kk.add3(&b.p, &rc);

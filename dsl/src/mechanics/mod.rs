@@ -79,6 +79,110 @@ pub enum MechanicsError {
         /// Its index.
         index: usize,
     },
+    /// The derivation went over the context's node limit.
+    Budget(BudgetExceeded),
+}
+
+/// Approximate memory of one unit of [`ocp_cas::Context::size`] (a node or an operand) with its
+/// share of hash table and compiled Tapes (measured: 1.16 GB at a size of 20.6 million for the
+/// 50-link planar chain's kernels, 0.6 GB at 9.3 million for 40 links).
+pub const BYTES_PER_UNIT: usize = 60;
+
+/// A derivation stopped because the CAS arena went over its node limit
+/// ([`ocp_cas::Context::set_node_limit`]): what was being derived, how far it got, and a lower
+/// estimate of what finishing it would take.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct BudgetExceeded {
+    /// What was being derived (`"the mass matrix"`, `"∂r/∂x of jacobian_terms"`, …).
+    pub stage: String,
+    /// Steps of the stage done when it stopped.
+    pub done: usize,
+    /// Steps of the stage in all; 0 when it was refused before it began, from the size of its
+    /// result (then `nodes` is the size it would need at least).
+    pub of: usize,
+    /// What a step is (`"links"`, `"rows"`, `"columns"`).
+    pub unit: &'static str,
+    /// The arena's [`ocp_cas::Context::size`] (nodes and operands) when the stage began.
+    pub start: usize,
+    /// Its size when the stage stopped.
+    pub nodes: usize,
+    /// The size limit.
+    pub limit: usize,
+}
+
+impl BudgetExceeded {
+    /// The size the whole stage would need if the remaining steps cost what the done ones did on
+    /// average: a lower estimate where steps grow along a chain.
+    pub fn estimate(&self) -> usize {
+        let grown = self.nodes.saturating_sub(self.start);
+        let steps = self.done.max(1);
+        self.start.saturating_add(grown.saturating_mul(self.of.max(steps)) / steps)
+    }
+}
+
+impl fmt::Display for BudgetExceeded {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mb = |n: usize| n.saturating_mul(BYTES_PER_UNIT) / 1_000_000;
+        if self.of == 0 {
+            // Refused up front, from the size of its result.
+            write!(
+                f,
+                "deriving {} needs at least {} expression nodes and operands, over the symbolic budget of {} \
+                 (about {} MB)",
+                self.stage,
+                self.nodes,
+                self.limit,
+                mb(self.limit),
+            )?;
+        } else {
+            write!(
+                f,
+                "deriving {} went over the symbolic budget after {} of {} {}: {} expression nodes and operands \
+                 against a limit of {} (about {} MB); finishing it needs at least about {} (about {} MB)",
+                self.stage,
+                self.done,
+                self.of,
+                self.unit,
+                self.nodes,
+                self.limit,
+                mb(self.limit),
+                self.estimate(),
+                mb(self.estimate()),
+            )?;
+        }
+        write!(
+            f,
+            ". Raise the budget with `--symbolic-nodes N` on the command line (`Context::set_node_limit` in \
+             Rust) or make the model smaller"
+        )
+    }
+}
+
+impl std::error::Error for BudgetExceeded {}
+
+/// `Err` when `ctx` is over its node limit, describing the stage: `done` of `of` steps, begun with
+/// `start` nodes in the arena.
+pub fn check_budget(
+    ctx: &ocp_cas::Context,
+    stage: &str,
+    (done, of, unit): (usize, usize, &'static str),
+    start: usize,
+) -> Result<(), BudgetExceeded> {
+    ctx.check_node_limit().map_err(|e| BudgetExceeded {
+        stage: stage.to_string(),
+        done,
+        of,
+        unit,
+        start,
+        nodes: e.nodes,
+        limit: e.limit,
+    })
+}
+
+impl From<BudgetExceeded> for MechanicsError {
+    fn from(e: BudgetExceeded) -> Self {
+        MechanicsError::Budget(e)
+    }
 }
 
 impl fmt::Display for MechanicsError {
@@ -100,6 +204,7 @@ impl fmt::Display for MechanicsError {
             MechanicsError::NotASymbol { what, index } => {
                 write!(f, "`{what}[{index}]` must be a symbol (it is differentiated with respect to)")
             }
+            MechanicsError::Budget(e) => write!(f, "{e}"),
         }
     }
 }

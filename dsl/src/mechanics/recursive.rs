@@ -268,13 +268,15 @@ fn mat_vec(ctx: &mut Context, m: &[Vec<ExprId>], x: &[ExprId]) -> Vec<ExprId> {
         .collect()
 }
 
-fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Vec<Vec<ExprId>> {
+fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Result<Vec<Vec<ExprId>>, super::BudgetExceeded> {
+    let start = ctx.size();
     let z = ctx.zero();
     let mut m = vec![vec![z; n]; n];
     let mut composite = SpatialInertia::zero(ctx);
     // Wrench columns of the dofs beyond the current tip, at the current tip.
     let mut columns: Vec<(usize, Six)> = Vec::new();
-    for link in links.iter().rev() {
+    for (done, link) in links.iter().rev().enumerate() {
+        super::check_budget(ctx, "the mass matrix (composite inertias)", (done, links.len(), "links"), start)?;
         let forces: Vec<Six> = link.subspace.iter().map(|s| composite.apply(ctx, s)).collect();
         for (a, &ja) in link.dofs.iter().enumerate() {
             for (b, &jb) in link.dofs.iter().enumerate().skip(a) {
@@ -309,7 +311,8 @@ fn mass_matrix(ctx: &mut Context, links: &[Link], n: usize) -> Vec<Vec<ExprId>> 
             composite = composite.add(ctx, &b);
         }
     }
-    m
+    super::check_budget(ctx, "the mass matrix (composite inertias)", (links.len(), links.len(), "links"), start)?;
+    Ok(m)
 }
 
 /// τ of the Newton–Euler recursion: `M q̈ + C q̇ + g` with `qdd` and `gravity` given, `C q̇ + g`
@@ -414,14 +417,20 @@ pub fn recursive_chain_dynamics(
         }
     }
     let (links, known_derivatives) = links(ctx, mech, q)?;
-    let mass_matrix = mass_matrix(ctx, &links, n);
+    let mass_matrix = mass_matrix(ctx, &links, n)?;
     let z = ctx.zero();
     let no_gravity = [z; 3];
+    let start = ctx.size();
+    let stage = "C q̇, g and the inverse dynamics (Newton–Euler)";
     let coriolis = newton_euler(ctx, &links, qd, None, &no_gravity, n);
+    super::check_budget(ctx, stage, (1, 4, "passes"), start)?;
     let at_rest = vec![z; n];
     let gravity = newton_euler(ctx, &links, &at_rest, None, &mech.gravity, n);
+    super::check_budget(ctx, stage, (2, 4, "passes"), start)?;
     let both = newton_euler(ctx, &links, qd, None, &mech.gravity, n);
+    super::check_budget(ctx, stage, (3, 4, "passes"), start)?;
     let inverse_dynamics = newton_euler(ctx, &links, qd, Some(qdd), &mech.gravity, n);
+    super::check_budget(ctx, stage, (4, 4, "passes"), start)?;
     let mut damping = vec![z; n];
     let mut spring = vec![z; n];
     let mut j = 0usize;

@@ -102,10 +102,14 @@ pub fn rigid_dynamics(
     }
     let mut s = Sx::new(ctx);
     let gravity = mech.gravity;
-    let mass_matrix = s.crba(&chain);
+    let mass_matrix = s.crba(&chain)?;
+    let start = s.ctx.size();
     let coriolis = s.rnea(&chain, Some(qd), None, None);
+    super::check_budget(s.ctx, "C q̇ and g (Newton–Euler)", (1, 3, "passes"), start)?;
     let gravity_torque = s.rnea(&chain, None, None, Some(gravity));
+    super::check_budget(s.ctx, "C q̇ and g (Newton–Euler)", (2, 3, "passes"), start)?;
     let inverse_dynamics = qdd.map(|a| s.rnea(&chain, Some(qd), Some(a), Some(gravity)));
+    super::check_budget(s.ctx, "C q̇ and g (Newton–Euler)", (3, 3, "passes"), start)?;
     let bias = coriolis.iter().zip(&gravity_torque).map(|(&c, &g)| s.add(c, g)).collect();
     let mut damping = vec![s.zero; chain.dof];
     let mut spring = vec![s.zero; chain.dof];
@@ -175,11 +179,18 @@ pub fn coriolis_matrix(
         .map(|(i, &e)| ctx.as_sym(e).ok_or(MechanicsError::NotASymbol { what: "q", index: i }))
         .collect::<Result<_, _>>()?;
     let flat: Vec<ExprId> = m.iter().flatten().copied().collect();
+    let start = ctx.size();
     // dm[k][i * n + j] = ∂M_ij / ∂q_k
-    let dm: Vec<Vec<ExprId>> = syms.iter().map(|&s| ctx.diff_many(&flat, s)).collect();
+    let mut dm: Vec<Vec<ExprId>> = Vec::with_capacity(n);
+    for (k, &s) in syms.iter().enumerate() {
+        super::check_budget(ctx, "∂M/∂q (for the Christoffel symbols)", (k, n, "coordinates"), start)?;
+        dm.push(ctx.diff_many(&flat, s));
+    }
     let half = ctx.rational(1, 2);
     let mut c = vec![vec![ctx.zero(); n]; n];
+    let start = ctx.size();
     for i in 0..n {
+        super::check_budget(ctx, "the Coriolis matrix (Christoffel symbols)", (i, n, "rows"), start)?;
         for j in 0..n {
             let mut terms = Vec::with_capacity(n);
             for k in 0..n {
@@ -728,17 +739,26 @@ impl<'c> Sx<'c> {
     }
 
     /// Composite rigid bodies: the mass matrix.
-    fn crba(&mut self, chain: &Chain) -> Vec<Vec<ExprId>> {
+    fn crba(&mut self, chain: &Chain) -> Result<Vec<Vec<ExprId>>, super::BudgetExceeded> {
         let n = chain.dof;
         let links = &chain.links;
+        let start = self.ctx.size();
         let mut m = vec![vec![self.zero; n]; n];
         // Composite inertia of the subtree from element k to the tip, in {k}.
         let mut composite: Vec<Inertia> = links.iter().map(|l| l.body).collect();
         for k in (0..links.len().saturating_sub(1)).rev() {
+            let done = links.len() - 1 - k;
+            super::check_budget(self.ctx, "the composite inertias", (done, links.len() - 1, "links"), start)?;
             let child = self.inertia_to_parent(&links[k + 1], &composite[k + 1]);
             composite[k] = self.inertia_add(&composite[k], &child);
         }
         for (k, link) in links.iter().enumerate() {
+            super::check_budget(
+                self.ctx,
+                "the mass matrix (composite rigid bodies)",
+                (k, links.len(), "links"),
+                start,
+            )?;
             let Some((i, s)) = &link.joint else { continue };
             let mut f = self.inertia_apply(&composite[k], s);
             m[*i][*i] = self.power(s, &f);
@@ -751,7 +771,13 @@ impl<'c> Sx<'c> {
                 }
             }
         }
-        m
+        super::check_budget(
+            self.ctx,
+            "the mass matrix (composite rigid bodies)",
+            (links.len(), links.len(), "links"),
+            start,
+        )?;
+        Ok(m)
     }
 
     /// Link frames in base coordinates.
