@@ -343,3 +343,55 @@ fn an_iteration_limit_fails_safely_with_its_cause() {
     assert_eq!(first.status, MpcStatus::Solved);
     assert!(first.u[0].abs() > 1e-6, "a plan that moves: {:?}", first.u);
 }
+
+/// A cost without curvature in an unbounded input (`minimize -u`, no bounds): the QP is
+/// unbounded below. The step says so (`failed`, naming the solver and `unbounded`) and applies a
+/// safe input; at a state where the model is not finite the linearization fails and says so.
+#[test]
+fn an_unbounded_qp_and_a_failed_linearization_fail_safely_with_their_cause() {
+    use ocp_backends::lmpc::cost::CompiledCost;
+    let src = "
+model free {
+  state x
+  input u
+  der x = u - sqrt(x)
+}
+problem run for free {
+  horizon 5
+  step 0.1
+  minimize -u
+}
+";
+    let mut program = ocp_dsl::check_source(src).program.expect("valid");
+    let quad = ocp_dsl::quadratic::quadratic_cost(&mut program, 0).expect("linear is quadratic");
+    let m = program.models[0].clone();
+    let model = interpret(&mut program, &m, &KernelOptions::default()).expect("kernels");
+    for solver in ["clarabel", "auto"] {
+        let s = LinearMpcSettings {
+            horizon: 5,
+            dt: 0.1,
+            parameterization: Ip::Full,
+            formulation: Formulation::Sparse,
+            solver: solver.into(),
+            solver_options: Default::default(),
+            discretization: Discretization::ZeroOrderHold,
+            state_bounds: vec![(-INF, INF)],
+            input_bounds: vec![(-INF, INF)],
+            integral: None,
+            relinearize_every: 1,
+        };
+        let cost = CostSource::Compiled(CompiledCost {
+            stage: quad.stage.clone(),
+            terminal: quad.terminal.clone(),
+            params: vec![],
+            nr: quad.nr,
+        });
+        let mut mpc = LinearMpc::new(model.clone(), vec![], cost, s).expect("controller");
+        let st = mpc.step(&[1.0], &[]);
+        assert!(matches!(&st.status, MpcStatus::Failed(m) if m.contains("unbounded")), "{solver}: {}", st.status);
+        assert!(st.u.len() == 1 && st.u[0].is_finite(), "{solver}: {:?}", st.u);
+        let st = mpc.step(&[-1.0], &[]);
+        assert!(matches!(&st.status, MpcStatus::Failed(m) if m.contains("not finite")), "{solver}: {}", st.status);
+        assert!(st.u.len() == 1 && st.u[0].is_finite(), "{solver}: {:?}", st.u);
+    }
+}

@@ -4,8 +4,9 @@
 //!   `swingup_limited`): NEMPC swings it up and holds it, and its total cost is within 10 % of
 //!   DP's (the chapter: 1694 vs 1663);
 //! * the 3-link swing-up of section 6.3.2 (`models/swingup3.ocp`, the set-up of
-//!   `shared/refs/ANCHORS.md`): a study (`--ignored`, it takes minutes interpreted) printing NEMPC's
-//!   and MPPI's actual cost against the box-constrained DDP anchor 467.6;
+//!   `shared/refs/ANCHORS.md`): a study (`--ignored`, it takes minutes interpreted) asserting
+//!   NEMPC's and MPPI's actual cost against the box-constrained DDP anchor 467.6 where it holds
+//!   (see the study for why Table 6.1's ordering cannot be asserted);
 //! * NEMPC with feedback rollouts (`EvolutionSettings::feedback`) balances the 3-link arm near
 //!   upright where open-loop NEMPC lets it fall, and the plan it returns scores, replayed open
 //!   loop, exactly the objective it reports;
@@ -246,17 +247,34 @@ fn feedback_rollouts_let_nempc_balance_the_three_link_arm() {
 /// The 3-link swing-up study: run with `cargo test --release -p ocp-backends --test nempc -- --ignored
 /// --nocapture`. Open-loop NEMPC and MPPI do not reach upright on this set-up (the ANCHORS note
 /// the same of pytorch_mppi); NEMPC with feedback rollouts does, as the DDP baseline (tests/ddp.rs).
+/// The 3-link swing-up of Table 6.1 against the box-constrained DDP anchor 467.6
+/// (`shared/refs/ANCHORS.md`), interpreted (minutes: `--ignored`; the CLI's `ocp experiment
+/// swingup` runs the same study on generated code, and `cli/tests/studies_nonlinear.rs` asserts
+/// its quick size in CI).
+///
+/// What it asserts is what holds on this set-up: NEMPC with feedback rollouts swings up, balances
+/// and costs within 10 % of the anchor for every seed; open-loop NEMPC and MPPI make progress
+/// (less than half of what hanging still costs) but cost more than the anchor. Table 6.1's own
+/// claim, the ordering NEMPC (889) < MPPI (1285) < DDP MPC (1345), cannot be asserted: its dt,
+/// duration and link parameters are unstated, its DDP MPC only clamped its inputs (505–1898 here
+/// depending on angle wrapping, against 467.6 for the box-constrained DDP MPC we run), and
+/// open-loop NEMPC and MPPI do not balance the arm on the anchors' set-up (measured 2.4–4.7× the
+/// anchor; pytorch_mppi does not swing it up at all in 5 s).
 #[test]
-#[ignore = "a study of minutes (interpreted models); prints the costs against the DDP anchor"]
+#[ignore = "a study of minutes (interpreted models): NEMPC and MPPI against the DDP anchor"]
 fn three_link_swing_up_study() {
     let (model, pb, ip) = load(include_str!("../../models/swingup3.ocp"), "swingup");
     let goal = [PI, 0.0, 0.0];
+    const ANCHOR: f64 = 467.6;
+    let steps = 250;
+    // hanging still at q = 0 costs 3π² a step
+    let hanging = 3.0 * PI * PI * steps as f64;
     let report = |who: &str, r: &Run| {
         println!(
-            "{who} 3-link swing-up: actual cost {:.1} ({:.3} × the DDP anchor 467.6), upright from {:?} s, \
+            "{who} 3-link swing-up: actual cost {:.1} ({:.3} × the DDP anchor {ANCHOR}), upright from {:?} s, \
              largest error in the last second {:.2} rad, {:.2} ms/step",
             r.cost,
-            r.cost / 467.6,
+            r.cost / ANCHOR,
             r.upright_from,
             r.hold_error,
             r.mean_step_s * 1e3
@@ -264,10 +282,10 @@ fn three_link_swing_up_study() {
     };
     for seed in 1..=3 {
         let mut c = three_link_nempc(&model, &pb, 500, true, seed);
-        report(
-            &format!("NEMPC with feedback, seed {seed},"),
-            &swing_up(&*model, &pb, &mut c, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0),
-        );
+        let r = swing_up(&*model, &pb, &mut c, &[3.0, 2.0, 1.0], &goal, 1e-4, steps, 1.0);
+        report(&format!("NEMPC with feedback, seed {seed},"), &r);
+        assert!(r.upright_from.is_some() && r.hold_error < 0.1, "seed {seed}: does not balance ({})", r.hold_error);
+        assert!(r.cost <= 1.10 * ANCHOR, "seed {seed}: cost {} vs the anchor {ANCHOR}", r.cost);
     }
     let settings =
         EvolutionSettings { population: 500, parents: 20, seed: 1, parameterization: ip, ..Default::default() };
@@ -275,8 +293,14 @@ fn three_link_swing_up_study() {
         Evolution::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
     nempc.set_goal_state(Some(vec![PI, 0.0, 0.0, 0.0, 0.0, 0.0])).unwrap();
     nempc.set_periodic_states(vec![true, true, true, false, false, false]).unwrap();
-    report("NEMPC", &swing_up(&*model, &pb, &mut nempc, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0));
+    let open_loop = swing_up(&*model, &pb, &mut nempc, &[3.0, 2.0, 1.0], &goal, 1e-4, steps, 1.0);
+    report("NEMPC", &open_loop);
     let settings = MppiSettings { samples: 500, seed: 1, ..Default::default() };
     let mut mppi = Mppi::new(model.clone(), pb.clone(), settings, Box::new(CpuEngine::new(model.clone()))).unwrap();
-    report("MPPI", &swing_up(&*model, &pb, &mut mppi, &[3.0, 2.0, 1.0], &goal, 1e-4, 250, 1.0));
+    let sampled = swing_up(&*model, &pb, &mut mppi, &[3.0, 2.0, 1.0], &goal, 1e-4, steps, 1.0);
+    report("MPPI", &sampled);
+    for (who, r) in [("NEMPC", &open_loop), ("MPPI", &sampled)] {
+        assert!(r.cost.is_finite() && r.cost > ANCHOR, "{who}: cost {} vs the anchor {ANCHOR}", r.cost);
+        assert!(r.cost < 0.5 * hanging, "{who}: cost {} vs hanging still {hanging}", r.cost);
+    }
 }

@@ -418,6 +418,7 @@ impl Outcome {
             })),
             "failures": r.failures(),
             "first_failure": r.first_failure.as_ref().map(|(t, m)| json!({"t": num(*t), "message": m})),
+            "recoveries": r.recoveries.iter().map(|(t, m)| json!({"t": num(*t), "message": m})).collect::<Vec<_>>(),
             "aborted": r.aborted,
             "notices": self.notices,
             "wall_s": num(self.wall_s),
@@ -490,6 +491,9 @@ impl Outcome {
         if r.failures() > 0 {
             let (t, m) = r.first_failure.clone().unwrap_or_default();
             let _ = writeln!(s, "  {} steps not solved; the first at t = {t:.3} s: {m}", r.failures());
+        }
+        for (t, m) in &r.recoveries {
+            let _ = writeln!(s, "  recovered at t = {t:.3} s: {m}");
         }
         if let Some(a) = &r.aborted {
             let _ = writeln!(s, "  the run stopped early: {a}");

@@ -13,8 +13,8 @@ use ocp_backends::lmpc::linearize::Discretization;
 use ocp_backends::lmpc::{Formulation, LinearMpc, LinearMpcController, LinearMpcSettings};
 use ocp_backends::parameterize::InputParameterization;
 use ocp_backends::sampling::{
-    CpuEngine, Crossover, Evolution, EvolutionDynamics, EvolutionSettings, GpuEngine, GpuOptions, GpuShader, Mppi,
-    MppiSettings, RolloutEngine,
+    CpuEngine, Crossover, Evolution, EvolutionDynamics, EvolutionSettings, FallbackEngine, GpuEngine, GpuOptions,
+    GpuShader, Mppi, MppiSettings, RolloutEngine,
 };
 use ocp_backends::{CompiledModel, Model, TapeKernels};
 use ocp_dsl::ir::{self, SettingValue};
@@ -355,7 +355,8 @@ fn engine<M: Model + 'static>(
     match GpuEngine::with_options(shader, &options) {
         Ok(g) => {
             let d = g.describe();
-            Ok((Box::new(g), d, None))
+            // A GPU that fails mid-run hands over to the CPU (the step's status says so).
+            Ok((Box::new(FallbackEngine::new(Box::new(g), cpu())), d, None))
         }
         Err(e) => {
             let c = cpu();

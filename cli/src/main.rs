@@ -48,10 +48,8 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
-    /// Budget of the symbolic derivations (equations of motion, Jacobians, regressor, quadratic
-    /// costs) in expression nodes and operands, about 60 bytes each; a model that needs more is
-    /// refused with what it would take. Default 10,000,000 (about 0.6 GB; the orange arm needs 0.28
-    /// million, a 40-link planar chain 9.3 million, 50 links 20.6 million).
+    /// Budget of the symbolic derivations in expression nodes and operands (about 60 bytes each;
+    /// default 10,000,000, the orange arm needs 0.28 million); a model that needs more is refused.
     #[arg(long, global = true, value_name = "NODES")]
     symbolic_nodes: Option<usize>,
 }
@@ -86,9 +84,9 @@ states, inputs, x, u, q, qd, parameters, M, C (row-major), Cqd, g, damping, spri
 cost (wrapped angles, if, abs). --goal is a state; it sets the problem's references named after state groups \
 (q_goal, q_ref, q_des, q_cmd or goal_q for a state group q) and scales EMPC/NEMPC's mutation noise. \
 JSON keys: model, problem, inputs, u0, plan (inputs per step), objective (for sampling solvers the best rollout's \
-cost), status (solved, not_converged, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, \
+cost), status (solved, recovered, not_converged, infeasible, failed), message, solve_time_s, linearize_time_s, iterations, \
 solver, horizon, knots; QP solves add assembly_time_s and formulation, nonlinear ones device (where the rollouts \
-ran). Exit status: 0 solved; 2 not converged (an iteration cap, a regularization limit, reduced accuracy or most \
+ran). Exit status: 0 solved or recovered (a fallback finished the step: the CPU for a GPU that failed); 2 not converged (an iteration cap, a regularization limit, reduced accuracy or most \
 rollouts diverged: the plan is still the solver's); 3 infeasible; 4 failed (3 and 4 apply a safe input); 1 an \
 error in the input, before any step. The JSON or table is printed in every case but 1.")]
     Plan(plan::PlanArgs),

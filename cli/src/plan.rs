@@ -82,11 +82,12 @@ struct Setup {
 }
 
 /// The exit code of `ocp plan` for a step that ended with `status` (documented in `--help`): 0
-/// solved, 2 not converged (the plan is still applied), 3 infeasible, 4 failed; 1 is a usage or
-/// input error, before any step.
+/// solved (or recovered: a fallback, such as the CPU for a failed GPU, finished it), 2 not
+/// converged (the plan is still applied), 3 infeasible, 4 failed; 1 is a usage or input error,
+/// before any step.
 pub fn exit_code(status: &MpcStatus) -> ExitCode {
     ExitCode::from(match status {
-        MpcStatus::Solved => 0,
+        MpcStatus::Solved | MpcStatus::Recovered(_) => 0,
         MpcStatus::NotConverged(_) => 2,
         MpcStatus::Infeasible { .. } => 3,
         MpcStatus::Failed(_) => 4,

@@ -32,7 +32,7 @@ fn run_json(args: &[&str]) -> Value {
         panic!("ocp {args:?} (exit {:?}): stdout is not one JSON value ({e}):\n{text}\n{}", o.status.code(), stderr(&o))
     });
     let expected = match v["status"].as_str() {
-        Some("solved") => 0,
+        Some("solved") | Some("recovered") => 0,
         Some("not_converged") => 2,
         Some("infeasible") => 3,
         Some("failed") => 4,

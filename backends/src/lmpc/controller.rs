@@ -77,6 +77,10 @@ pub enum MpcStatus {
     /// The solver stopped short of its tolerance (an iteration cap, a regularization limit,
     /// reduced accuracy, most rollouts diverged): why. Its plan's first input is applied.
     NotConverged(String),
+    /// Solved after a part failed and its fallback took over (the GPU rollout engine failed and
+    /// the CPU engine finished the step and runs the later ones): what happened. Its plan's first
+    /// input is applied.
+    Recovered(String),
     /// The solver failed or the data were bad; a safe input is applied.
     Failed(String),
 }
@@ -87,6 +91,7 @@ impl MpcStatus {
         match self {
             MpcStatus::Solved => "solved",
             MpcStatus::NotConverged(_) => "not_converged",
+            MpcStatus::Recovered(_) => "recovered",
             MpcStatus::Infeasible { .. } => "infeasible",
             MpcStatus::Failed(_) => "failed",
         }
@@ -95,7 +100,7 @@ impl MpcStatus {
     /// Whether the input applied is the solver's plan (solved, or not converged), not a safe
     /// fallback.
     pub fn plan_applied(&self) -> bool {
-        matches!(self, MpcStatus::Solved | MpcStatus::NotConverged(_))
+        matches!(self, MpcStatus::Solved | MpcStatus::NotConverged(_) | MpcStatus::Recovered(_))
     }
 }
 
@@ -121,6 +126,7 @@ impl fmt::Display for MpcStatus {
                 Ok(())
             }
             MpcStatus::NotConverged(why) => write!(f, "not converged: {why}"),
+            MpcStatus::Recovered(why) => write!(f, "recovered: {why}"),
             MpcStatus::Failed(why) => write!(f, "failed: {why}"),
         }
     }

@@ -198,6 +198,61 @@ pub trait RolloutEngine: Send {
     /// Writes the cost of each individual of `batch` into `costs` (one per individual; `+∞` for
     /// a rollout that is not finite).
     fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError>;
+    /// What changed in how the engine runs since the last call (a [`FallbackEngine`] that moved to
+    /// its fallback), once; controllers report it in the step's status.
+    fn take_notice(&mut self) -> Option<String> {
+        None
+    }
+}
+
+/// An engine with a fallback: when the primary engine fails (a lost GPU device, a shader that
+/// stops compiling, a driver error), the fallback takes over for this and every later batch,
+/// and [`RolloutEngine::take_notice`] says so once. Without it a controller whose GPU failed
+/// mid-run could only apply safe inputs for the rest of the run.
+pub struct FallbackEngine {
+    primary: Box<dyn RolloutEngine>,
+    fallback: Option<Box<dyn RolloutEngine>>,
+    notice: Option<String>,
+}
+
+impl FallbackEngine {
+    /// `primary`, replaced by `fallback` at its first failure.
+    pub fn new(primary: Box<dyn RolloutEngine>, fallback: Box<dyn RolloutEngine>) -> FallbackEngine {
+        FallbackEngine { primary, fallback: Some(fallback), notice: None }
+    }
+
+    /// Whether the fallback has taken over.
+    pub fn fell_back(&self) -> bool {
+        self.fallback.is_none()
+    }
+}
+
+impl RolloutEngine for FallbackEngine {
+    fn describe(&self) -> String {
+        self.primary.describe()
+    }
+
+    fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError> {
+        match self.primary.evaluate(batch, costs) {
+            Ok(()) => Ok(()),
+            Err(e) => match self.fallback.take() {
+                Some(fallback) => {
+                    let failed = std::mem::replace(&mut self.primary, fallback);
+                    self.notice = Some(format!(
+                        "the rollout engine {} failed ({e}); rollouts run on {} from now on",
+                        failed.describe(),
+                        self.primary.describe()
+                    ));
+                    self.primary.evaluate(batch, costs)
+                }
+                None => Err(e),
+            },
+        }
+    }
+
+    fn take_notice(&mut self) -> Option<String> {
+        self.notice.take()
+    }
 }
 
 /// Per-thread scratch of the CPU engine.

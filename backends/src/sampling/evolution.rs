@@ -766,7 +766,7 @@ impl<M: Model> Controller for Evolution<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: super::rollout_status(&self.costs),
+            status: super::step_status(&self.costs, self.engine.take_notice()),
             plan: self.plan.clone(),
             objective: self.parent_costs[0],
             linearize_time_s,

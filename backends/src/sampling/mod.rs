@@ -13,7 +13,7 @@ pub mod gpu;
 pub mod mppi;
 pub mod rng;
 
-pub use engine::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine, RolloutFeedback};
+pub use engine::{BatchDynamics, CpuEngine, FallbackEngine, RolloutBatch, RolloutEngine, RolloutFeedback};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuAdapter, GpuEngine, GpuError, GpuOptions, GpuShader, LOOPS_CUT_BITS};
@@ -21,6 +21,18 @@ pub use mppi::{Mppi, MppiSettings};
 
 /// The status of a sampling step from the costs of its last batch of rollouts: solved unless
 /// fewer than half of them stayed finite (the plan then rests on the few that did).
+/// [`rollout_status`], or [`MpcStatus::Recovered`](crate::control::MpcStatus::Recovered) with the
+/// engine's notice when it moved to its fallback during the step.
+pub(crate) fn step_status(costs: &[f64], engine_notice: Option<String>) -> crate::control::MpcStatus {
+    match (rollout_status(costs), engine_notice) {
+        (crate::control::MpcStatus::Solved, Some(n)) => crate::control::MpcStatus::Recovered(n),
+        (crate::control::MpcStatus::NotConverged(why), Some(n)) => {
+            crate::control::MpcStatus::NotConverged(format!("{why}; {n}"))
+        }
+        (status, _) => status,
+    }
+}
+
 pub(crate) fn rollout_status(costs: &[f64]) -> crate::control::MpcStatus {
     let finite = costs.iter().filter(|c| c.is_finite()).count();
     if costs.is_empty() || 2 * finite >= costs.len() {

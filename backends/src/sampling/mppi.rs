@@ -242,7 +242,7 @@ impl<M: Model> Controller for Mppi<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: super::rollout_status(&self.costs),
+            status: super::step_status(&self.costs, self.engine.take_notice()),
             plan,
             objective,
             linearize_time_s: 0.0,

@@ -1,7 +1,7 @@
 //! The closed loop: a scenario, the simulation loop and its recorded result.
 
 use super::plant::Plant;
-use crate::control::{Controller, CostEvaluator, NonlinearProblem};
+use crate::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
 use crate::model::Model;
 use crate::sampling::rng::Stream;
 use ocp_dsl::cost::CostKernels;
@@ -108,6 +108,9 @@ pub struct SimResult {
     pub status: Vec<&'static str>,
     /// The time and message of the first step that did not end `solved`.
     pub first_failure: Option<(f64, String)>,
+    /// Every recovery (a fallback took over inside the controller, e.g. the CPU for a failed GPU):
+    /// time and what happened.
+    pub recoveries: Vec<(f64, String)>,
     /// Why the run stopped early (the plant diverged), if it did.
     pub aborted: Option<String>,
 }
@@ -140,7 +143,7 @@ impl SimResult {
 
     /// Steps that failed or were infeasible (the controller applied its safe input).
     pub fn failures(&self) -> usize {
-        self.status.iter().filter(|s| **s != "solved" && **s != "not_converged").count()
+        self.status.iter().filter(|s| !matches!(**s, "solved" | "not_converged" | "recovered")).count()
     }
 
     /// Steps whose solver stopped short of its tolerance (its plan applied all the same).
@@ -246,6 +249,7 @@ pub fn simulate<M: Model>(
         solve_time_s: Vec::with_capacity(steps),
         status: Vec::with_capacity(steps),
         first_failure: None,
+        recoveries: Vec::new(),
         aborted: None,
     };
     controller.set_last_input(&u_initial);
@@ -283,6 +287,9 @@ pub fn simulate<M: Model>(
         res.status.push(step.status.word());
         if !step.status.plan_applied() && res.first_failure.is_none() {
             res.first_failure = Some((t, step.status.to_string()));
+        }
+        if let MpcStatus::Recovered(why) = &step.status {
+            res.recoveries.push((t, why.clone()));
         }
         let t_next = ((k + 1) as f64 * sc.control_period).min(sc.duration);
         if let Err(e) = plant.advance(&mut x, &u, t, t_next - t) {
