@@ -199,3 +199,17 @@ fn bad_setups_are_errors_and_a_diverging_plant_ends_the_run() {
     assert!(why.contains("non-finite"), "{why}");
     assert!(res.steps() < 50);
 }
+
+/// A controller that breaks its contract (a NaN input) is counted as failed, with zeros applied
+/// and the input named in the first failure; the run goes on.
+#[test]
+fn a_non_finite_input_from_a_controller_is_a_recorded_failure() {
+    let mut plant = Plant::new(model_and_cost().0, vec![-0.5, 2.0], 1e-3).unwrap();
+    let mut c = Proportional { k: f64::NAN, r: 0.0 };
+    let res = simulate(&mut plant, &mut c, &scenario(1.0, 0.1, &[(0.0, 0.0)]), 1, &mut |_| {}).unwrap();
+    assert_eq!(res.failures(), res.steps());
+    assert!(res.u.iter().all(|&u| u == 0.0));
+    let (t, why) = res.first_failure.clone().expect("a failure");
+    assert!(t == 0.0 && why.contains("NaN") && why.contains("zeros applied"), "{t}: {why}");
+    assert!(res.aborted.is_none());
+}

@@ -157,7 +157,8 @@ fn scenario_line(program: &ir::Program, s: &ir::Scenario) -> String {
     let extras = [
         (s.schedule.len(), "goal change"),
         (s.mismatch.len(), "mismatched parameter"),
-        (s.disturbances.len(), "disturbance"),
+        (s.disturbances.len(), "input disturbance"),
+        (s.joint_torques.len(), "joint-torque disturbance"),
         (s.noise.len(), "noisy state"),
     ];
     for (n, what) in extras {

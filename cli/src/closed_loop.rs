@@ -8,7 +8,7 @@
 
 use crate::controllers::{self, Built, Overrides, QpOverrides, NONLINEAR_SOLVERS};
 use crate::plots::{self, Panel, PlotOutcome, Series};
-use crate::Failure;
+use crate::{source, Failure};
 use ocp_backends::sim::metrics::{self, ChannelSummary, SolveTimeStats, StepMetrics, StepRules};
 use ocp_backends::sim::{simulate, Disturbance, Plant, Progress, Scenario, ScheduleEntry, SimResult};
 use ocp_backends::Model;
@@ -283,6 +283,12 @@ pub fn run_with<M: Model + 'static>(
         return Err(Failure::new(format!("--controller: unknown `{kind}` (use qp, {})", NONLINEAR_SOLVERS.join(", "))));
     };
     notices.extend(notice);
+    if o.progress {
+        // Up front: a notice may say what the run will cost.
+        for n in &notices {
+            source::eprint(&format!("{n}\n"));
+        }
+    }
     let mut plant =
         Plant::new(model, plant_params, 1.0 / plant_rate).map_err(|e| Failure::new(format!("the plant: {e}")))?;
     if let Some(d) = dist {

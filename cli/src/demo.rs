@@ -104,6 +104,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
         scenario.control_rate
     ));
     let mut outcomes: Vec<Outcome> = Vec::new();
+    let mut stopped: Vec<String> = Vec::new();
     for kind in &kinds {
         let pi = if kind == "qp" { qp } else { nempc };
         let o = RunOptions {
@@ -116,9 +117,6 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
         };
         let model = std::sync::Arc::new(ocp_models::orange_arm::model());
         let outcome = closed_loop::run_with(&mut program, pi, Some(si), params.clone(), &o, model)?;
-        for n in &outcome.notices {
-            source::eprint(&format!("{n}\n"));
-        }
         println_flush(&format!(
             "  {:<6} {} on {}: {:.1} s wall\n",
             kind,
@@ -130,6 +128,17 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
             outcome.device,
             outcome.wall_s
         ));
+        let r = &outcome.result;
+        if r.failures() > 0 {
+            let (t, m) = r.first_failure.clone().unwrap_or_default();
+            source::eprint(&format!("  {kind}: {} steps not solved; the first at t = {t:.3} s: {m}\n", r.failures()));
+        }
+        for (t, m) in &r.recoveries {
+            source::eprint(&format!("  {kind}: recovered at t = {t:.3} s: {m}\n"));
+        }
+        if let Some(a) = &r.aborted {
+            stopped.push(format!("the {kind} run stopped early: {a}"));
+        }
         outcomes.push(outcome);
     }
     let mut warnings = std::collections::BTreeSet::new();
@@ -180,6 +189,9 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
     text.push_str(&comparison_table(&outcomes));
     let _ = writeln!(text, "\n  wrote {files} files to {}", args.out.display());
     source::print(&text);
+    if !stopped.is_empty() {
+        return Err(Failure::new(format!("{} (the files are written)", stopped.join("; "))));
+    }
     Ok(())
 }
 

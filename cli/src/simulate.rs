@@ -105,9 +105,6 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
         closed_loop::writable_dir(out)?;
     }
     let outcome = closed_loop::run(&mut program, pi, si, params, &o)?;
-    for n in &outcome.notices {
-        source::eprint(&format!("{n}\n"));
-    }
     let dir = args
         .out
         .clone()

@@ -277,16 +277,23 @@ pub fn simulate<M: Model>(
         let t0 = Instant::now();
         let step = controller.control(&y);
         let solve = t0.elapsed().as_secs_f64();
-        let u = if step.u.len() == nu && step.u.iter().all(|v| v.is_finite()) { step.u.clone() } else { vec![0.0; nu] };
+        let valid = step.u.len() == nu && step.u.iter().all(|v| v.is_finite());
+        let u = if valid { step.u.clone() } else { vec![0.0; nu] };
         res.t.push(t);
         res.x.extend_from_slice(&x);
         res.y.extend_from_slice(&y);
         res.u.extend_from_slice(&u);
         res.r.extend_from_slice(&refs);
         res.solve_time_s.push(solve);
-        res.status.push(step.status.word());
-        if !step.status.plan_applied() && res.first_failure.is_none() {
-            res.first_failure = Some((t, step.status.to_string()));
+        // A controller breaking its contract (a finite input of the right size) is a failure.
+        let status = if valid {
+            step.status.clone()
+        } else {
+            MpcStatus::Failed(format!("the {} controller returned {:?}; zeros applied", controller.name(), step.u))
+        };
+        res.status.push(status.word());
+        if !status.plan_applied() && res.first_failure.is_none() {
+            res.first_failure = Some((t, status.to_string()));
         }
         if let MpcStatus::Recovered(why) = &step.status {
             res.recoveries.push((t, why.clone()));
