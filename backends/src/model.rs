@@ -78,6 +78,14 @@ pub enum ModelError {
         /// The failing Cholesky column.
         pivot: usize,
     },
+    /// A result is NaN or ±∞ at this point: finite arguments can give it (a division by a
+    /// parameter that is 0, a square root or a fractional power of a negative number, an
+    /// overflow), and non-finite arguments do. [`CompiledModel`] returns this instead of the
+    /// values, so an `Ok` result is always finite.
+    NotFinite {
+        /// Which result (`ẋ`, `Jacobian A = ∂f/∂x`, `mass matrix M`, …).
+        what: &'static str,
+    },
 }
 
 impl fmt::Display for ModelError {
@@ -92,6 +100,11 @@ impl fmt::Display for ModelError {
                 "the mass matrix is not positive definite at this state (Cholesky pivot {pivot}); \
                  check the state for NaN and the model's inertias"
             ),
+            ModelError::NotFinite { what } => write!(
+                f,
+                "the model's {what} is not finite (NaN or ±∞) at this point; check the state, the inputs and the \
+                 parameters"
+            ),
         }
     }
 }
@@ -104,6 +117,15 @@ pub fn check_len(what: &str, s: &[f64], n: usize) -> Result<(), ModelError> {
         Ok(())
     } else {
         Err(ModelError::Dimension { what: what.to_string(), expected: n, got: s.len() })
+    }
+}
+
+/// `Ok` when every value is finite, else [`ModelError::NotFinite`] naming `what`.
+fn all_finite(what: &'static str, values: &[f64]) -> Result<(), ModelError> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(ModelError::NotFinite { what })
     }
 }
 
@@ -328,6 +350,9 @@ impl<M: Model + ?Sized> Model for std::sync::Arc<M> {
 
 /// A [`Model`] built from any [`Kernels`]: the interpreted path is `CompiledModel<TapeKernels>`,
 /// a generated model is `CompiledModel<its Kernels type>`.
+/// Its results are finite: where a kernel gives NaN or ±∞ (or the arguments are not finite), the
+/// call returns [`ModelError::NotFinite`] instead (the lane path, [`Model::xdot_lanes`], is not
+/// checked).
 #[derive(Clone, Debug)]
 pub struct CompiledModel<K> {
     kernels: K,
@@ -392,6 +417,86 @@ impl<K: Kernels> CompiledModel<K> {
         cholesky_in_place(m, n).map_err(|e| ModelError::MassMatrixNotPositiveDefinite { pivot: e.pivot })?;
         cholesky_solve(m, n, b);
         Ok(n)
+    }
+
+    /// ẋ without the checks of [`Model::xdot`].
+    fn xdot_values(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        ws: &mut CompiledWorkspace<K::Workspace>,
+    ) -> Result<(), ModelError> {
+        if self.info.dof.is_none() {
+            return self.kernels.run(KernelKind::Xdot, &[x, u, p], &mut [xdot], &mut ws.kernel);
+        }
+        if let Some(done) = self.kernels.xdot(x, u, p, xdot, &mut ws.kernel) {
+            return done;
+        }
+        let n = self.solve_dynamics(x, u, p, ws)?;
+        xdot[..n].copy_from_slice(&x[n..2 * n]);
+        xdot[n..2 * n].copy_from_slice(&ws.b);
+        xdot[2 * n..].copy_from_slice(&ws.rates);
+        Ok(())
+    }
+
+    /// ẋ, A and B without the checks of [`Model::jacobians`].
+    #[allow(clippy::too_many_arguments)]
+    fn jacobian_values(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+        xdot: &mut [f64],
+        a: &mut [f64],
+        b: &mut [f64],
+        ws: &mut CompiledWorkspace<K::Workspace>,
+    ) -> Result<(), ModelError> {
+        let (nx, nu) = (self.info.nx(), self.info.nu());
+        if self.info.dof.is_none() {
+            if self.info.has(KernelKind::Jacobians) {
+                return self.kernels.run(KernelKind::Jacobians, &[x, u, p], &mut [xdot, a, b], &mut ws.kernel);
+            }
+            self.xdot(x, u, p, xdot, ws)?;
+            return self.numeric_jacobians(x, u, p, a, b, ws);
+        }
+        if !self.info.has(KernelKind::JacobianTerms) {
+            self.xdot(x, u, p, xdot, ws)?;
+            return self.numeric_jacobians(x, u, p, a, b, ws);
+        }
+        // The Cholesky factor of M is needed below: assemble ẋ here, not in the kernels.
+        let n = self.solve_dynamics(x, u, p, ws)?;
+        xdot[..n].copy_from_slice(&x[n..2 * n]);
+        xdot[n..2 * n].copy_from_slice(&ws.b);
+        xdot[2 * n..].copy_from_slice(&ws.rates);
+        // ws.m holds the Cholesky factor of M and xdot[n..2n] is q̈.
+        let CompiledWorkspace { kernel, m, rx, ru, sx, su, col, .. } = ws;
+        let qdd = &xdot[n..2 * n];
+        self.kernels.run(KernelKind::JacobianTerms, &[x, u, qdd, p], &mut [rx, ru, sx, su], kernel)?;
+        a.fill(0.0);
+        b.fill(0.0);
+        for i in 0..n {
+            a[i * nx + n + i] = 1.0;
+        }
+        // ∂q̈/∂(x, u) = M⁻¹ ∂r/∂(x, u), one column at a time.
+        for (width, src, dst) in [(nx, &*rx, &mut *a), (nu, &*ru, &mut *b)] {
+            for j in 0..width {
+                for i in 0..n {
+                    col[i] = src[i * width + j];
+                }
+                cholesky_solve(m, n, col);
+                for i in 0..n {
+                    dst[(n + i) * width + j] = col[i];
+                }
+            }
+        }
+        let na = nx - 2 * n;
+        for i in 0..na {
+            a[(2 * n + i) * nx..(2 * n + i + 1) * nx].copy_from_slice(&sx[i * nx..(i + 1) * nx]);
+            b[(2 * n + i) * nu..(2 * n + i + 1) * nu].copy_from_slice(&su[i * nu..(i + 1) * nu]);
+        }
+        Ok(())
     }
 
     /// Central differences of ẋ, for models whose Jacobian kernel was left out (over budget).
@@ -490,17 +595,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
     ) -> Result<(), ModelError> {
         self.check_xup(x, u, p)?;
         check_len("xdot", xdot, self.info.nx())?;
-        if self.info.dof.is_none() {
-            return self.kernels.run(KernelKind::Xdot, &[x, u, p], &mut [xdot], &mut ws.kernel);
-        }
-        if let Some(done) = self.kernels.xdot(x, u, p, xdot, &mut ws.kernel) {
-            return done;
-        }
-        let n = self.solve_dynamics(x, u, p, ws)?;
-        xdot[..n].copy_from_slice(&x[n..2 * n]);
-        xdot[n..2 * n].copy_from_slice(&ws.b);
-        xdot[2 * n..].copy_from_slice(&ws.rates);
-        Ok(())
+        self.xdot_values(x, u, p, xdot, ws)?;
+        all_finite("ẋ", xdot)
     }
 
     fn jacobians(
@@ -518,49 +614,10 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("xdot", xdot, nx)?;
         check_len("a", a, nx * nx)?;
         check_len("b", b, nx * nu)?;
-        if self.info.dof.is_none() {
-            if self.info.has(KernelKind::Jacobians) {
-                return self.kernels.run(KernelKind::Jacobians, &[x, u, p], &mut [xdot, a, b], &mut ws.kernel);
-            }
-            self.xdot(x, u, p, xdot, ws)?;
-            return self.numeric_jacobians(x, u, p, a, b, ws);
-        }
-        if !self.info.has(KernelKind::JacobianTerms) {
-            self.xdot(x, u, p, xdot, ws)?;
-            return self.numeric_jacobians(x, u, p, a, b, ws);
-        }
-        // The Cholesky factor of M is needed below: assemble ẋ here, not in the kernels.
-        let n = self.solve_dynamics(x, u, p, ws)?;
-        xdot[..n].copy_from_slice(&x[n..2 * n]);
-        xdot[n..2 * n].copy_from_slice(&ws.b);
-        xdot[2 * n..].copy_from_slice(&ws.rates);
-        // ws.m holds the Cholesky factor of M and xdot[n..2n] is q̈.
-        let CompiledWorkspace { kernel, m, rx, ru, sx, su, col, .. } = ws;
-        let qdd = &xdot[n..2 * n];
-        self.kernels.run(KernelKind::JacobianTerms, &[x, u, qdd, p], &mut [rx, ru, sx, su], kernel)?;
-        a.fill(0.0);
-        b.fill(0.0);
-        for i in 0..n {
-            a[i * nx + n + i] = 1.0;
-        }
-        // ∂q̈/∂(x, u) = M⁻¹ ∂r/∂(x, u), one column at a time.
-        for (width, src, dst) in [(nx, &*rx, &mut *a), (nu, &*ru, &mut *b)] {
-            for j in 0..width {
-                for i in 0..n {
-                    col[i] = src[i * width + j];
-                }
-                cholesky_solve(m, n, col);
-                for i in 0..n {
-                    dst[(n + i) * width + j] = col[i];
-                }
-            }
-        }
-        let na = nx - 2 * n;
-        for i in 0..na {
-            a[(2 * n + i) * nx..(2 * n + i + 1) * nx].copy_from_slice(&sx[i * nx..(i + 1) * nx]);
-            b[(2 * n + i) * nu..(2 * n + i + 1) * nu].copy_from_slice(&su[i * nu..(i + 1) * nu]);
-        }
-        Ok(())
+        self.jacobian_values(x, u, p, xdot, a, b, ws)?;
+        all_finite("ẋ", xdot)?;
+        all_finite("Jacobian A = ∂f/∂x", a)?;
+        all_finite("Jacobian B = ∂f/∂u", b)
     }
 
     fn mass_matrix(&self, q: &[f64], p: &[f64], m: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
@@ -568,7 +625,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("q", q, n)?;
         check_len("p", p, self.info.np())?;
         check_len("m", m, n * n)?;
-        self.kernels.run(KernelKind::MassMatrix, &[q, p], &mut [m], &mut ws.kernel)
+        self.kernels.run(KernelKind::MassMatrix, &[q, p], &mut [m], &mut ws.kernel)?;
+        all_finite("mass matrix M", m)
     }
 
     fn coriolis(
@@ -584,7 +642,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("qd", qd, n)?;
         check_len("p", p, self.info.np())?;
         check_len("cqd", cqd, n)?;
-        self.kernels.run(KernelKind::Coriolis, &[q, qd, p], &mut [cqd], &mut ws.kernel)
+        self.kernels.run(KernelKind::Coriolis, &[q, qd, p], &mut [cqd], &mut ws.kernel)?;
+        all_finite("Coriolis vector C q̇", cqd)
     }
 
     fn gravity(&self, q: &[f64], p: &[f64], g: &mut [f64], ws: &mut Self::Workspace) -> Result<(), ModelError> {
@@ -592,7 +651,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("q", q, n)?;
         check_len("p", p, self.info.np())?;
         check_len("g", g, n)?;
-        self.kernels.run(KernelKind::Gravity, &[q, p], &mut [g], &mut ws.kernel)
+        self.kernels.run(KernelKind::Gravity, &[q, p], &mut [g], &mut ws.kernel)?;
+        all_finite("gravity vector g", g)
     }
 
     fn forward_dynamics(
@@ -613,7 +673,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
             None => self.solve_dynamics(x, u, p, ws).map(|_| qdd.copy_from_slice(&ws.b)),
         };
         ws.fp = full;
-        done
+        done?;
+        all_finite("q̈", qdd)
     }
 
     fn regressor(
@@ -637,6 +698,8 @@ impl<K: Kernels> Model for CompiledModel<K> {
         check_len("p", p, self.info.np())?;
         check_len("y", y, n * self.info.regressor_columns.len())?;
         check_len("known", known, n)?;
-        self.kernels.run(KernelKind::Regressor, &[q, qd, qd_ref, qdd_ref, p], &mut [y, known], &mut ws.kernel)
+        self.kernels.run(KernelKind::Regressor, &[q, qd, qd_ref, qdd_ref, p], &mut [y, known], &mut ws.kernel)?;
+        all_finite("regressor Y", y)?;
+        all_finite("regressor's known part f₀", known)
     }
 }

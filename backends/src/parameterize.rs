@@ -29,6 +29,13 @@ pub enum ParameterizationError {
         /// The horizon.
         horizon: usize,
     },
+    /// Φ (T × p, dense) would pass the controllers' memory limit.
+    TooLarge {
+        /// The horizon.
+        horizon: usize,
+        /// The free inputs per input channel.
+        count: usize,
+    },
 }
 
 impl fmt::Display for ParameterizationError {
@@ -39,6 +46,13 @@ impl fmt::Display for ParameterizationError {
                 f,
                 "{count} knots or blocks do not fit a horizon of {horizon} steps (use 2 ≤ p ≤ T for knots, \
                  1 ≤ p ≤ T for hold)"
+            ),
+            ParameterizationError::TooLarge { horizon, count } => write!(
+                f,
+                "the {horizon} × {count} interpolation matrix would need about {:.1} GB (the limit is {:.0} GB): \
+                 lower the horizon or the number of knots",
+                8.0 * *horizon as f64 * *count as f64 / 1e9,
+                crate::control::MAX_CONTROLLER_BYTES / 1e9
             ),
         }
     }
@@ -63,6 +77,9 @@ pub fn interpolation_matrix(param: InputParameterization, horizon: usize) -> Res
         return Err(ParameterizationError::EmptyHorizon);
     }
     let p = free_inputs(param, t);
+    if 8.0 * t as f64 * p as f64 > crate::control::MAX_CONTROLLER_BYTES {
+        return Err(ParameterizationError::TooLarge { horizon: t, count: p });
+    }
     let bad = ParameterizationError::BadCount { count: p, horizon: t };
     match param {
         InputParameterization::Full | InputParameterization::Hold(_) | InputParameterization::LinearKnots(_) => {

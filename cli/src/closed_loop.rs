@@ -283,6 +283,11 @@ pub fn run_with<M: Model + 'static>(
         return Err(Failure::new(format!("--controller: unknown `{kind}` (use qp, {})", NONLINEAR_SOLVERS.join(", "))));
     };
     notices.extend(notice);
+    notices.extend(controllers::steps_notice(
+        "the plant",
+        duration * plant_rate,
+        "simulated seconds × plant rate, RK4 steps",
+    ));
     if o.progress {
         // Up front: a notice may say what the run will cost.
         for n in &notices {

@@ -269,14 +269,20 @@ pub fn build_with<M: Model + 'static>(
 pub const LARGE_CALL_STEPS: f64 = 1e8;
 
 /// A notice when one call of a `kind` controller takes more than [`LARGE_CALL_STEPS`] model steps,
-/// the product of `factors` (named by `what`), with the time that takes at the 10⁶–10⁷ steps a
-/// second the CPU engines reach on the built-in models.
+/// the product of `factors` (named by `what`).
 fn work_notice(kind: &str, factors: &[usize], what: &str) -> Option<String> {
     let steps: f64 = factors.iter().map(|&f| f as f64).product();
+    steps_notice(&format!("one {kind} call"), steps, what)
+}
+
+/// A notice when `subject` takes more than [`LARGE_CALL_STEPS`] model steps (`steps`, the product
+/// named by `what`), with the time that takes at the 10⁶–10⁷ steps a second the CPU engines reach
+/// on the built-in models.
+pub fn steps_notice(subject: &str, steps: f64, what: &str) -> Option<String> {
     (steps > LARGE_CALL_STEPS).then(|| {
         format!(
-            "notice: one {kind} call takes about {steps:.1e} model steps ({what}); at the 1e6 to 1e7 steps a \
-             second of the CPU engines that is {} to {} — lower them for faster calls",
+            "notice: {subject} takes about {steps:.1e} model steps ({what}); at the 1e6 to 1e7 steps a \
+             second of the CPU engines that is {} to {} — lower them for a faster run",
             duration_words(steps / 1e7),
             duration_words(steps / 1e6)
         )

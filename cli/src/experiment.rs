@@ -41,12 +41,12 @@ pub struct ExperimentArgs {
     /// Knots of the parameterized formulations.
     #[arg(long, default_value_t = 5)]
     knots: usize,
-    /// Random problems per (n, T) (default 3; --full: 10).
-    #[arg(long)]
-    trials: Option<usize>,
-    /// Repeats per problem for the medians (default 5).
-    #[arg(long, default_value_t = 5)]
-    repeats: usize,
+    /// Random problems per (n, T) (default 3; --full: 10; at most 1000).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    trials: Option<u16>,
+    /// Repeats per problem for the medians (default 5; at most 1000).
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(1..=1000))]
+    repeats: u16,
     /// The Python + OSQP comparison: auto (run it when python3 has numpy, scipy and osqp), off,
     /// or the path of a python interpreter.
     #[arg(long, default_value = "auto")]
@@ -174,7 +174,7 @@ fn qp_scaling(args: &ExperimentArgs) -> Result<(), Failure> {
             args.knots
         )));
     }
-    let trials = args.trials.unwrap_or(if args.full { 10 } else { 3 }).max(1);
+    let trials = args.trials.map_or(if args.full { 10 } else { 3 }, usize::from);
     let python = python_interpreter(&args.python);
     let mut all_cases: Vec<(usize, usize, Vec<Case>)> = Vec::new();
     for &n in &links {
@@ -186,7 +186,7 @@ fn qp_scaling(args: &ExperimentArgs) -> Result<(), Failure> {
     let py = match &python {
         Some(py) => {
             source::eprint(&format!("running the Python + OSQP reference with {py} …\n"));
-            match run_python(py, &all_cases, args.repeats) {
+            match run_python(py, &all_cases, args.repeats.into()) {
                 Ok(r) => Some(r),
                 Err(e) => {
                     source::eprint(&format!("note: the Python reference did not run ({e}); our numbers only\n"));
@@ -209,7 +209,8 @@ fn qp_scaling(args: &ExperimentArgs) -> Result<(), Failure> {
                     pr.parameterization = InputParameterization::Full;
                 }
                 // the dense traditional QP is large: fewer repeats
-                let repeats = if !parameterized && formulation == Formulation::Condensed { 1 } else { args.repeats };
+                let repeats =
+                    if !parameterized && formulation == Formulation::Condensed { 1 } else { args.repeats.into() };
                 let tm = if reuse {
                     scaling::time_warm(&pr, formulation, solver, repeats)
                 } else {

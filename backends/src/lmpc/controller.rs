@@ -217,6 +217,7 @@ impl<M: Model> LinearMpc<M> {
                 return Err(MpcError::Setting(format!("integral action pair (goal {g}, state {s}) is out of range")));
             }
         }
+        memory_estimate(nx, nu, &settings)?;
         let solver = make_solver(&settings)?;
         let ws = model.workspace();
         Ok(LinearMpc {
@@ -437,6 +438,25 @@ impl<M: Model> LinearMpc<M> {
             }
         }
     }
+}
+
+/// Refuses settings whose QP arrays would pass `MAX_CONTROLLER_BYTES`, before any is made: Φ
+/// (T × p) in every formulation; the condensed formulation's S ((T + 1) nx × p nu) and P
+/// ((p nu)²); the sparse and partial ones' stage blocks and their factorization, about
+/// T (nx + nu)² a few times over.
+fn memory_estimate(nx: usize, nu: usize, s: &LinearMpcSettings) -> Result<(), MpcError> {
+    let t = s.horizon as f64;
+    let p = crate::parameterize::free_inputs(s.parameterization, s.horizon) as f64;
+    let (nx, nu) = (nx as f64, nu as f64);
+    let qp = match s.formulation {
+        Formulation::Condensed => (t + 1.0) * nx * p * nu + 2.0 * (p * nu).powi(2),
+        Formulation::Sparse | Formulation::Partial(_) => 4.0 * (t + 1.0) * (nx + nu).powi(2),
+    };
+    crate::control::check_memory(
+        &format!("the {} QP MPC", s.formulation.name()),
+        t * p + qp,
+        "the horizon or the number of knots (or use the sparse formulation)",
+    )
 }
 
 fn make_solver(s: &LinearMpcSettings) -> Result<Box<dyn QpSolver>, MpcError> {
