@@ -86,18 +86,45 @@ impl Context {
 
     /// Hessian of `e`, row-major (symmetric; the upper triangle is mirrored, not recomputed).
     pub fn hessian(&mut self, e: ExprId, vars: &[SymId]) -> Vec<Vec<ExprId>> {
+        let Ok((_, flat)) = self.hessian_by_columns(e, vars, |_, _| Ok::<(), std::convert::Infallible>(()));
+        if vars.is_empty() {
+            return Vec::new();
+        }
+        flat.chunks(vars.len()).map(<[ExprId]>::to_vec).collect()
+    }
+
+    /// The gradient of `e` and its Hessian (row-major, flat), checking the node limit after the
+    /// gradient and after each column; stops with the number of columns done when it is exceeded.
+    pub fn try_gradient_hessian(
+        &mut self,
+        e: ExprId,
+        vars: &[SymId],
+    ) -> Result<(Vec<ExprId>, Vec<ExprId>), (usize, NodeLimitExceeded)> {
+        self.hessian_by_columns(e, vars, |c, done| c.check_node_limit().map_err(|e| (done, e)))
+    }
+
+    /// Gradient, then column j of the Hessian below the diagonal in one pass over the gradient's
+    /// tail; `check(self, columns done)` runs after the gradient and after each column.
+    fn hessian_by_columns<E>(
+        &mut self,
+        e: ExprId,
+        vars: &[SymId],
+        mut check: impl FnMut(&Self, usize) -> Result<(), E>,
+    ) -> Result<(Vec<ExprId>, Vec<ExprId>), E> {
         let g = self.gradient(e, vars);
+        check(self, 0)?;
         let n = vars.len();
         let zero = self.zero();
-        let mut h = vec![vec![zero; n]; n];
+        let mut h = vec![zero; n * n];
         for j in 0..n {
             let col = self.diff_many(&g[j..], vars[j]);
             for (k, c) in col.into_iter().enumerate() {
-                h[j + k][j] = c;
-                h[j][j + k] = c;
+                h[(j + k) * n + j] = c;
+                h[j * n + j + k] = c;
             }
+            check(self, j + 1)?;
         }
-        h
+        Ok((g, h))
     }
 
     fn diff_node(&mut self, id: ExprId, x: SymId, d: &[ExprId], zero: ExprId) -> ExprId {

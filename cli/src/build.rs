@@ -101,6 +101,7 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
         kernels: KernelOptions { only, ..KernelOptions::default() },
         part_crate_ops: args.part_crate_ops,
         chunk_ops: args.chunk_ops,
+        symbolic_nodes: source::symbolic_nodes(),
     };
     let started = std::time::Instant::now();
     let report = write_controller_crate(&spec).map_err(|e| match e {

@@ -57,7 +57,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
     // Before minutes of simulation whose results could then not be saved.
     closed_loop::writable_dir(&args.out)?;
     let mut program = match &args.file {
-        None => match ocp_dsl::check_source(ORANGE_ARM).program {
+        None => match crate::source::check(ORANGE_ARM, &[]).program {
             Some(p) => p,
             None => return Err(Failure::new("the built-in orange arm model does not check (a bug)")),
         },

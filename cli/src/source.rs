@@ -51,11 +51,16 @@ pub fn set_symbolic_nodes(nodes: Option<usize>) {
     let _ = SYMBOLIC_NODES.set(nodes);
 }
 
+/// The budget of `--symbolic-nodes`, if given.
+pub fn symbolic_nodes() -> Option<usize> {
+    SYMBOLIC_NODES.get().copied().flatten()
+}
+
 /// [`ocp_dsl::check_source_with`] with the node budget of `--symbolic-nodes`.
 pub fn check(text: &str, const_overrides: &[(String, f64)]) -> Checked {
     let mut checked = ocp_dsl::check_source_with(text, const_overrides);
-    if let (Some(program), Some(Some(nodes))) = (checked.program.as_mut(), SYMBOLIC_NODES.get()) {
-        let limit = program.ctx.size().saturating_add(*nodes);
+    if let (Some(program), Some(nodes)) = (checked.program.as_mut(), symbolic_nodes()) {
+        let limit = program.ctx.size().saturating_add(nodes);
         program.ctx.set_node_limit(Some(limit));
     }
     checked

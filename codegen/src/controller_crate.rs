@@ -40,6 +40,9 @@ pub struct CrateSpec {
     /// Kernels above this many instructions are split into parts of at most this size
     /// ([`crate::RustOptions::chunk_ops`]).
     pub chunk_ops: usize,
+    /// Budget of the symbolic derivations above the elaborated program (`None`:
+    /// [`ocp_dsl::DEFAULT_NODE_LIMIT`]).
+    pub symbolic_nodes: Option<usize>,
 }
 
 /// Default size of a part crate, in instructions: the orange arm's kernels (37.8k instructions)
@@ -107,6 +110,7 @@ pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateE
     }
     let request = Request {
         consts: spec.consts.clone(),
+        symbolic_nodes: spec.symbolic_nodes,
         model: Some(model_name.clone()),
         module: Some("model".into()),
         kernels: spec.kernels.clone(),

@@ -131,6 +131,10 @@ const PIPELINE_FINGERPRINT: &str = env!("OCP_PIPELINE_FINGERPRINT");
 pub struct Request {
     /// `const` overrides (e.g. `n = 7` links).
     pub consts: Vec<(String, f64)>,
+    /// Budget of the symbolic derivations above the elaborated program (`None`:
+    /// [`ocp_dsl::DEFAULT_NODE_LIMIT`]); not part of the cache key, since it changes whether a
+    /// model derives, not what it derives to.
+    pub symbolic_nodes: Option<usize>,
     /// Only this model (default: every model of the file).
     pub model: Option<String>,
     /// Module name for the model (only with a single model; default: the model's name).
@@ -177,6 +181,10 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
             diagnostics: checked.diagnostics,
         });
     };
+    if let Some(nodes) = request.symbolic_nodes {
+        let limit = program.ctx.size().saturating_add(nodes);
+        program.ctx.set_node_limit(Some(limit));
+    }
     let available: Vec<String> = program.models.iter().map(|m| m.name.clone()).collect();
     let models: Vec<_> = match &request.model {
         Some(w) => program.models.iter().filter(|m| &m.name == w).cloned().collect(),

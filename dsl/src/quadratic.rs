@@ -9,7 +9,7 @@
 //! solver instead.
 
 use crate::ir::{Problem, Program};
-use crate::mechanics::{check_budget, BudgetExceeded};
+use crate::mechanics::BudgetExceeded;
 use ocp_cas::{ExprId, SymId, Tape};
 use std::fmt;
 
@@ -78,10 +78,9 @@ impl From<NotQuadratic> for QuadraticError {
     }
 }
 
-/// The gradient of `e` with respect to `vars` and its Hessian (row-major, dense), column by column
-/// (one forward pass per variable over the gradient's tail, as `Context::hessian`), within the
-/// context's size limit: refused up front when the dense Hessian's n² entries alone would pass it,
-/// stopped at the first column that does.
+/// The gradient of `e` with respect to `vars` and its Hessian (row-major, dense) within the
+/// context's size limit ([`ocp_cas::Context::try_gradient_hessian`]): refused up front when the
+/// dense Hessian's n² entries alone would pass it, stopped at the first column that does.
 pub(crate) fn gradient_and_hessian(
     ctx: &mut ocp_cas::Context,
     e: ExprId,
@@ -104,18 +103,15 @@ pub(crate) fn gradient_and_hessian(
             });
         }
     }
-    let grad: Vec<ExprId> = ctx.gradient(e, vars);
-    check_budget(ctx, stage, (0, n, "columns"), start)?;
-    let mut hess = vec![ctx.zero(); n * n];
-    for j in 0..n {
-        let col = ctx.diff_many(&grad[j..], vars[j]);
-        for (k, h) in col.into_iter().enumerate() {
-            hess[(j + k) * n + j] = h;
-            hess[j * n + j + k] = h;
-        }
-        check_budget(ctx, stage, (j + 1, n, "columns"), start)?;
-    }
-    Ok((grad, hess))
+    ctx.try_gradient_hessian(e, vars).map_err(|(done, e)| BudgetExceeded {
+        stage: stage.to_string(),
+        done,
+        of: n,
+        unit: "columns",
+        start,
+        nodes: e.nodes,
+        limit: e.limit,
+    })
 }
 
 fn quadratic_form(

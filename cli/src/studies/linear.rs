@@ -187,7 +187,7 @@ struct Setup {
 
 impl Setup {
     fn load(label: &str, source: &str, torque: f64) -> Result<Setup, Failure> {
-        let checked = ocp_dsl::check_source(source);
+        let checked = crate::source::check(source, &[]);
         let Some(mut program) = checked.program else {
             let msgs: Vec<String> = checked.diagnostics.iter().map(|d| format!("{d:?}")).collect();
             return Err(Failure::new(format!("{label}: the study's model does not check: {}", msgs.join("; "))));

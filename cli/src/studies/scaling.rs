@@ -93,7 +93,7 @@ pub fn scaling(o: &StudyOptions) -> Result<(), Failure> {
     };
     let mut runs = Vec::new();
     for &n in &size.links {
-        let checked = ocp_dsl::check_source_with(NLINK_PLANAR, &[("n".to_string(), n as f64)]);
+        let checked = crate::source::check(NLINK_PLANAR, &[("n".to_string(), n as f64)]);
         let mut program = checked.program.ok_or_else(|| Failure::new("models/nlink_planar.ocp does not check"))?;
         let pi = program
             .problems

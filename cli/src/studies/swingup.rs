@@ -80,7 +80,7 @@ fn opt(v: Option<f64>, digits: usize) -> String {
 pub fn swingup(o: &StudyOptions) -> Result<(), Failure> {
     let duration = if o.full { 5.0 } else { 2.0 };
     let population = if o.full { 500 } else { 96 };
-    let checked = ocp_dsl::check_source(SWINGUP3);
+    let checked = crate::source::check(SWINGUP3, &[]);
     let mut program = checked.program.ok_or_else(|| Failure::new("models/swingup3.ocp does not check"))?;
     let pi = program
         .problems
