@@ -42,7 +42,7 @@
 
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
 use crate::discretize::Integrator;
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use std::f64::consts::TAU;
 use std::time::Instant;
 
@@ -405,10 +405,10 @@ impl<M: Model> DpController<M> {
             handles.into_iter().map(|h| h.join().ok()).sum::<Option<usize>>()
         });
         let Some(failures) = failures else {
-            return Err(MpcError::Model("a DP worker thread panicked while stepping the model".into()));
+            return Err(MpcError::WorkerPanicked);
         };
         if failures == total {
-            return Err(MpcError::Model("the discrete step failed at every DP grid node".into()));
+            return Err(MpcError::Diverged("the discrete step at every DP grid node"));
         }
         self.tr = tr;
         self.report.transition_time_s = t0.elapsed().as_secs_f64();

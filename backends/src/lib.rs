@@ -18,16 +18,11 @@ pub mod ddp;
 pub mod discretize;
 pub mod dp;
 pub mod interpreter;
-pub mod lanes;
-pub mod linalg;
 pub mod lmpc;
-pub mod model;
 pub mod parameterize;
 pub mod qp;
-pub mod runtime;
 pub mod sampling;
 pub mod sim;
-pub mod tape_real;
 
 pub use interpreter::{interpret, TapeKernels};
-pub use model::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};
+pub use ocp_runtime::{CompiledModel, KernelKind, Kernels, Model, ModelError, ModelInfo};

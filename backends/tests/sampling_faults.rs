@@ -62,7 +62,7 @@ impl<E: RolloutEngine> RolloutEngine for FailingEngine<E> {
     fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError> {
         self.calls += 1;
         if self.calls > self.healthy {
-            return Err(MpcError::Model("device lost (injected)".into()));
+            return Err(MpcError::Gpu(ocp_backends::sampling::GpuError::Lost("device lost (injected)".into())));
         }
         self.inner.evaluate(batch, costs)
     }

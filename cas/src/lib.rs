@@ -72,8 +72,10 @@ pub mod quadrature;
 pub mod series;
 mod subs;
 pub mod tape;
+mod tape_eval;
 
 pub use diff::KnownDerivatives;
 pub use expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, NodeLimitExceeded, SymId};
 pub use num::{Num, Rational};
-pub use tape::{Op, Reg, Tape, TapeError, TapeStats, TapeWorkspace};
+pub use tape::{Op, Reg, Tape, TapeError, TapeStats};
+pub use tape_eval::{Registers, TapeWorkspace};

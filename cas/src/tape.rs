@@ -12,7 +12,6 @@
 
 use crate::expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, SymId};
 use crate::num::Num;
-use crate::numeric;
 use rustc_hash::FxHashMap;
 use std::collections::BTreeMap;
 use std::fmt;
@@ -39,9 +38,9 @@ pub enum Op {
     Recip(Reg),
     /// `√a`
     Sqrt(Reg),
-    /// `a^n` for an integer `n` (|n| ≥ 3), as [`numeric::powi`].
+    /// `a^n` for an integer `n` (|n| ≥ 3), as [`crate::numeric::powi`].
     PowI(Reg, i32),
-    /// `a^b` for a general exponent, as [`numeric::pow`].
+    /// `a^b` for a general exponent, as [`crate::numeric::pow`].
     PowF(Reg, Reg),
     /// Unary function.
     Fn1(Fn1, Reg),
@@ -144,12 +143,6 @@ pub struct Tape {
     ops: Vec<Op>,
     outputs: Vec<Reg>,
     dag_nodes: usize,
-}
-
-/// Scratch registers for [`Tape::eval`]; create once with [`Tape::workspace`] and reuse.
-#[derive(Clone, Debug)]
-pub struct TapeWorkspace {
-    regs: Vec<f64>,
 }
 
 /// Size figures of a Tape.
@@ -478,96 +471,6 @@ impl Tape {
             outputs: self.outputs.len(),
             by_kind,
         }
-    }
-
-    /// A workspace for this Tape (constants preloaded).
-    pub fn workspace(&self) -> TapeWorkspace {
-        let mut regs = vec![0.0; self.n_registers()];
-        let n = self.inputs.len();
-        regs[n..n + self.constants.len()].copy_from_slice(&self.constants);
-        TapeWorkspace { regs }
-    }
-
-    /// Evaluates every output at `inputs` into `outputs`. Allocation-free.
-    pub fn eval(&self, inputs: &[f64], outputs: &mut [f64], ws: &mut TapeWorkspace) -> Result<(), TapeError> {
-        if inputs.len() != self.inputs.len() {
-            return Err(TapeError::Dimension { what: "inputs", expected: self.inputs.len(), got: inputs.len() });
-        }
-        if outputs.len() != self.outputs.len() {
-            return Err(TapeError::Dimension { what: "outputs", expected: self.outputs.len(), got: outputs.len() });
-        }
-        if ws.regs.len() != self.n_registers() {
-            *ws = self.workspace();
-        }
-        let regs = &mut ws.regs;
-        regs[..inputs.len()].copy_from_slice(inputs);
-        let base = self.first_op_register() as usize;
-        for (i, op) in self.ops.iter().enumerate() {
-            let g = |r: Reg| regs[r as usize];
-            let v = match *op {
-                Op::Add(a, b) => g(a) + g(b),
-                Op::Sub(a, b) => g(a) - g(b),
-                Op::Mul(a, b) => g(a) * g(b),
-                Op::Div(a, b) => g(a) / g(b),
-                Op::Neg(a) => -g(a),
-                Op::Square(a) => {
-                    let x = g(a);
-                    x * x
-                }
-                Op::Recip(a) => 1.0 / g(a),
-                Op::Sqrt(a) => g(a).sqrt(),
-                Op::PowI(a, n) => numeric::powi(g(a), n),
-                Op::PowF(a, b) => numeric::pow(g(a), g(b)),
-                Op::Fn1(f, a) => numeric::fn1(f, g(a)),
-                Op::Fn2(f, a, b) => numeric::fn2(f, g(a), g(b)),
-                Op::Stumpff(n, a) => crate::arc::stumpff(n, g(a)),
-                Op::Cmp(c, a, b) => {
-                    if c.apply(g(a), g(b)) {
-                        1.0
-                    } else {
-                        0.0
-                    }
-                }
-                Op::Select(c, a, b) => {
-                    if g(c) != 0.0 {
-                        g(a)
-                    } else {
-                        g(b)
-                    }
-                }
-            };
-            regs[base + i] = v;
-        }
-        for (o, &r) in outputs.iter_mut().zip(&self.outputs) {
-            *o = regs[r as usize];
-        }
-        Ok(())
-    }
-
-    /// Convenience: evaluates into a new vector (allocates; use [`Tape::eval`] in loops).
-    pub fn eval_vec(&self, inputs: &[f64]) -> Result<Vec<f64>, TapeError> {
-        let mut ws = self.workspace();
-        let mut out = vec![0.0; self.outputs.len()];
-        self.eval(inputs, &mut out, &mut ws)?;
-        Ok(out)
-    }
-
-    /// Evaluates at many points: `inputs` holds `n_points × n_inputs` values row by row and
-    /// `outputs` receives `n_points × n_outputs`.
-    pub fn eval_batch(&self, inputs: &[f64], outputs: &mut [f64], ws: &mut TapeWorkspace) -> Result<(), TapeError> {
-        let (ni, no) = (self.inputs.len().max(1), self.outputs.len());
-        let points = if self.inputs.is_empty() { outputs.len() / no.max(1) } else { inputs.len() / ni };
-        if !self.inputs.is_empty() && inputs.len() != points * ni {
-            return Err(TapeError::Dimension { what: "inputs", expected: points * ni, got: inputs.len() });
-        }
-        if outputs.len() != points * no {
-            return Err(TapeError::Dimension { what: "outputs", expected: points * no, got: outputs.len() });
-        }
-        for p in 0..points {
-            let inp = if self.inputs.is_empty() { &[][..] } else { &inputs[p * ni..(p + 1) * ni] };
-            self.eval(inp, &mut outputs[p * no..(p + 1) * no], ws)?;
-        }
-        Ok(())
     }
 }
 

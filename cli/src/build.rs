@@ -41,14 +41,17 @@ pub struct BuildArgs {
     /// Split kernels into parts of at most this many instructions (the unit LLVM optimizes).
     #[arg(long, default_value_t = ocp_codegen::RustOptions::default().chunk_ops, value_name = "N")]
     chunk_ops: usize,
-    /// The `ocp-backends` crate the generated crate depends on (default: this workspace's).
+    /// The `ocp-backends` crate a crate with a problem depends on (default: this workspace's).
     #[arg(long, value_name = "DIR")]
     backends: Option<PathBuf>,
+    /// The `ocp-runtime` crate every generated crate depends on (default: this workspace's).
+    #[arg(long, value_name = "DIR")]
+    runtime: Option<PathBuf>,
 }
 
-/// This workspace's `ocp-backends`, as known when the tool was compiled.
-fn default_backends() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../backends"))
+/// A crate folder of this workspace (`backends`, `runtime`), as known when the tool was compiled.
+fn workspace_crate(name: &str) -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/..")).join(name)
 }
 
 /// Runs `ocp build`.
@@ -87,10 +90,14 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
     if args.chunk_ops == 0 {
         return Err(Failure::new("--chunk-ops: a part holds at least 1 instruction".to_string()));
     }
-    let backends = args.backends.clone().unwrap_or_else(default_backends);
-    let backends = backends.canonicalize().map_err(|e| {
-        Failure::new(format!("cannot find the ocp-backends crate at {} ({e}); pass --backends DIR", backends.display()))
-    })?;
+    let found = |dir: Option<&PathBuf>, default: &str, name: &str, flag: &str| -> Result<PathBuf, Failure> {
+        let dir = dir.cloned().unwrap_or_else(|| workspace_crate(default));
+        dir.canonicalize().map_err(|e| {
+            Failure::new(format!("cannot find the {name} crate at {} ({e}); pass {flag} DIR", dir.display()))
+        })
+    };
+    let backends = found(args.backends.as_ref(), "backends", "ocp-backends", "--backends")?;
+    let runtime = found(args.runtime.as_ref(), "runtime", "ocp-runtime", "--runtime")?;
     let spec = CrateSpec {
         file: args.file.clone(),
         model: args.model.clone(),
@@ -98,6 +105,7 @@ pub fn run(args: &BuildArgs) -> Result<(), Failure> {
         consts,
         out: args.out.clone(),
         backends,
+        runtime,
         kernels: KernelOptions { only, ..KernelOptions::default() },
         part_crate_ops: args.part_crate_ops,
         chunk_ops: args.chunk_ops,

@@ -37,6 +37,7 @@ fn as_kernel(tape: Tape) -> Kernel {
 
 fn emit_module(s: &mut String, problem: &str, stage: Tape, terminal: Tape, options: &RustOptions) {
     let rt = options.runtime.as_str();
+    let ctl = options.controllers.as_str();
     let (ks, kt) = (as_kernel(stage), as_kernel(terminal));
     let chunk = options.chunk_ops.max(1);
     let (ps, pt) = (SplitPlan::new(&ks.tape, chunk), SplitPlan::new(&kt.tape, chunk));
@@ -45,7 +46,7 @@ fn emit_module(s: &mut String, problem: &str, stage: Tape, terminal: Tape, optio
         body,
         "use {rt}::lanes::{{self, Lanes}};
 #[allow(unused_imports)]
-use {rt}::runtime::{{self as rt, Real}};
+use {rt}::rt::{{self, Real}};
 
 /// Scratch length of the functions below.
 pub const WORKSPACE_LEN: usize = {w};
@@ -97,11 +98,11 @@ pub fn terminal_of<R: Real>(z: &[R]) -> R {{
     }}
 }}
 
-/// Problem `{problem}`'s cost as `{rt}::control::CompiledCost`.
+/// Problem `{problem}`'s cost as `{ctl}::control::CompiledCost`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Cost;
 
-impl {rt}::control::CompiledCost for Cost {{
+impl {ctl}::control::CompiledCost for Cost {{
     fn problem(&self) -> &'static str {{
         \"{problem}\"
     }}

@@ -147,6 +147,9 @@ pub struct Request {
     pub qp: QpOptions,
     /// Set by [`Builder::request`](crate::Builder::request): builder-wide options do not apply.
     pub fixed: bool,
+    /// Only the model's own items: no modules for its problems (compiled costs, QP assembly),
+    /// so the code needs `ocp_runtime` alone.
+    pub model_only: bool,
 }
 
 impl Request {
@@ -160,7 +163,8 @@ impl Request {
             h.write(&v.to_bits().to_le_bytes());
         }
         h.write(
-            format!("{:?}|{:?}|{:?}|{:?}|{:?}", self.model, self.module, self.kernels, self.rust, self.qp).as_bytes(),
+            format!("{:?}|{:?}|{:?}|{:?}|{:?}|{}", self.model, self.module, self.kernels, self.rust, self.qp, self.model_only)
+                .as_bytes(),
         );
         h.finish()
     }
@@ -204,8 +208,11 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
             rust.origin = format!("`{path}`");
         }
         let index = program.models.iter().position(|x| x.name == m.name).unwrap_or(usize::MAX);
-        let qp = emit_problem_modules(&program, index, &kernels, &request.qp, &rust.runtime);
-        let costs = emit_cost_modules(&program, index, &rust);
+        let (qp, costs) = if request.model_only {
+            (String::new(), String::new())
+        } else {
+            (emit_problem_modules(&program, index, &kernels, &request.qp, &rust.controllers), emit_cost_modules(&program, index, &rust))
+        };
         let emitted = emit_model_with_parts(&kernels, &rust);
         let code = format!("{key}\n{}{qp}{costs}", emitted.model);
         let part_crates = emitted

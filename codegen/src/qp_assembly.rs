@@ -133,7 +133,7 @@ pub fn emit_problem_modules(
     model_index: usize,
     model: &ModelKernels,
     options: &QpOptions,
-    runtime: &str,
+    controllers: &str,
 ) -> String {
     let mut s = String::new();
     if !options.enabled {
@@ -149,7 +149,7 @@ pub fn emit_problem_modules(
         for (h, module) in horizons {
             if let Some(l) = layout(pb, model, h) {
                 s.push('\n');
-                emit_module(&mut s, &module, &pb.name, &l, runtime);
+                emit_module(&mut s, &module, &pb.name, &l, controllers);
             }
         }
     }

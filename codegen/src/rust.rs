@@ -7,8 +7,8 @@
 //!   `PARAM_DEFAULTS`, `INPUT_BOUNDS`, `REGRESSOR_COLUMNS`, `KERNELS`, `WORKSPACE_LEN`;
 //! * one `pub fn <kernel><R: Real>(inputs: &[R; n]…, outputs: &mut [R; m]…, w: &mut [R; WORKSPACE_LEN])`
 //!   per kernel of `ocp_dsl::kernels` (argument groups in the kernel's order, matrices row-major);
-//! * `struct Kernels` implementing `ocp_backends::Kernels`, `fn info()` and `fn model()` (the
-//!   model as an `ocp_backends::CompiledModel`, ready for every controller).
+//! * `struct Kernels` implementing `ocp_runtime::Kernels`, `fn info()` and `fn model()` (the
+//!   model as an `ocp_runtime::CompiledModel`, ready for every controller).
 //!
 //! Large kernels are split into private `#[inline(never)]` parts of at most
 //! [`RustOptions::chunk_ops`] (1000) instructions each; values that cross parts live in the caller's
@@ -33,12 +33,16 @@ pub struct RustOptions {
     /// that nesting recursively: parts of a few thousand instructions overflow rustc's stack
     /// (compile generated code without debug info, as the generated crates' profiles do).
     pub chunk_ops: usize,
-    /// Path of the runtime crate in the generated code.
+    /// Path of the runtime crate (`ocp_runtime`: `Real`, lanes, the model traits) in the
+    /// generated code; a model's module uses nothing else.
     pub runtime: String,
+    /// Path of the controllers crate (`ocp_backends`) in the generated code: only the modules of
+    /// a model's problems (their compiled costs and QP assemblies) use it.
+    pub controllers: String,
     /// A line naming where the code came from (printed in the header comment).
     pub origin: String,
     /// Mechanical models whose `dynamics_terms` has at most this many instructions also get
-    /// `Kernels::xdot_lanes`: ẋ of `ocp_backends::lanes::LANES` states at once on SIMD lanes (the
+    /// `Kernels::xdot_lanes`: ẋ of `ocp_runtime::lanes::LANES` states at once on SIMD lanes (the
     /// CPU rollout engine's batched path). Larger models leave it out, since the lane instance
     /// of a huge kernel costs minutes of compile time.
     pub lanes_max_ops: usize,
@@ -51,7 +55,8 @@ impl Default for RustOptions {
     fn default() -> Self {
         RustOptions {
             chunk_ops: 1000,
-            runtime: "::ocp_backends".into(),
+            runtime: "::ocp_runtime".into(),
+            controllers: "::ocp_backends".into(),
             origin: String::new(),
             lanes_max_ops: 12_000,
             part_crates: None,
@@ -192,9 +197,11 @@ pub fn emit_model_with_parts(model: &ModelKernels, options: &RustOptions) -> Emi
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::lanes::{{self, Lanes}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
-    let _ = writeln!(s, "use {rt}::runtime::{{self as rt, Real}};");
+    let _ = writeln!(s, "use {rt}::rt::{{self, Real}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::{{CompiledModel, KernelKind, ModelError, ModelInfo}};");
+    let _ = writeln!(s, "#[allow(unused_imports)]");
+    let _ = writeln!(s, "use {rt}::prelude::*;");
     s.push('\n');
     constants(&mut s, model, workspace_len, &crate_names);
     let terms = model.kernel(KernelKind::DynamicsTerms).filter(|_| model.dof.is_some());
@@ -231,9 +238,10 @@ pub fn emit_model_with_parts(model: &ModelKernels, options: &RustOptions) -> Emi
             let _ = writeln!(t, "//! in parallel with the other part crates and called by the model's crate.");
             let _ = writeln!(t, "#![allow(clippy::all)]");
             let _ = writeln!(t, "#![forbid(unsafe_code)]");
+            let _ = writeln!(t, "#![no_std]");
             t.push('\n');
             let _ = writeln!(t, "#[allow(unused_imports)]");
-            let _ = writeln!(t, "use {rt}::runtime::{{self as rt, Real}};");
+            let _ = writeln!(t, "use {rt}::rt::{{self, Real}};");
             t.push('\n');
             let _ = writeln!(t, "/// Length of the model's scratch array `w` (its `WORKSPACE_LEN`).");
             let _ = writeln!(t, "pub const WORKSPACE_LEN: usize = {workspace_len};");
@@ -259,7 +267,7 @@ pub fn part_crates_of(code: &str) -> Vec<String> {
 /// The head of the `PART_CRATES` item (what [`part_crates_of`] looks for).
 const PART_CRATES_ITEM: &str = "pub const PART_CRATES: &[&str] = &[";
 
-/// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_backends`
+/// `xdot` of a mechanical model: `dynamics_terms`, then the Cholesky solve of `ocp_runtime`
 /// (`#[inline(always)]` with `lanes`, as they are then compiled inside `lanes::accelerated`).
 fn assembled_xdot(s: &mut String, lanes: bool) {
     let inline = if lanes { "#[inline(always)]\n" } else { "" };
@@ -1119,7 +1127,7 @@ pub fn model() -> CompiledModel<Kernels> {{
     CompiledModel::new(Kernels)
 }}
 
-/// The compiled kernels of the model, as `ocp_backends::Kernels`.
+/// The compiled kernels of the model, as `ocp_runtime::Kernels`.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Kernels;
 

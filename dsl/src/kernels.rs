@@ -20,54 +20,8 @@ use crate::mechanics::{model_dynamics, MechanicsError};
 use ocp_cas::{Context, ExprId, KnownDerivatives, SymId, Tape, TapeError};
 use std::fmt;
 
-/// Which function a [`Kernel`] computes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum KernelKind {
-    /// `xdot(x, u, p) → xdot` (free-form models).
-    Xdot,
-    /// `jacobians(x, u, p) → xdot, a, b` (free-form models).
-    Jacobians,
-    /// `mass_matrix(q, p) → m`.
-    MassMatrix,
-    /// `coriolis(q, qd, p) → cqd`, the vector C(q, q̇) q̇.
-    Coriolis,
-    /// `gravity(q, p) → g`.
-    Gravity,
-    /// `dynamics_terms(x, u, p) → m, b, rates`.
-    DynamicsTerms,
-    /// `jacobian_terms(x, u, qdd, p) → rx, ru, ratesx, ratesu`.
-    JacobianTerms,
-    /// `regressor(q, qd, qd_ref, qdd_ref, p) → y, known`.
-    Regressor,
-}
-
-impl KernelKind {
-    /// Every kind, in a fixed order.
-    pub const ALL: [KernelKind; 8] = [
-        KernelKind::Xdot,
-        KernelKind::Jacobians,
-        KernelKind::MassMatrix,
-        KernelKind::Coriolis,
-        KernelKind::Gravity,
-        KernelKind::DynamicsTerms,
-        KernelKind::JacobianTerms,
-        KernelKind::Regressor,
-    ];
-
-    /// The function's name in generated code.
-    pub fn name(self) -> &'static str {
-        match self {
-            KernelKind::Xdot => "xdot",
-            KernelKind::Jacobians => "jacobians",
-            KernelKind::MassMatrix => "mass_matrix",
-            KernelKind::Coriolis => "coriolis",
-            KernelKind::Gravity => "gravity",
-            KernelKind::DynamicsTerms => "dynamics_terms",
-            KernelKind::JacobianTerms => "jacobian_terms",
-            KernelKind::Regressor => "regressor",
-        }
-    }
-}
+/// Which function a [`Kernel`] computes (defined in the runtime, which generated code links).
+pub use ocp_runtime::KernelKind;
 
 /// A named argument group of a kernel (inputs or outputs), `len` scalars.
 #[derive(Clone, Debug, PartialEq, Eq)]

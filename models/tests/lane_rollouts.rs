@@ -8,9 +8,9 @@
 
 use ocp_backends::control::{CompiledCost, CostEvaluator, NonlinearProblem};
 use ocp_backends::discretize::Scheme;
-use ocp_backends::lanes::Lanes;
+use ocp_runtime::lanes::Lanes;
 use ocp_backends::parameterize::{interpolation_matrix, InputParameterization};
-use ocp_backends::runtime::Real;
+use ocp_runtime::rt::Real;
 use ocp_backends::sampling::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
 use ocp_backends::Model;
 use std::sync::Arc;

@@ -4,7 +4,7 @@
 //! (`compiled_cost`), it replaces the interpreted Tapes in every rollout: bit for bit in `f64`
 //! (generated code rounds as the interpreter), and on SIMD lanes in the batched CPU path.
 
-use crate::lanes::Lanes;
+use ocp_runtime::lanes::Lanes;
 
 /// The stage cost ℓ(x, u, u⁻, p, r) and terminal cost ℓ_T(x, p, r) of one problem, compiled.
 /// Inputs are the Tapes' input vectors, `[x, u, u⁻, p, r]` and `[x, p, r]`; a slice of the wrong
@@ -18,8 +18,8 @@ pub trait CompiledCost: Send + Sync + std::fmt::Debug {
     fn stage(&self, z: &[f64]) -> f64;
     /// ℓ_T at `z = [x, p, r]`.
     fn terminal(&self, z: &[f64]) -> f64;
-    /// ℓ of [`crate::lanes::LANES`] points at once.
+    /// ℓ of [`ocp_runtime::lanes::LANES`] points at once.
     fn stage_lanes(&self, z: &[Lanes]) -> Lanes;
-    /// ℓ_T of [`crate::lanes::LANES`] points at once.
+    /// ℓ_T of [`ocp_runtime::lanes::LANES`] points at once.
     fn terminal_lanes(&self, z: &[Lanes]) -> Lanes;
 }

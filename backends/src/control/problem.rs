@@ -16,7 +16,7 @@
 
 use super::{CompiledCost, MpcError};
 use crate::discretize::{Integrator, Scheme};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use ocp_cas::TapeWorkspace;
 use ocp_dsl::cost::CostKernels;
 use std::sync::Arc;
@@ -205,7 +205,7 @@ impl NonlinearProblem {
         u: &[f64],
         x_next: &mut [f64],
         ws: &mut M::Workspace,
-    ) -> Result<(), crate::model::ModelError> {
+    ) -> Result<(), ocp_runtime::ModelError> {
         let h = self.dt / self.substeps as f64;
         if self.substeps == 1 {
             return integrator.step(model, x, u, &self.params, h, x_next, ws);

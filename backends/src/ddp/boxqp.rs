@@ -10,7 +10,7 @@
 //! It stops when the free gradient vanishes, when all inputs are clamped or when a step no longer
 //! improves. `H` need only be positive definite on the free subspace.
 
-use crate::linalg::{cholesky_in_place, cholesky_solve};
+use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
 
 /// Most projected-Newton iterations.
 const MAX_ITERATIONS: usize = 100;

@@ -17,7 +17,7 @@
 
 use crate::control::NonlinearProblem;
 use crate::discretize::Scheme;
-use crate::model::{check_len, Model, ModelError};
+use ocp_runtime::{check_len, Model, ModelError};
 
 /// Scratch memory of [`discrete_jacobians`] (allocated once per size; stepping allocates nothing).
 #[derive(Clone, Debug, Default)]

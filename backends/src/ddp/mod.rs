@@ -40,7 +40,7 @@ pub use boxqp::{BoxQp, NotPositiveDefinite};
 pub use jacobian::{discrete_jacobians, StepJacobianScratch};
 
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, MpcStatus, NonlinearProblem};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 pub(crate) use solver::DdpCore;
 use std::time::Instant;
 

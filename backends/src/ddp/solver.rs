@@ -6,8 +6,8 @@ use super::jacobian::{discrete_jacobians, StepJacobianScratch};
 use super::{DdpConstraint, DdpSettings};
 use crate::control::{CostEvaluator, NonlinearProblem};
 use crate::discretize::Integrator;
-use crate::linalg::{cholesky_in_place, cholesky_solve};
-use crate::model::Model;
+use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
+use ocp_runtime::model::Model;
 
 /// What one solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]

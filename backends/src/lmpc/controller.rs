@@ -18,7 +18,7 @@ use super::cost::CostSource;
 use super::linearize::{linearize, Discretization};
 use super::problem::{MpcError, MpcProblem};
 use super::{solve, Formulation, Formulator, MpcSolution};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
 use crate::qp::{solver_with, QpSolver, QpStatus, RowLabel, SolverOptions};
 use std::fmt;

@@ -70,7 +70,7 @@ impl CompiledCost {
                 found: ins.len(),
             });
         }
-        let out = tape.eval_vec(&ins).map_err(|e| MpcError::Model(format!("cost: {e}")))?;
+        let out = tape.eval_vec(&ins).map_err(MpcError::Tape)?;
         if out.iter().any(|v| !v.is_finite()) {
             return Err(MpcError::NotFinite("the cost's quadratic form at these parameters"));
         }

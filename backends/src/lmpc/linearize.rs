@@ -13,7 +13,7 @@
 
 use super::problem::{AffineDynamics, MpcError};
 use crate::discretize::zero_order_hold;
-use crate::model::Model;
+use ocp_runtime::model::Model;
 
 /// How a continuous linearization becomes discrete.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -58,14 +58,14 @@ pub fn linearize<M: Model>(
     let mut f = vec![0.0; nx];
     let mut a = vec![0.0; nx * nx];
     let mut b = vec![0.0; nx * nu];
-    model.jacobians(x, u, p, &mut f, &mut a, &mut b, ws).map_err(|e| MpcError::Model(e.to_string()))?;
+    model.jacobians(x, u, p, &mut f, &mut a, &mut b, ws)?;
     if f.iter().chain(&a).chain(&b).any(|v| !v.is_finite()) {
-        return Err(MpcError::Model("the model's ẋ or Jacobians are not finite at this state".into()));
+        return Err(MpcError::NotFinite("the model's ẋ or Jacobians at this state"));
     }
     let w = affine_offset(f, &a, &b, x, u);
     match how {
         Discretization::ZeroOrderHold => {
-            let d = zero_order_hold(&a, &b, &w, nx, nu, dt).map_err(|e| MpcError::Model(e.to_string()))?;
+            let d = zero_order_hold(&a, &b, &w, nx, nu, dt)?;
             Ok(AffineDynamics { nx, nu, a: d.a, b: d.b, w: d.w })
         }
         Discretization::Euler => {
@@ -121,7 +121,7 @@ pub fn affine_from_discrete(step: &dyn DiscreteStep, x: &[f64], u: &[f64]) -> Re
     let mut b = vec![0.0; nx * nu];
     step.step_jacobians(x, u, &mut next, &mut a, &mut b)?;
     if next.iter().chain(&a).chain(&b).any(|v| !v.is_finite()) {
-        return Err(MpcError::Model("the discrete step or its Jacobians are not finite".into()));
+        return Err(MpcError::NotFinite("the discrete step or its Jacobians"));
     }
     let w = affine_offset(next, &a, &b, x, u);
     Ok(AffineDynamics { nx, nu, a, b, w })

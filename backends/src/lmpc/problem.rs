@@ -3,6 +3,9 @@
 //! parameterization.
 
 use crate::parameterize::{interpolation_matrix, InputParameterization};
+use crate::sampling::GpuError;
+use ocp_cas::TapeError;
+use ocp_runtime::ModelError;
 use std::fmt;
 
 /// `x_{k+1} = A x_k + B u_k + w` (row-major `A` `nx × nx`, `B` `nx × nu`).
@@ -252,7 +255,33 @@ pub enum MpcError {
     /// A setting is out of range.
     Setting(String),
     /// The model failed to evaluate.
-    Model(String),
+    Model(ModelError),
+    /// A cost Tape failed to evaluate.
+    Tape(TapeError),
+    /// The GPU rollout engine failed.
+    Gpu(GpuError),
+    /// Every candidate the search tried diverged (what: every MPPI rollout, every DP grid node).
+    Diverged(&'static str),
+    /// A worker thread panicked while it stepped the model.
+    WorkerPanicked,
+}
+
+impl From<ModelError> for MpcError {
+    fn from(e: ModelError) -> MpcError {
+        MpcError::Model(e)
+    }
+}
+
+impl From<TapeError> for MpcError {
+    fn from(e: TapeError) -> MpcError {
+        MpcError::Tape(e)
+    }
+}
+
+impl From<GpuError> for MpcError {
+    fn from(e: GpuError) -> MpcError {
+        MpcError::Gpu(e)
+    }
 }
 
 impl fmt::Display for MpcError {
@@ -268,12 +297,25 @@ impl fmt::Display for MpcError {
             MpcError::Parameterization(s) => write!(f, "input parameterization: {s}"),
             MpcError::NotConvex(s) => write!(f, "the cost is not convex: {s}"),
             MpcError::Setting(s) => f.write_str(s),
-            MpcError::Model(s) => write!(f, "model: {s}"),
+            MpcError::Model(e) => write!(f, "model: {e}"),
+            MpcError::Tape(e) => write!(f, "cost: {e}"),
+            MpcError::Gpu(e) => write!(f, "{e}"),
+            MpcError::Diverged(what) => write!(f, "{what} diverged"),
+            MpcError::WorkerPanicked => f.write_str("a worker thread panicked while stepping the model"),
         }
     }
 }
 
-impl std::error::Error for MpcError {}
+impl std::error::Error for MpcError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            MpcError::Model(e) => Some(e),
+            MpcError::Tape(e) => Some(e),
+            MpcError::Gpu(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 fn check(what: &'static str, v: &[f64], n: usize) -> Result<(), MpcError> {
     if v.len() != n {

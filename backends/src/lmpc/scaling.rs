@@ -8,7 +8,7 @@ use super::linearize::{linearize, Discretization};
 use super::problem::{diagonal, MpcProblem, QuadraticCost, TrackingWeights};
 use super::{solve, Formulation, Formulator};
 use crate::interpreter::interpret;
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
 use crate::qp::solver_by_name;
 use ocp_dsl::kernels::KernelOptions;

@@ -11,7 +11,7 @@ use super::affine_kernels::{rollout_block, Block, Isa, Plan, Quad};
 use super::engine::RolloutBatch;
 use crate::control::{CostEvaluator, MpcError, NonlinearProblem};
 use crate::lmpc::AffineDynamics;
-use ocp_cas::tape::{Tape, TapeWorkspace};
+use ocp_cas::{Tape, TapeWorkspace};
 use ocp_dsl::quadratic::QuadraticCostKernels;
 use rayon::prelude::*;
 use std::cell::RefCell;
@@ -98,7 +98,7 @@ fn eval_form(tape: &Tape, pr: &[f64], out: &mut [f64], ws: &mut Option<(Tape, Ta
         *ws = Some((tape.clone(), tape.workspace()));
     }
     let (_, w) = ws.as_mut().expect("set above");
-    tape.eval(pr, out, w).map_err(|e| MpcError::Model(e.to_string()))
+    tape.eval(pr, out, w).map_err(MpcError::Tape)
 }
 
 /// Fills `plan` for batch `b`: `[A B]` cut into row blocks for `isa`, Φ's non-zeros, the bounds

@@ -1,17 +1,17 @@
 //! The CPU engine's batched nonlinear path: [`LANES`] individuals rolled out together on SIMD
 //! lanes ([`Lanes`]) — the model's lane ẋ ([`Model::xdot_lanes`]), the integrators' shared
 //! arithmetic ([`advance`]), and the problem's compiled cost on lanes, or else its cost Tapes
-//! interpreted once per instruction for all lanes ([`crate::tape_real`]). It computes the rollout cost of [`crate::control::NonlinearProblem`]
+//! interpreted once per instruction for all lanes ((`ocp_cas::Tape::eval_in`)). It computes the rollout cost of [`crate::control::NonlinearProblem`]
 //! exactly as the one-by-one path does, up to the rounding of the lane sin, cos and atan2 (a few
 //! ulp of the platform's). A group in which some lane's step fails (a mass matrix that is not
 //! positive definite, typically after a lane diverged) is redone one by one by the caller.
 
 use super::engine::RolloutBatch;
 use crate::discretize::advance;
-use crate::lanes::{Lanes, LANES};
-use crate::model::{Model, ModelError};
-use crate::runtime::Real;
-use crate::tape_real::{eval, Registers};
+use ocp_runtime::lanes::{Lanes, LANES};
+use ocp_runtime::{Model, ModelError};
+use ocp_runtime::rt::Real;
+use ocp_cas::Registers;
 
 /// Per-thread scratch of the batched path, for one batch's problem.
 pub(crate) struct LaneScratch {
@@ -72,7 +72,7 @@ impl LaneScratch {
 /// Writes the costs of individuals `first..first + out.len()` (at most [`LANES`]) of `b` into
 /// `out`; `false` when a lane's step failed (then nothing is written: redo them one by one).
 /// The model must have [`Model::has_lanes`]. Runs with AVX2 where the CPU has it
-/// ([`crate::lanes::accelerated`]).
+/// ([`ocp_runtime::lanes::accelerated`]).
 pub(crate) fn rollout_lanes<M: Model>(
     model: &M,
     b: &RolloutBatch<'_>,
@@ -80,7 +80,7 @@ pub(crate) fn rollout_lanes<M: Model>(
     out: &mut [f64],
     s: &mut LaneScratch,
 ) -> bool {
-    crate::lanes::accelerated(Group { model, b, first, out, inputs: None, s })
+    ocp_runtime::lanes::accelerated(Group { model, b, first, out, inputs: None, s })
 }
 
 /// [`rollout_lanes`] for individuals `first..first + count` that also writes the inputs each
@@ -96,10 +96,10 @@ pub(crate) fn closed_loop_inputs_lanes<M: Model>(
 ) -> bool {
     let mut costs = [0.0; LANES];
     let out = &mut costs[..count];
-    crate::lanes::accelerated(Group { model, b, first, out, inputs: Some(inputs), s })
+    ocp_runtime::lanes::accelerated(Group { model, b, first, out, inputs: Some(inputs), s })
 }
 
-/// [`rollout_lanes`]' arguments, as work for [`crate::lanes::accelerated`].
+/// [`rollout_lanes`]' arguments, as work for [`ocp_runtime::lanes::accelerated`].
 struct Group<'a, 'b, M> {
     model: &'a M,
     b: &'a RolloutBatch<'b>,
@@ -109,7 +109,7 @@ struct Group<'a, 'b, M> {
     s: &'a mut LaneScratch,
 }
 
-impl<M: Model> crate::lanes::Job for Group<'_, '_, M> {
+impl<M: Model> ocp_runtime::lanes::Job for Group<'_, '_, M> {
     type Output = bool;
 
     #[inline(always)]
@@ -194,7 +194,7 @@ fn rollout_group<M: Model>(
         j += match &pb.compiled_cost {
             Some(c) => c.stage_lanes(&s.stage_in),
             None => {
-                eval(&pb.cost.stage, &s.stage_in, &mut o, &mut s.stage_regs);
+                pb.cost.stage.eval_in(&s.stage_in, &mut o, &mut s.stage_regs);
                 o[0]
             }
         };
@@ -230,7 +230,7 @@ fn rollout_group<M: Model>(
         j += match &pb.compiled_cost {
             Some(c) => c.terminal_lanes(&s.terminal_in),
             None => {
-                eval(&pb.cost.terminal, &s.terminal_in, &mut o, &mut s.terminal_regs);
+                pb.cost.terminal.eval_in(&s.terminal_in, &mut o, &mut s.terminal_regs);
                 o[0]
             }
         };

@@ -14,9 +14,9 @@
 use super::batched::{rollout_lanes, LaneScratch};
 use crate::control::{CostEvaluator, MpcError, NonlinearProblem};
 use crate::discretize::Integrator;
-use crate::lanes::LANES;
+use ocp_runtime::lanes::LANES;
 use crate::lmpc::AffineDynamics;
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use ocp_dsl::quadratic::QuadraticCostKernels;
 use rayon::prelude::*;
 use std::sync::Arc;

@@ -44,9 +44,9 @@ use super::rng::Stream;
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
 use crate::discretize::Integrator;
-use crate::lanes::LANES;
+use ocp_runtime::lanes::LANES;
 use crate::lmpc::linearize::{linearize, Discretization};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -336,12 +336,12 @@ fn pseudo_inverse(phi: &[f64], t: usize, p: usize) -> Option<Vec<f64>> {
             m[a * p + b] = (0..t).map(|k| phi[k * p + a] * phi[k * p + b]).sum();
         }
     }
-    crate::linalg::cholesky_in_place(&mut m, p).ok()?;
+    ocp_runtime::linalg::cholesky_in_place(&mut m, p).ok()?;
     let mut out = vec![0.0; p * t];
     let mut col = vec![0.0; p];
     for k in 0..t {
         col.copy_from_slice(&phi[k * p..(k + 1) * p]);
-        crate::linalg::cholesky_solve(&m, p, &mut col);
+        ocp_runtime::linalg::cholesky_solve(&m, p, &mut col);
         for a in 0..p {
             out[a * t + k] = col[a];
         }

@@ -48,7 +48,7 @@
 //! `evaluate` then returns an error naming the cause.
 //!
 //! Errors: bad input (sizes, settings) is an [`MpcError`] before anything is submitted; a
-//! timeout, a lost device or an error reported by wgpu is `MpcError::Model("gpu: …")`, and the
+//! timeout, a lost device or an error reported by wgpu is `MpcError::Gpu(GpuError::Lost(…))`, and the
 //! engine then refuses further work (create a new one). Nothing panics: wgpu's uncaptured-error
 //! handler (which panics by default) is replaced by one that records the message.
 //!
@@ -56,9 +56,9 @@
 //! back to [`super::CpuEngine`] with a one-line notice.
 
 use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
+use super::GpuError;
 use crate::control::MpcError;
 use crate::discretize::Scheme;
-use std::fmt;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -124,35 +124,6 @@ impl Default for GpuOptions {
     }
 }
 
-/// Why a [`GpuEngine`] could not be created.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub enum GpuError {
-    /// No GPU adapter (not even a software one such as lavapipe) is available.
-    NoAdapter(String),
-    /// The adapter did not give a device.
-    Device(String),
-    /// The shader or a pipeline was rejected (validation or driver compilation).
-    Shader(String),
-    /// The [`GpuShader`] is inconsistent (sizes, entry points, workgroup size).
-    Invalid(String),
-}
-
-impl fmt::Display for GpuError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            GpuError::NoAdapter(s) => write!(
-                f,
-                "no GPU adapter found ({s}); install a Vulkan driver (e.g. Mesa's lavapipe: \
-                 apt-get install mesa-vulkan-drivers libvulkan1) or use the CPU engine"
-            ),
-            GpuError::Device(s) => write!(f, "the GPU adapter gave no device: {s}"),
-            GpuError::Shader(s) => write!(f, "the rollout shader was rejected: {s}"),
-            GpuError::Invalid(s) => write!(f, "invalid rollout shader: {s}"),
-        }
-    }
-}
-
-impl std::error::Error for GpuError {}
 
 /// A buffer with its size in bytes.
 struct Buf {
@@ -507,7 +478,7 @@ impl GpuEngine {
         if let Ok(mut g) = self.failure.lock() {
             g.get_or_insert_with(|| msg.clone());
         }
-        MpcError::Model(format!("gpu: {msg}"))
+        MpcError::Gpu(GpuError::Lost(msg))
     }
 
     /// Grows `buf` to hold `bytes`; true when it was reallocated.
@@ -652,7 +623,7 @@ impl RolloutEngine for GpuEngine {
 
     fn evaluate(&mut self, batch: &RolloutBatch<'_>, costs: &mut [f64]) -> Result<(), MpcError> {
         if let Some(e) = self.failed() {
-            return Err(MpcError::Model(format!("gpu: {e}")));
+            return Err(MpcError::Gpu(GpuError::Lost(e)));
         }
         batch.check()?;
         let n = batch.size();
@@ -844,7 +815,7 @@ impl RolloutEngine for GpuEngine {
             return Err(self.fail(format!("waiting for the rollouts: {e}")));
         }
         if let Some(e) = self.failed() {
-            return Err(MpcError::Model(format!("gpu: {e}")));
+            return Err(MpcError::Gpu(GpuError::Lost(e)));
         }
         match rx.recv_timeout(self.timeout) {
             Ok(Ok(())) => {}
@@ -861,12 +832,12 @@ impl RolloutEngine for GpuEngine {
         }
         self.staging.buffer.unmap();
         if let Some(i) = self.out32.iter().position(|v| v.to_bits() == LOOPS_CUT_BITS) {
-            return Err(MpcError::Model(format!(
-                "gpu: the driver stopped the rollout loops of individual {i} early ({} runs at most 65 535 loop \
+            return Err(MpcError::Gpu(GpuError::Lost(format!(
+                "the driver stopped the rollout loops of individual {i} early ({} runs at most 65 535 loop \
                  iterations per shader invocation); use a shorter horizon, fewer substeps, a model step of one \
                  dispatch per evaluation (`passes_above_ops`), or the CPU engine",
                 self.info.name
-            )));
+            ))));
         }
         for (c, &v) in costs.iter_mut().zip(&self.out32) {
             *c = if v.is_finite() { f64::from(v) } else { f64::INFINITY };

@@ -6,6 +6,7 @@
 mod affine;
 mod affine_kernels;
 mod batched;
+mod gpu_error;
 pub mod engine;
 pub mod evolution;
 #[cfg(feature = "gpu")]
@@ -16,7 +17,8 @@ pub mod rng;
 pub use engine::{BatchDynamics, CpuEngine, FallbackEngine, RolloutBatch, RolloutEngine, RolloutFeedback};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
-pub use gpu::{GpuAdapter, GpuEngine, GpuError, GpuOptions, GpuShader, LOOPS_CUT_BITS};
+pub use gpu::{GpuAdapter, GpuEngine, GpuOptions, GpuShader, LOOPS_CUT_BITS};
+pub use gpu_error::GpuError;
 pub use mppi::{Mppi, MppiSettings};
 
 /// The status of a sampling step from the costs of its last batch of rollouts: solved unless

@@ -12,7 +12,7 @@
 use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, MpcError, NonlinearProblem};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
@@ -179,7 +179,7 @@ impl<M: Model> Mppi<M> {
         }
         let best = self.costs.iter().copied().fold(f64::INFINITY, f64::min);
         if !best.is_finite() {
-            return Err(MpcError::Model("every MPPI rollout diverged".into()));
+            return Err(MpcError::Diverged("every MPPI rollout"));
         }
         let mut total = 0.0;
         let mut update = vec![0.0; per];

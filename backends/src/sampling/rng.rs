@@ -6,8 +6,8 @@
 //! with full avalanche); uniforms take its top 53 bits, normals are Box–Muller pairs of two
 //! uniforms, computed four pairs at a time on SIMD lanes.
 
-use crate::lanes::{self, Lanes, LANES};
-use crate::runtime::Real;
+use ocp_runtime::lanes::{self, Lanes, LANES};
+use ocp_runtime::rt::Real;
 
 /// The SplitMix64 finalizer (a bijection of u64 with good avalanche).
 #[inline]

@@ -3,8 +3,8 @@
 //! the joints (an unmodeled offset torque, or a spring whose equilibrium is offset: section 7.4.1).
 
 use super::SimError;
-use crate::linalg::{cholesky_in_place, cholesky_solve};
-use crate::model::Model;
+use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
+use ocp_runtime::model::Model;
 
 /// A disturbance e(t, x): writes what it adds into the last argument (the inputs for
 /// [`Plant::with_disturbance`], the generalized forces for [`Plant::with_joint_torque`]).
@@ -92,7 +92,7 @@ impl<M: Model> Plant<M> {
 
     /// ẋ(t, x) with `u` and the disturbances, into `self.k[stage]`.
     fn rate(&mut self, stage: usize, t: f64, x: &[f64], u: &[f64]) -> Result<(), SimError> {
-        let fail = |e: crate::model::ModelError| SimError::Plant { t, why: e.to_string() };
+        let fail = |e: ocp_runtime::ModelError| SimError::Plant { t, why: e.to_string() };
         self.u_total.copy_from_slice(u);
         if let Some(d) = &self.disturbance {
             d(t, x, &mut self.u_total);

@@ -2,7 +2,7 @@
 
 use super::plant::Plant;
 use crate::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
-use crate::model::Model;
+use ocp_runtime::model::Model;
 use crate::sampling::rng::Stream;
 use ocp_dsl::cost::CostKernels;
 use std::fmt;

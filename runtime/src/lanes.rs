@@ -21,9 +21,9 @@
 #![allow(clippy::needless_range_loop)] // lane loops index several arrays at once
 #![allow(clippy::assign_op_pattern)] // the lane operators are defined by the scalar ones
 
-use crate::runtime::Real;
-use std::cmp::Ordering;
-use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
+use crate::real::{wrap_angle_f64, wrap_angle_reduced, Real, WRAP_LIMIT};
+use core::cmp::Ordering;
+use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
 /// Number of lanes of [`Lanes`].
 pub const LANES: usize = 4;
@@ -186,10 +186,10 @@ impl Real for Lanes {
     }
     #[inline(always)]
     fn wrap_angle(self) -> Lanes {
-        if !self.0.iter().all(|v| v.abs() <= crate::runtime::WRAP_LIMIT) {
-            return self.map(crate::runtime::wrap_angle_f64);
+        if !self.0.iter().all(|v| v.abs() <= WRAP_LIMIT) {
+            return self.map(wrap_angle_f64);
         }
-        self.map(crate::runtime::wrap_angle_reduced)
+        self.map(wrap_angle_reduced)
     }
     #[inline]
     fn powi(self, n: i32) -> Lanes {
@@ -217,7 +217,7 @@ impl Real for Lanes {
     }
     #[inline]
     fn stumpff(n: u32, s: Lanes) -> Lanes {
-        s.map(|v| ocp_cas::arc::stumpff(n, v))
+        s.map(|v| crate::stumpff::stumpff(n, v))
     }
     #[inline(always)]
     fn sign_of(self) -> Lanes {
@@ -280,7 +280,7 @@ const PIO2_1: f64 = 1.570_796_326_734_125_6;
 const PIO2_2: f64 = 6.077_100_506_303_966e-11;
 const PIO2_3: f64 = 2.022_266_248_795_950_6e-21;
 /// 2/π.
-const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+const TWO_OVER_PI: f64 = core::f64::consts::FRAC_2_PI;
 /// Adding and subtracting 1.5 · 2⁵² rounds an `f64` below 2⁵¹ in magnitude to an integer.
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
 /// Largest |x| the reduction handles (the parts' exactness bound).
@@ -331,23 +331,23 @@ pub trait Job {
 /// Elsewhere (no AVX2, not x86_64) it runs `job` directly. The arithmetic is the same either way
 /// (no contraction into fused multiply-adds), so results are bit-identical on both paths.
 ///
-/// The feature switch is pulp's safe `V3::vectorize` (through faer): a cached CPU check, then one
+/// The feature switch is pulp's safe `V3::vectorize`: a cached CPU check, then one
 /// call of a function compiled with the features, into which the job is inlined.
 #[inline(always)]
 pub fn accelerated<J: Job>(job: J) -> J::Output {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(simd) = faer::traits::pulp::x86::V3::try_new() {
+    #[cfg(all(feature = "std", target_arch = "x86_64"))]
+    if let Some(simd) = pulp::x86::V3::try_new() {
         return simd.vectorize(InFeatures(job));
     }
     job.run()
 }
 
 /// A [`Job`] as pulp's operation, inlined into pulp's function with the target features.
-#[cfg(target_arch = "x86_64")]
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
 struct InFeatures<J>(J);
 
-#[cfg(target_arch = "x86_64")]
-impl<J: Job> faer::traits::pulp::NullaryFnOnce for InFeatures<J> {
+#[cfg(all(feature = "std", target_arch = "x86_64"))]
+impl<J: Job> pulp::NullaryFnOnce for InFeatures<J> {
     type Output = J::Output;
 
     #[inline(always)]
@@ -361,7 +361,7 @@ impl<J: Job> faer::traits::pulp::NullaryFnOnce for InFeatures<J> {
 fn mul_add(a: f64, b: f64, c: f64) -> f64 {
     #[cfg(target_feature = "fma")]
     {
-        a.mul_add(b, c)
+        crate::float::mul_add(a, b, c)
     }
     #[cfg(not(target_feature = "fma"))]
     {
@@ -410,7 +410,7 @@ pub fn sin_cos(x: Lanes) -> (Lanes, Lanes) {
 /// ln 2 in two parts: the first with its low 32 bits zero, so `e · LN2_HI` is exact for the
 /// exponents of finite `f64`s; their sum is ln 2 to about 100 bits.
 const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
-const LN2_LO: f64 = std::f64::consts::LN_2 - LN2_HI;
+const LN2_LO: f64 = core::f64::consts::LN_2 - LN2_HI;
 /// atanh s / s = Σ s²ᵏ / (2k + 1), k = 0..10: on |s| ≤ 3 − 2√2 (= 0.1716) the first omitted
 /// term is below 2⁻⁵⁸ of the sum.
 const ATANH_C: [f64; 11] = [
@@ -487,10 +487,10 @@ pub fn atan2(y: Lanes, x: Lanes) -> Lanes {
         let big = num > TAN_PI_8 * den;
         let (a, b) = if big { (num - den, num + den) } else { (num, den) };
         let tr = if den == 0.0 { 0.0 } else { a / b };
-        let base = if big { std::f64::consts::FRAC_PI_4 } else { 0.0 };
+        let base = if big { core::f64::consts::FRAC_PI_4 } else { 0.0 };
         let a0 = base + tr * horner(tr * tr, &ATAN_C);
-        let a1 = if ay > ax { std::f64::consts::FRAC_PI_2 - a0 } else { a0 };
-        let a2 = if xv.is_sign_negative() { std::f64::consts::PI - a1 } else { a1 };
+        let a1 = if ay > ax { core::f64::consts::FRAC_PI_2 - a0 } else { a0 };
+        let a2 = if xv.is_sign_negative() { core::f64::consts::PI - a1 } else { a1 };
         o[i] = if yv.is_sign_negative() { -a2 } else { a2 };
     }
     Lanes(o)
@@ -518,12 +518,12 @@ mod tests {
             -1e-20,
             1e-8,
             0.5,
-            -std::f64::consts::FRAC_PI_4,
-            std::f64::consts::FRAC_PI_4.next_up(),
+            -core::f64::consts::FRAC_PI_4,
+            core::f64::consts::FRAC_PI_4.next_up(),
             1.0,
             3.0,
         ];
-        v.extend([std::f64::consts::PI, -std::f64::consts::PI, 1e3, -12345.678, 1e6, 7.0e5]);
+        v.extend([core::f64::consts::PI, -core::f64::consts::PI, 1e3, -12345.678, 1e6, 7.0e5]);
         let mut s = 0x9E37_79B9_7F4A_7C15u64;
         for i in 0..20_000 {
             s ^= s << 13;
@@ -569,7 +569,7 @@ mod tests {
         let mut v: Vec<f64> = points().into_iter().map(f64::abs).filter(|v| v.is_normal()).collect();
         v.extend([1.0, 2.0, 0.5, f64::MIN_POSITIVE, f64::MAX, 1.0 - f64::EPSILON, 1.0 + f64::EPSILON]);
         v.extend((0..2000).map(|i| 2f64.powf(-53.0 + 53.0 * i as f64 / 2000.0)));
-        v.extend([std::f64::consts::SQRT_2, std::f64::consts::SQRT_2.next_up(), std::f64::consts::SQRT_2.next_down()]);
+        v.extend([core::f64::consts::SQRT_2, core::f64::consts::SQRT_2.next_up(), core::f64::consts::SQRT_2.next_down()]);
         for c in v.chunks(LANES) {
             let mut x = Lanes::splat(c[0]);
             x.0[..c.len()].copy_from_slice(c);

@@ -3,120 +3,25 @@
 //! Two layers: [`Kernels`] is what a compiled model provides — the raw functions of
 //! `ocp_dsl::kernels` (ẋ and its Jacobians for free-form models; M, C q̇, g, the dynamics and
 //! Jacobian terms and the regressor for mechanical ones) — implemented by the Tape interpreter
-//! ([`crate::interpreter::TapeKernels`]) and by every generated model. [`Model`] is what
+//! (`ocp_backends::interpreter::TapeKernels`) and by every generated model. [`Model`] is what
 //! controllers call (ẋ, A and B, forward dynamics, …); [`CompiledModel`] builds it once from any
 //! [`Kernels`], so the solve of `M q̈ = b` and the assembly of A and B exist once for both paths.
 
+use crate::error::ModelError;
+use crate::float;
+use crate::info::{KernelKind, ModelInfo};
 use crate::lanes::Lanes;
 use crate::linalg::{cholesky_in_place, cholesky_solve};
-pub use ocp_dsl::kernels::KernelKind;
-use std::fmt;
-
-/// Names, sizes and defaults of a model.
-#[derive(Clone, Debug, PartialEq)]
-pub struct ModelInfo {
-    /// Model name.
-    pub name: String,
-    /// State names in order.
-    pub states: Vec<String>,
-    /// Input names in order.
-    pub inputs: Vec<String>,
-    /// Parameter names in order.
-    pub params: Vec<String>,
-    /// Default parameter values.
-    pub param_defaults: Vec<f64>,
-    /// Input bounds (±∞ where none).
-    pub input_bounds: Vec<(f64, f64)>,
-    /// Joint coordinates of a mechanical model (its states start with q, then q̇).
-    pub dof: Option<usize>,
-    /// Regressor column names (empty without a regressor).
-    pub regressor_columns: Vec<String>,
-    /// The kernels the model provides.
-    pub kernels: Vec<KernelKind>,
-}
-
-impl ModelInfo {
-    /// Number of states.
-    pub fn nx(&self) -> usize {
-        self.states.len()
-    }
-    /// Number of inputs.
-    pub fn nu(&self) -> usize {
-        self.inputs.len()
-    }
-    /// Number of parameters.
-    pub fn np(&self) -> usize {
-        self.params.len()
-    }
-    /// Whether kernel `k` is provided.
-    pub fn has(&self, k: KernelKind) -> bool {
-        self.kernels.contains(&k)
-    }
-}
-
-/// Why a model function could not be evaluated.
-#[derive(Clone, Debug, PartialEq)]
-pub enum ModelError {
-    /// A slice has the wrong length.
-    Dimension {
-        /// Which argument.
-        what: String,
-        /// Expected length.
-        expected: usize,
-        /// Given length.
-        got: usize,
-    },
-    /// The model does not provide this function (e.g. a mass matrix of a free-form model).
-    Unsupported {
-        /// The model.
-        model: String,
-        /// What was asked for.
-        what: &'static str,
-    },
-    /// The mass matrix is not positive definite at this state (or holds NaN).
-    MassMatrixNotPositiveDefinite {
-        /// The failing Cholesky column.
-        pivot: usize,
-    },
-    /// A result is NaN or ±∞ at this point: finite arguments can give it (a division by a
-    /// parameter that is 0, a square root or a fractional power of a negative number, an
-    /// overflow), and non-finite arguments do. [`CompiledModel`] returns this instead of the
-    /// values, so an `Ok` result is always finite.
-    NotFinite {
-        /// Which result (`ẋ`, `Jacobian A = ∂f/∂x`, `mass matrix M`, …).
-        what: &'static str,
-    },
-}
-
-impl fmt::Display for ModelError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ModelError::Dimension { what, expected, got } => {
-                write!(f, "wrong length of `{what}`: expected {expected}, got {got}")
-            }
-            ModelError::Unsupported { model, what } => write!(f, "model {model} has no {what}"),
-            ModelError::MassMatrixNotPositiveDefinite { pivot } => write!(
-                f,
-                "the mass matrix is not positive definite at this state (Cholesky pivot {pivot}); \
-                 check the state for NaN and the model's inertias"
-            ),
-            ModelError::NotFinite { what } => write!(
-                f,
-                "the model's {what} is not finite (NaN or ±∞) at this point; check the state, the inputs and the \
-                 parameters"
-            ),
-        }
-    }
-}
-
-impl std::error::Error for ModelError {}
+use alloc::sync::Arc;
+use alloc::vec;
+use alloc::vec::Vec;
 
 /// Checks that `s` has length `n`.
 pub fn check_len(what: &str, s: &[f64], n: usize) -> Result<(), ModelError> {
     if s.len() == n {
         Ok(())
     } else {
-        Err(ModelError::Dimension { what: what.to_string(), expected: n, got: s.len() })
+        Err(ModelError::dimension(what, n, s.len()))
     }
 }
 
@@ -264,7 +169,7 @@ pub trait Model: Send + Sync {
 }
 
 /// A shared model is a model (controllers and rollout engines can hold the same one).
-impl<M: Model + ?Sized> Model for std::sync::Arc<M> {
+impl<M: Model + ?Sized> Model for Arc<M> {
     type Workspace = M::Workspace;
     fn info(&self) -> &ModelInfo {
         (**self).info()
@@ -511,15 +416,15 @@ impl<K: Kernels> CompiledModel<K> {
         ws: &mut CompiledWorkspace<K::Workspace>,
     ) -> Result<(), ModelError> {
         let (nx, nu) = (self.info.nx(), self.info.nu());
-        let mut xp = std::mem::take(&mut ws.xp);
-        let mut fp = std::mem::take(&mut ws.fp);
-        let mut fm = std::mem::take(&mut ws.fm);
+        let mut xp = core::mem::take(&mut ws.xp);
+        let mut fp = core::mem::take(&mut ws.fp);
+        let mut fm = core::mem::take(&mut ws.fm);
         let result = (|| {
             for j in 0..nx + nu {
                 xp.clear();
                 xp.extend_from_slice(x);
                 xp.extend_from_slice(u);
-                let h = f64::EPSILON.cbrt() * xp[j].abs().max(1.0);
+                let h = float::cbrt(f64::EPSILON) * float::abs(xp[j]).max(1.0);
                 let v = xp[j];
                 xp[j] = v + h;
                 self.xdot(&xp[..nx], &xp[nx..], p, &mut fp, ws)?;
@@ -666,7 +571,7 @@ impl<K: Kernels> Model for CompiledModel<K> {
         let n = self.dof("forward dynamics")?;
         self.check_xup(x, u, p)?;
         check_len("qdd", qdd, n)?;
-        let mut full = std::mem::take(&mut ws.fp);
+        let mut full = core::mem::take(&mut ws.fp);
         full.resize(self.info.nx(), 0.0);
         let done = match self.kernels.xdot(x, u, p, &mut full, &mut ws.kernel) {
             Some(r) => r.map(|()| qdd.copy_from_slice(&full[n..2 * n])),

@@ -3,7 +3,7 @@
 //! allocation-free, generic over [`Real`]; shared by the interpreted and the generated paths so
 //! both round alike.
 
-use crate::runtime::Real;
+use crate::real::Real;
 
 /// Factors the row-major `n × n` SPD matrix `a` in place into its lower Cholesky factor `L`
 /// (`a = L Lᵀ`; the strict upper triangle is left as it was). The diagonal holds the
