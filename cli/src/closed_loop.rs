@@ -7,13 +7,13 @@
 //! the files (trajectory CSV, JSON summary, plots).
 
 use crate::controllers::{self, Built, Overrides, QpOverrides, NONLINEAR_SOLVERS};
-use crate::plots::{self, Panel, PlotOutcome, Series};
 use crate::{source, Failure};
 use ocp_backends::sim::metrics::{self, ChannelSummary, SolveTimeStats, StepMetrics, StepRules};
 use ocp_backends::sim::{simulate, Disturbance, Plant, Progress, Scenario, ScheduleEntry, SimResult};
 use ocp_backends::Model;
 use ocp_cas::Tape;
 use ocp_dsl::ir;
+use ocp_plots::{self as plots, Panel, PlotOutcome, Series};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};

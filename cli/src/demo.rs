@@ -11,9 +11,9 @@
 
 use crate::closed_loop::{self, Outcome, RunOptions};
 use crate::controllers::Overrides;
-use crate::plots::{self, Panel, Series};
 use crate::source;
 use crate::Failure;
+use ocp_plots::{self as plots, Panel, Series};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 

@@ -33,7 +33,6 @@ mod eval_mech;
 mod experiment;
 mod export;
 mod plan;
-mod plots;
 mod private_dir;
 mod simulate;
 mod source;

@@ -46,7 +46,6 @@
 
 use super::StudyOptions;
 use crate::controllers::{qp_settings, QpOverrides};
-use crate::plots::{box_plot, xy_plot, BoxGroup, PlotOutcome, Series};
 use crate::Failure;
 use ocp_backends::interpret;
 use ocp_backends::parameterize::{interpolation_matrix, InputParameterization};
@@ -56,6 +55,7 @@ use ocp_backends::sim::{simulate, Plant, Scenario, ScheduleEntry, SimResult};
 use ocp_dsl::cost::CostKernels;
 use ocp_dsl::ir;
 use ocp_dsl::kernels::KernelOptions;
+use ocp_plots::{box_plot, xy_plot, BoxGroup, PlotOutcome, Series};
 use rayon::prelude::*;
 use serde_json::{json, Value};
 use std::f64::consts::PI;

@@ -24,7 +24,6 @@
 
 use super::StudyOptions;
 use crate::controllers::{self, qp_settings, Overrides, QpOverrides};
-use crate::plots::{self, BoxGroup, PlotOutcome, Series};
 use crate::source;
 use crate::Failure;
 use ocp_backends::control::Controller;
@@ -35,6 +34,7 @@ use ocp_backends::sim::metrics::{actual_cost_ratio, median, percentile};
 use ocp_backends::sim::{simulate, Plant, Scenario, ScheduleEntry};
 use ocp_dsl::ir;
 use ocp_dsl::kernels::KernelOptions;
+use ocp_plots::{self as plots, BoxGroup, PlotOutcome, Series};
 use serde_json::json;
 use std::f64::consts::PI;
 use std::fmt::Write as _;

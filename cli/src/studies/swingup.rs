@@ -19,13 +19,13 @@
 
 use super::StudyOptions;
 use crate::controllers::{self, Overrides};
-use crate::plots::{self, Panel, PlotOutcome, Series};
 use crate::source;
 use crate::Failure;
 use ocp_backends::sim::metrics::solve_time_stats;
 use ocp_backends::sim::{simulate, Plant, Scenario, ScheduleEntry, SimResult};
 use ocp_backends::{interpret, Model};
 use ocp_dsl::kernels::KernelOptions;
+use ocp_plots::{self as plots, Panel, PlotOutcome, Series};
 use serde_json::json;
 use std::fmt::Write as _;
 
