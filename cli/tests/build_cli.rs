@@ -113,3 +113,40 @@ fn build_reports_bad_input_clearly() {
     assert!(stderr(&o).contains("nope"), "{}", stderr(&o));
     assert!(!out.join("src").join("model.rs").exists());
 }
+
+/// A model without a problem gives a light crate: `ocp-runtime` is its only dependency of ours
+/// (no faer, Clarabel or wgpu in its tree), and it builds `no_std` (`--no-default-features`:
+/// the kernels then take `libm`'s functions), as does the runtime itself.
+#[test]
+fn a_model_without_a_problem_builds_alone_and_no_std() {
+    let target = root().join("target").join("ocp-build-test").join("target");
+    let out = scratch("continuum-joint-controller");
+    let out_s = out.display().to_string();
+    let o = ocp(&["build", "models/continuum_joint.ocp", "--kernels", "dynamics", "--out", &out_s]);
+    assert!(o.status.success(), "ocp build: {}", stderr(&o));
+    let manifest = std::fs::read_to_string(out.join("Cargo.toml")).unwrap();
+    assert!(manifest.contains("ocp-runtime = { path = ") && !manifest.contains("ocp-backends"), "{manifest}");
+    let lib_rs = std::fs::read_to_string(out.join("src/lib.rs")).unwrap();
+    assert!(lib_rs.contains("#![cfg_attr(not(feature = \"std\"), no_std)]"), "{lib_rs}");
+    let tree = cargo()
+        .args(["tree", "--offline", "--prefix", "none", "--edges", "normal", "--manifest-path"])
+        .arg(out.join("Cargo.toml"))
+        .output()
+        .expect("run cargo tree");
+    let tree_s = String::from_utf8_lossy(&tree.stdout);
+    assert!(tree.status.success() && tree_s.contains("ocp-runtime"), "{tree_s}{}", String::from_utf8_lossy(&tree.stderr));
+    for heavy in ["faer", "clarabel", "wgpu", "ocp-backends", "ocp-dsl", "ocp-cas"] {
+        assert!(!tree_s.lines().any(|l| l.starts_with(&format!("{heavy} "))), "{heavy} in the tree:\n{tree_s}");
+    }
+    let built = |manifest: PathBuf| {
+        let b = cargo()
+            .args(["build", "--offline", "--quiet", "--no-default-features", "--manifest-path"])
+            .arg(&manifest)
+            .env("CARGO_TARGET_DIR", &target)
+            .output()
+            .expect("run cargo");
+        assert!(b.status.success(), "no_std build of {}:\n{}", manifest.display(), String::from_utf8_lossy(&b.stderr));
+    };
+    built(out.join("Cargo.toml"));
+    built(root().join("runtime").join("Cargo.toml"));
+}

@@ -197,11 +197,11 @@ pub fn emit_model_with_parts(model: &ModelKernels, options: &RustOptions) -> Emi
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::lanes::{{self, Lanes}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
+    let _ = writeln!(s, "use {rt}::prelude::*;");
+    let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::rt::{{self, Real}};");
     let _ = writeln!(s, "#[allow(unused_imports)]");
     let _ = writeln!(s, "use {rt}::{{CompiledModel, KernelKind, ModelError, ModelInfo}};");
-    let _ = writeln!(s, "#[allow(unused_imports)]");
-    let _ = writeln!(s, "use {rt}::prelude::*;");
     s.push('\n');
     constants(&mut s, model, workspace_len, &crate_names);
     let terms = model.kernel(KernelKind::DynamicsTerms).filter(|_| model.dof.is_some());
