@@ -10,6 +10,7 @@
 
 pub mod ast;
 pub mod diag;
+mod grammar;
 pub mod parse;
 
 pub use diag::{Diagnostic, Severity};

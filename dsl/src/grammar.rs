@@ -1,0 +1,8 @@
+//! The pest parser generated from `ocp.pest`. Its [`Rule`]s name the grammar's productions for
+//! [`crate::parse`], which drives it.
+#![allow(missing_docs)]
+
+/// The pest parser generated from `ocp.pest`.
+#[derive(pest_derive::Parser)]
+#[grammar = "ocp.pest"]
+pub(crate) struct Grammar;
