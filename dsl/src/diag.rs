@@ -82,6 +82,18 @@ pub fn line_column(source: &str, offset: usize) -> (usize, usize) {
     (line, col)
 }
 
+/// `a`, `a or b`, `a, b or c`: a list in a message.
+pub(crate) fn join_or<S: AsRef<str>>(xs: &[S]) -> String {
+    match xs {
+        [] => String::new(),
+        [x] => x.as_ref().to_string(),
+        [init @ .., last] => {
+            let init: Vec<&str> = init.iter().map(AsRef::as_ref).collect();
+            format!("{} or {}", init.join(", "), last.as_ref())
+        }
+    }
+}
+
 fn floor_char_boundary(s: &str, mut i: usize) -> usize {
     while i > 0 && !s.is_char_boundary(i) {
         i -= 1;

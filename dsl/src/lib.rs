@@ -11,6 +11,7 @@
 pub mod ast;
 pub mod diag;
 mod grammar;
+mod keywords;
 pub mod parse;
 
 pub use diag::{Diagnostic, Severity};

@@ -3,7 +3,8 @@
 use super::value::{Shape, Value};
 use super::{closest, DefKind, DefState, Elab, Mode, ModelScope};
 use crate::ast::{self, ChainItem, ElemKind, ModelStmt, PropValue, Span};
-use crate::diag::Diagnostic;
+use crate::diag::{join_or, Diagnostic};
+use crate::keywords;
 use crate::ir;
 use ocp_cas::ExprId;
 use rustc_hash::FxHashMap;
@@ -551,7 +552,7 @@ impl<'a> Elab<'a> {
         if dof == 0 {
             self.error(
                 Diagnostic::error("the chain has no joint", chain.span, "no degrees of freedom")
-                    .with_help("add `revolute`, `prismatic` or `continuum` elements"),
+                    .with_help(format!("add {} elements", join_or(&keywords::elem_kind_words(true)))),
             );
             return None;
         }

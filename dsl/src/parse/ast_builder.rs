@@ -3,6 +3,7 @@
 
 use crate::ast::*;
 use crate::grammar::Rule;
+use crate::keywords;
 use pest::iterators::{Pair, Pairs};
 use pest::pratt_parser::{Assoc, Op, PrattParser};
 use std::sync::OnceLock;
@@ -27,48 +28,6 @@ fn pratt() -> &'static PrattParser<Rule> {
     })
 }
 
-/// Keyword tokens carry no information once parsed; the builder skips them.
-fn is_keyword(r: Rule) -> bool {
-    matches!(
-        r,
-        Rule::kw_model
-            | Rule::kw_problem
-            | Rule::kw_scenario
-            | Rule::kw_const
-            | Rule::kw_let
-            | Rule::kw_param
-            | Rule::kw_state
-            | Rule::kw_input
-            | Rule::kw_der
-            | Rule::kw_gravity
-            | Rule::kw_chain
-            | Rule::kw_actuator
-            | Rule::kw_for
-            | Rule::kw_in
-            | Rule::kw_if
-            | Rule::kw_then
-            | Rule::kw_else
-            | Rule::kw_knots
-            | Rule::kw_hold
-            | Rule::kw_horizon
-            | Rule::kw_step
-            | Rule::kw_reference
-            | Rule::kw_minimize
-            | Rule::kw_terminal
-            | Rule::kw_subject
-            | Rule::kw_to
-            | Rule::kw_inputs
-            | Rule::kw_solver
-            | Rule::kw_duration
-            | Rule::kw_initial
-            | Rule::kw_at
-            | Rule::kw_mismatch
-            | Rule::kw_disturbance
-            | Rule::kw_noise
-            | Rule::kw_seed
-    )
-}
-
 /// Children of a pair without keyword tokens.
 type KidPairs<'i> = std::iter::Filter<Pairs<'i, Rule>, fn(&Pair<'i, Rule>) -> bool>;
 
@@ -79,7 +38,7 @@ trait Kids<'i> {
 
 impl<'i> Kids<'i> for Pair<'i, Rule> {
     fn kids(self) -> KidPairs<'i> {
-        self.into_inner().filter(|p| !is_keyword(p.as_rule()))
+        self.into_inner().filter(|p| !keywords::is_skipped_token(p.as_rule()))
     }
 }
 
@@ -365,13 +324,7 @@ impl AstBuilder<'_> {
             }
             _ => {
                 let mut it = p.kids();
-                let kind = match it.next().map(|k| k.as_str().to_string()).as_deref() {
-                    Some("prismatic") => ElemKind::Prismatic,
-                    Some("fixed") => ElemKind::Fixed,
-                    Some("continuum") => ElemKind::Continuum,
-                    Some("rigid") => ElemKind::Rigid,
-                    _ => ElemKind::Revolute,
-                };
+                let kind = it.next().and_then(|k| keywords::elem_kind(k.as_str())).unwrap_or(ElemKind::Revolute);
                 let mut name = None;
                 let mut props = Props { items: Vec::new(), span };
                 for q in it {

@@ -11,6 +11,7 @@ mod syntax_error;
 use crate::ast::{File, Span};
 use crate::diag::Diagnostic;
 use crate::grammar::{Grammar, Rule};
+use crate::keywords;
 use ast_builder::build_item;
 use pest::Parser as _;
 use syntax_error::syntax_error;
@@ -108,7 +109,7 @@ fn nesting_violation(source: &str) -> Option<(usize, &'static str)> {
                 } else if word == b"then" {
                     after_operand = false;
                 } else {
-                    if matches!(word, b"model" | b"problem" | b"scenario" | b"const") {
+                    if keywords::item_keywords().any(|k| k.as_bytes() == word) {
                         ifs = 0;
                     }
                     after_operand = true;
@@ -186,13 +187,11 @@ pub fn parse_file(source: &str) -> (File, Vec<Diagnostic>) {
     (file, diags)
 }
 
-const ITEM_KEYWORDS: [&str; 4] = ["model", "problem", "scenario", "const"];
-
 /// Whether an item (a line beginning with a top-level keyword) starts at `i`.
 pub(super) fn is_item_start(source: &str, i: usize) -> bool {
     let at_line_start = i == 0 || source[..i].ends_with('\n');
     at_line_start
-        && ITEM_KEYWORDS.iter().any(|k| {
+        && keywords::item_keywords().any(|k| {
             source[i..].starts_with(k) && source[i + k.len()..].chars().next().is_some_and(|c| c.is_whitespace())
         })
 }

@@ -4,11 +4,17 @@
 
 use super::is_item_start;
 use crate::ast::Span;
-use crate::diag::Diagnostic;
+use crate::diag::{join_or, Diagnostic};
 use crate::grammar::Rule;
+use crate::keywords;
+use std::borrow::Cow;
 
-fn rule_name(r: &Rule) -> Option<&'static str> {
-    Some(match r {
+/// How "expected …" messages name a rule; `None` for rules they leave out.
+fn rule_name(r: &Rule) -> Option<Cow<'static, str>> {
+    if let Some(name) = keywords::expected_name(*r) {
+        return Some(Cow::Owned(name));
+    }
+    Some(Cow::Borrowed(match r {
         Rule::ident => "a name",
         Rule::number => "a number",
         Rule::expr | Rule::primary => "an expression",
@@ -16,82 +22,21 @@ fn rule_name(r: &Rule) -> Option<&'static str> {
         Rule::interval => "an interval `[lo, hi]`",
         Rule::props => "`{`",
         Rule::prop => "a `key = value` entry",
-        Rule::model => "`model`",
-        Rule::problem => "`problem`",
-        Rule::scenario => "`scenario`",
-        Rule::const_decl => "`const`",
         Rule::EOI => "end of file",
         Rule::op_or | Rule::op_and => "an operator",
         Rule::op_eq | Rule::op_ne | Rule::op_le | Rule::op_ge | Rule::op_lt | Rule::op_gt => "an operator",
         Rule::op_add | Rule::op_sub | Rule::op_mul | Rule::op_div | Rule::op_pow => "an operator",
         Rule::index => "`[`",
-        Rule::param_decl => "`param`",
-        Rule::state_decl => "`state`",
-        Rule::input_decl => "`input`",
-        Rule::der_stmt => "`der`",
-        Rule::let_stmt => "`let`",
-        Rule::gravity_stmt => "`gravity`",
-        Rule::chain_block => "`chain`",
-        Rule::actuator_decl => "`actuator`",
-        Rule::model_for | Rule::chain_for => "`for`",
-        Rule::chain_elem => "a chain element (`revolute`, `prismatic`, `fixed`, `continuum`, `rigid`)",
-        Rule::horizon_stmt => "`horizon`",
-        Rule::step_stmt => "`step`",
-        Rule::reference_decl => "`reference`",
-        Rule::minimize_stmt => "`minimize`",
-        Rule::terminal_stmt => "`terminal`",
-        Rule::subject_stmt => "`subject to`",
-        Rule::inputs_stmt => "`inputs`",
-        Rule::solver_stmt => "`solver`",
+        Rule::chain_elem => {
+            return Some(Cow::Owned(format!("a chain element ({})", keywords::elem_kind_words(false).join(", "))))
+        }
+        Rule::rate_stmt => "`control_rate` or `plant_rate`",
         Rule::parameterization => "`full`, `knots(p)` or `hold(p)`",
         Rule::interpolation => "`linear` or `cubic`",
-        Rule::duration_stmt => "`duration`",
-        Rule::initial_stmt => "`initial`",
-        Rule::at_stmt => "`at`",
-        Rule::mismatch_stmt => "`mismatch`",
-        Rule::disturbance_stmt => "`disturbance`",
-        Rule::noise_stmt => "`noise`",
-        Rule::rate_stmt => "`control_rate` or `plant_rate`",
-        Rule::seed_stmt => "`seed`",
-        Rule::kw_adaptive => "`adaptive`",
-        Rule::kw_model => "`model`",
-        Rule::kw_problem => "`problem`",
-        Rule::kw_scenario => "`scenario`",
-        Rule::kw_const => "`const`",
-        Rule::kw_let => "`let`",
-        Rule::kw_param => "`param`",
-        Rule::kw_state => "`state`",
-        Rule::kw_input => "`input`",
-        Rule::kw_der => "`der`",
-        Rule::kw_gravity => "`gravity`",
-        Rule::kw_chain => "`chain`",
-        Rule::kw_actuator => "`actuator`",
-        Rule::kw_for => "`for`",
-        Rule::kw_in => "`in`",
-        Rule::kw_then => "`then`",
-        Rule::kw_else => "`else`",
-        Rule::kw_knots => "`knots`",
-        Rule::kw_hold => "`hold`",
-        Rule::kw_horizon => "`horizon`",
-        Rule::kw_step => "`step`",
-        Rule::kw_reference => "`reference`",
-        Rule::kw_minimize => "`minimize`",
-        Rule::kw_terminal => "`terminal`",
-        Rule::kw_subject => "`subject to`",
-        Rule::kw_to => "`to`",
-        Rule::kw_inputs => "`inputs`",
-        Rule::kw_solver => "`solver`",
-        Rule::kw_duration => "`duration`",
-        Rule::kw_initial => "`initial`",
-        Rule::kw_at => "`at`",
-        Rule::kw_mismatch => "`mismatch`",
-        Rule::kw_disturbance => "`disturbance`",
-        Rule::kw_noise => "`noise`",
-        Rule::kw_seed => "`seed`",
         Rule::range_op => "`..`",
         Rule::unit_atom | Rule::unit_name => "a unit",
         _ => return None,
-    })
+    }))
 }
 
 /// The diagnostic of a pest error in the text from `offset` on, with the error's position in
@@ -114,7 +59,7 @@ pub(super) fn syntax_error(e: &pest::error::Error<Rule>, offset: usize, source: 
         }
         Some(c) => format!("`{c}`"),
     };
-    let mut expected: Vec<&str> = match &e.variant {
+    let mut expected: Vec<Cow<str>> = match &e.variant {
         ErrorVariant::ParsingError { positives, .. } => positives.iter().filter_map(rule_name).collect(),
         ErrorVariant::CustomError { .. } => Vec::new(),
     };
@@ -235,14 +180,11 @@ fn unclosed_bracket(source: &str, pos: usize) -> Option<(usize, char)> {
     missing.then_some((at, c))
 }
 
-fn syntax_help(source: &str, pos: usize, expected: &[&str]) -> Option<String> {
+/// A hint for the common mistakes at `pos`, given what was expected there.
+fn syntax_help(source: &str, pos: usize, expected: &[Cow<str>]) -> Option<String> {
     let rest = &source[pos..];
     let word: String = rest.chars().take_while(|c| c.is_alphanumeric() || *c == '_').collect();
-    let reserved = [
-        "model", "problem", "scenario", "param", "state", "input", "der", "let", "const", "for", "in", "if", "then",
-        "else", "and", "or", "not", "chain", "actuator", "gravity", "true", "false",
-    ];
-    if reserved.contains(&word.as_str()) && expected.contains(&"a name") {
+    if keywords::is_reserved(&word) && expected.iter().any(|e| e == "a name") {
         return Some(format!("`{word}` is a reserved word and cannot be used as a name"));
     }
     if rest.starts_with("**") || (rest.starts_with('*') && source[..pos].ends_with('*')) {
@@ -255,13 +197,4 @@ fn syntax_help(source: &str, pos: usize, expected: &[&str]) -> Option<String> {
         return Some("a block may be missing a statement or have an unfinished one just before this".into());
     }
     None
-}
-
-/// `a`, `a or b`, `a, b or c`.
-fn join_or(xs: &[&str]) -> String {
-    match xs.len() {
-        0 => String::new(),
-        1 => xs[0].to_string(),
-        _ => format!("{} or {}", xs[..xs.len() - 1].join(", "), xs[xs.len() - 1]),
-    }
 }
