@@ -1,5 +1,6 @@
 //! Expressions: from AST to [`Value`]s of CAS expressions, with shape checks and built-ins.
 
+use super::builtins::{builtin_function, Builtin, BuiltinFunction, BUILTIN_FUNCTIONS};
 use super::value::{Shape, Value};
 use super::{Elab, Mode};
 use crate::ast::{BinOp, Expr, ExprKind, Span, UnOp};
@@ -397,48 +398,25 @@ impl<'a> Elab<'a> {
     }
 
     fn call(&mut self, name: &str, name_span: Span, args: &'a [Expr], span: Span, mode: Mode) -> Option<Value> {
-        if name == "prev" {
-            return self.prev_call(args, span, mode);
-        }
-        let arity: Option<(usize, usize)> = match name {
-            "sin" | "cos" | "tan" | "exp" | "log" | "sqrt" | "abs" | "sign" | "sum" | "transpose" | "zeros"
-            | "ones" | "eye" => Some((1, 1)),
-            "atan2" | "dot" | "quad" | "stumpff" => Some((2, 2)),
-            "min" | "max" => Some((2, usize::MAX)),
-            "diag" => Some((1, usize::MAX)),
-            _ => None,
-        };
-        let Some((lo, hi)) = arity else {
-            let known: Vec<&str> = super::BUILTIN_FUNCTIONS.to_vec();
+        let Some(f) = builtin_function(name) else {
+            let known: Vec<&str> = BUILTIN_FUNCTIONS.iter().map(|b| b.name).collect();
             let id = crate::ast::Ident { name: name.to_string(), span: name_span };
             self.error(super::unknown("function", &id, &known));
             return None;
         };
-        if args.len() < lo || args.len() > hi {
-            let want = if lo == hi {
-                format!("{lo}")
-            } else if hi == usize::MAX {
-                format!("at least {lo}")
-            } else {
-                format!("{lo} to {hi}")
-            };
-            self.error(Diagnostic::error(
-                format!(
-                    "`{name}` takes {want} argument{}, found {}",
-                    if lo == 1 && hi == 1 { "" } else { "s" },
-                    args.len()
-                ),
-                span,
-                "wrong number of arguments",
-            ));
+        if let Builtin::Prev = f.builtin {
+            return self.prev_call(f, args, span, mode);
+        }
+        if !self.check_arity(f, args, span) {
             return None;
         }
         // Size arguments are constants.
-        if matches!(name, "zeros" | "ones" | "eye") {
-            let max = if name == "eye" { 1000 } else { super::MAX_COUNT };
+        if let Builtin::Zeros | Builtin::Ones | Builtin::Eye = f.builtin {
+            let eye = matches!(f.builtin, Builtin::Eye);
+            let max = if eye { 1000 } else { super::MAX_COUNT };
             let n = self.const_count_in(&args[0], "a size", 1, max)?;
-            let fill = if name == "ones" { self.ctx.one() } else { self.ctx.zero() };
-            return Some(if name == "eye" {
+            let fill = if matches!(f.builtin, Builtin::Ones) { self.ctx.one() } else { self.ctx.zero() };
+            return Some(if eye {
                 let (z, o) = (self.ctx.zero(), self.ctx.one());
                 Value::Matrix {
                     rows: n,
@@ -449,7 +427,7 @@ impl<'a> Elab<'a> {
                 Value::Vector(vec![fill; n])
             });
         }
-        if name == "stumpff" {
+        if let Builtin::Stumpff = f.builtin {
             let n = self.const_count(&args[0], "the order of `stumpff`", 0)?;
             if n > ocp_cas::arc::STUMPFF_MAX_ORDER as usize {
                 self.error(Diagnostic::error(
@@ -473,35 +451,26 @@ impl<'a> Elab<'a> {
         if failed {
             return None;
         }
-        let f1 =
-            |el: &mut Self, f: fn(&mut ocp_cas::Context, ExprId) -> ExprId, v: &Value| v.map(|x| f(&mut el.ctx, x));
-        Some(match name {
-            "sin" => f1(self, ocp_cas::Context::sin, &vals[0]),
-            "cos" => f1(self, ocp_cas::Context::cos, &vals[0]),
-            "tan" => f1(self, ocp_cas::Context::tan, &vals[0]),
-            "exp" => f1(self, ocp_cas::Context::exp, &vals[0]),
-            "log" => f1(self, ocp_cas::Context::log, &vals[0]),
-            "sqrt" => f1(self, ocp_cas::Context::sqrt, &vals[0]),
-            "abs" => f1(self, ocp_cas::Context::abs, &vals[0]),
-            "sign" => f1(self, ocp_cas::Context::sign, &vals[0]),
-            "atan2" => {
+        Some(match f.builtin {
+            Builtin::Elementwise(g) => vals[0].map(|x| g(&mut self.ctx, x)),
+            Builtin::Atan2 => {
                 let y = self.scalar_of(vals[0].clone(), args[0].span, "`atan2`")?;
                 let x = self.scalar_of(vals[1].clone(), args[1].span, "`atan2`")?;
                 Value::Scalar(self.ctx.atan2(y, x))
             }
-            "min" | "max" => {
+            Builtin::Min | Builtin::Max => {
                 let mut acc = self.scalar_of(vals[0].clone(), args[0].span, &format!("`{name}`"))?;
                 for (v, a) in vals.iter().zip(args).skip(1) {
                     let x = self.scalar_of(v.clone(), a.span, &format!("`{name}`"))?;
-                    acc = if name == "min" { self.ctx.min(acc, x) } else { self.ctx.max(acc, x) };
+                    acc = if matches!(f.builtin, Builtin::Min) { self.ctx.min(acc, x) } else { self.ctx.max(acc, x) };
                 }
                 Value::Scalar(acc)
             }
-            "sum" => {
+            Builtin::Sum => {
                 let xs = vals[0].elems().to_vec();
                 Value::Scalar(self.ctx.add(&xs))
             }
-            "dot" => {
+            Builtin::Dot => {
                 let (a, b) = (&vals[0], &vals[1]);
                 match (a.shape(), b.shape()) {
                     (Shape::Vector(n), Shape::Vector(m)) if n == m => {
@@ -518,8 +487,8 @@ impl<'a> Elab<'a> {
                     }
                 }
             }
-            "quad" => self.quad(&vals[0], &vals[1], args, span)?,
-            "diag" => {
+            Builtin::Quad => self.quad(&vals[0], &vals[1], args, span)?,
+            Builtin::Diag => {
                 let elems: Vec<ExprId> = if vals.len() == 1 {
                     match &vals[0] {
                         Value::Vector(v) => v.clone(),
@@ -548,7 +517,7 @@ impl<'a> Elab<'a> {
                     data: (0..n * n).map(|k| if k / n == k % n { elems[k / n] } else { z }).collect(),
                 }
             }
-            "transpose" => match &vals[0] {
+            Builtin::Transpose => match &vals[0] {
                 Value::Matrix { rows, cols, data } => Value::Matrix {
                     rows: *cols,
                     cols: *rows,
@@ -557,8 +526,35 @@ impl<'a> Elab<'a> {
                 Value::Vector(v) => Value::Matrix { rows: v.len(), cols: 1, data: v.clone() },
                 s => s.clone(),
             },
-            _ => return None,
+            // Handled above.
+            Builtin::Zeros | Builtin::Ones | Builtin::Eye | Builtin::Stumpff | Builtin::Prev => return None,
         })
+    }
+
+    /// Reports a call of `f` with a number of arguments it does not take.
+    fn check_arity(&mut self, f: &BuiltinFunction, args: &[Expr], span: Span) -> bool {
+        let (lo, hi) = (f.min_args, f.max_args);
+        if args.len() < lo || args.len() > hi {
+            let want = if lo == hi {
+                format!("{lo}")
+            } else if hi == usize::MAX {
+                format!("at least {lo}")
+            } else {
+                format!("{lo} to {hi}")
+            };
+            self.error(Diagnostic::error(
+                format!(
+                    "`{}` takes {want} argument{}, found {}",
+                    f.name,
+                    if lo == 1 && hi == 1 { "" } else { "s" },
+                    args.len()
+                ),
+                span,
+                "wrong number of arguments",
+            ));
+            return false;
+        }
+        true
     }
 
     /// `quad(v, W)` = vᵀ W v with W a scalar, a vector (diagonal) or a matrix.
@@ -614,7 +610,7 @@ impl<'a> Elab<'a> {
     }
 
     /// `prev(u)`: the previous step's value of an input (for Δu penalties, eq. 4.19).
-    fn prev_call(&mut self, args: &'a [Expr], span: Span, mode: Mode) -> Option<Value> {
+    fn prev_call(&mut self, f: &BuiltinFunction, args: &'a [Expr], span: Span, mode: Mode) -> Option<Value> {
         if mode != Mode::Stage {
             self.error(
                 Diagnostic::error(
@@ -626,12 +622,7 @@ impl<'a> Elab<'a> {
             );
             return None;
         }
-        if args.len() != 1 {
-            self.error(Diagnostic::error(
-                format!("`prev` takes 1 argument, found {}", args.len()),
-                span,
-                "wrong number of arguments",
-            ));
+        if !self.check_arity(f, args, span) {
             return None;
         }
         let v = self.eval(&args[0], mode)?;

@@ -12,6 +12,7 @@
 //! free-form model, positive physical sizes, bounds with lo ≤ hi, horizon/knot combinations that
 //! can work, known property keys and solver settings.
 
+mod builtins;
 mod expr;
 mod model;
 mod problem;
@@ -287,7 +288,7 @@ impl<'a> Elab<'a> {
         state: DefState<'a>,
         default: Option<DefState<'a>>,
     ) -> bool {
-        if is_builtin_name(&name.name) {
+        if builtins::is_builtin_name(&name.name) {
             self.error(
                 Diagnostic::error(
                     format!("`{}` is a built-in name and cannot be redefined", name.name),
@@ -330,8 +331,7 @@ impl<'a> Elab<'a> {
     /// All names visible now (for suggestions).
     fn visible_names(&self) -> Vec<String> {
         let mut v: Vec<String> = self.scopes.iter().flat_map(|s| s.keys().cloned()).collect();
-        v.extend(BUILTIN_FUNCTIONS.iter().map(|s| s.to_string()));
-        v.push("pi".into());
+        v.extend(builtins::builtin_names().map(str::to_string));
         v.sort();
         v.dedup();
         v
@@ -363,8 +363,8 @@ impl<'a> Elab<'a> {
     /// The value of a name used at `use_span` in `mode`, resolving lazily.
     pub(crate) fn resolve_name(&mut self, id: &ast::Ident, mode: Mode, use_span: Span) -> Option<Value> {
         let Some(def) = self.lookup_def(&id.name) else {
-            if id.name == "pi" {
-                return Some(Value::Scalar(self.ctx.float(std::f64::consts::PI)));
+            if let Some(x) = builtins::builtin_constant(&id.name) {
+                return Some(Value::Scalar(self.ctx.float(x)));
             }
             let names = self.visible_names();
             let refs: Vec<&str> = names.iter().map(|s| s.as_str()).collect();
@@ -635,35 +635,6 @@ impl<'a> Elab<'a> {
 /// Largest length of a vector, horizon or count (generated models beyond this are a mistake
 /// rather than a model).
 pub(crate) const MAX_COUNT: usize = 100_000;
-
-/// Names of the built-in functions (see [`expr`]).
-pub(crate) const BUILTIN_FUNCTIONS: &[&str] = &[
-    "sin",
-    "cos",
-    "tan",
-    "exp",
-    "log",
-    "sqrt",
-    "abs",
-    "sign",
-    "atan2",
-    "min",
-    "max",
-    "sum",
-    "dot",
-    "quad",
-    "diag",
-    "zeros",
-    "ones",
-    "eye",
-    "transpose",
-    "stumpff",
-    "prev",
-];
-
-fn is_builtin_name(name: &str) -> bool {
-    name == "pi" || BUILTIN_FUNCTIONS.contains(&name)
-}
 
 /// "unknown X `name`" with a suggestion of the closest known name.
 pub(crate) fn unknown(what: &str, id: &ast::Ident, known: &[&str]) -> Diagnostic {

@@ -4,8 +4,8 @@ use super::value::{Shape, Value};
 use super::{closest, DefKind, DefState, Elab, Mode, ModelScope};
 use crate::ast::{self, ChainItem, ElemKind, ModelStmt, PropValue, Span};
 use crate::diag::{join_or, Diagnostic};
-use crate::keywords;
 use crate::ir;
+use crate::keywords;
 use ocp_cas::ExprId;
 use rustc_hash::FxHashMap;
 
