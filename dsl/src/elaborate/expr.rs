@@ -1,8 +1,10 @@
 //! Expressions: from AST to [`Value`]s of CAS expressions, with shape checks and built-ins.
 
 use super::builtins::{builtin_function, Builtin, BuiltinFunction, BUILTIN_FUNCTIONS};
+use super::constants::MAX_COUNT;
+use super::scope::{Elab, Mode};
+use super::suggest::unknown;
 use super::value::{Shape, Value};
-use super::{Elab, Mode};
 use crate::ast::{BinOp, Expr, ExprKind, Span, UnOp};
 use crate::diag::Diagnostic;
 use ocp_cas::{CmpOp, ExprId};
@@ -401,7 +403,7 @@ impl<'a> Elab<'a> {
         let Some(f) = builtin_function(name) else {
             let known: Vec<&str> = BUILTIN_FUNCTIONS.iter().map(|b| b.name).collect();
             let id = crate::ast::Ident { name: name.to_string(), span: name_span };
-            self.error(super::unknown("function", &id, &known));
+            self.error(unknown("function", &id, &known));
             return None;
         };
         if let Builtin::Prev = f.builtin {
@@ -413,7 +415,7 @@ impl<'a> Elab<'a> {
         // Size arguments are constants.
         if let Builtin::Zeros | Builtin::Ones | Builtin::Eye = f.builtin {
             let eye = matches!(f.builtin, Builtin::Eye);
-            let max = if eye { 1000 } else { super::MAX_COUNT };
+            let max = if eye { 1000 } else { MAX_COUNT };
             let n = self.const_count_in(&args[0], "a size", 1, max)?;
             let fill = if matches!(f.builtin, Builtin::Ones) { self.ctx.one() } else { self.ctx.zero() };
             return Some(if eye {

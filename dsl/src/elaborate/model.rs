@@ -1,48 +1,15 @@
-//! `model` blocks: declarations, free-form dynamics, and the structure of mechanical chains.
+//! `model` blocks: declarations, free-form dynamics (`der` equations), and the assembly of a
+//! mechanical model from its chain ([`super::chain`]), gravity and actuator.
 
-use super::value::{Shape, Value};
-use super::{closest, DefKind, DefState, Elab, Mode, ModelScope};
-use crate::ast::{self, ChainItem, ElemKind, ModelStmt, PropValue, Span};
-use crate::diag::{join_or, Diagnostic};
+use super::scope::{DefKind, DefState, Elab, Mode, ModelScope};
+use super::suggest::unknown;
+use super::units::{unit_scale, unit_text};
+use super::value::{element_names, Shape, Value};
+use crate::ast::{self, ModelStmt, Span};
+use crate::diag::Diagnostic;
 use crate::ir;
-use crate::keywords;
 use ocp_cas::ExprId;
 use rustc_hash::FxHashMap;
-
-/// Scale factor to SI of a written unit.
-pub(crate) fn unit_scale(u: &ast::Unit) -> f64 {
-    let mut s = 1.0f64;
-    for a in &u.atoms {
-        let f: f64 = match a.name.as_str() {
-            "mm" => 1e-3,
-            "cm" => 1e-2,
-            "ms" => 1e-3,
-            "deg" => std::f64::consts::PI / 180.0,
-            "kPa" => 1e3,
-            "MPa" => 1e6,
-            "bar" => 1e5,
-            _ => 1.0,
-        };
-        let f = f.powi(a.exp);
-        s = if a.divide { s / f } else { s * f };
-    }
-    s
-}
-
-/// The unit as text, e.g. `kg*m^2`.
-pub(crate) fn unit_text(u: &ast::Unit) -> String {
-    let mut out = String::new();
-    for (i, a) in u.atoms.iter().enumerate() {
-        if i > 0 {
-            out.push(if a.divide { '/' } else { '*' });
-        }
-        out.push_str(&a.name);
-        if a.exp != 1 {
-            out.push_str(&format!("^{}", a.exp));
-        }
-    }
-    out
-}
 
 /// A `der` with the loop variables and iteration-local `let`s in force where it stands.
 type PlacedDer<'a> = (&'a ast::Der, Vec<(&'a ast::Ident, f64)>, Vec<&'a ast::Binding>);
@@ -214,20 +181,6 @@ impl<'a> Elab<'a> {
         }
     }
 
-    /// The names of the current scope with their resolved values.
-    pub(super) fn snapshot_scope(&self) -> ModelScope {
-        let mut names = Vec::new();
-        if let Some(s) = self.scopes.last() {
-            for (k, d) in s {
-                if let DefState::Ready(v) = &d.state {
-                    names.push((k.clone(), d.kind, d.span, v.clone()));
-                }
-            }
-        }
-        names.sort_by_key(|n| n.2.start);
-        ModelScope { names, param_values: self.param_values.clone(), unit_scales: self.unit_scales.clone() }
-    }
-
     /// Declares a state or input scalar/vector and appends its symbols to `list`.
     fn declare_vector(
         &mut self,
@@ -253,67 +206,6 @@ impl<'a> Elab<'a> {
         }
         list.groups.push(ir::Group { name: name.name.clone(), start, len, span: name.span });
         Some(v)
-    }
-
-    /// Bounds `[lo, hi]` for `n` scalars (scalar bounds apply to every element).
-    pub(crate) fn bounds(
-        &mut self,
-        b: Option<&'a (ast::Expr, ast::Expr)>,
-        n: usize,
-        span: Span,
-        note: &str,
-    ) -> Option<Vec<(f64, f64)>> {
-        let Some((lo, hi)) = b else { return Some(vec![(f64::NEG_INFINITY, f64::INFINITY); n]) };
-        let l = self.const_values(lo, n)?;
-        let h = self.const_values(hi, n)?;
-        let mut out = Vec::with_capacity(n);
-        for (i, (a, b)) in l.into_iter().zip(h).enumerate() {
-            if let Some((x, e)) = [(a, lo), (b, hi)].into_iter().find(|(x, _)| !x.is_finite()) {
-                let which = if n > 1 { format!(" (element {i})") } else { String::new() };
-                self.error(
-                    Diagnostic::error(format!("bound {x} is not a finite number{which}"), e.span, "not finite")
-                        .with_note(span, note.to_string())
-                        .with_help("leave a side unbounded by writing no bounds, or give a finite number"),
-                );
-                return None;
-            }
-            if a > b {
-                let which = if n > 1 { format!(" (element {i})") } else { String::new() };
-                self.error(
-                    Diagnostic::error(
-                        format!("lower bound {a} is above upper bound {b}{which}"),
-                        lo.span.to(hi.span),
-                        "empty interval",
-                    )
-                    .with_note(span, note.to_string())
-                    .with_help("write bounds as [lower, upper]"),
-                );
-                return None;
-            }
-            out.push((a, b));
-        }
-        Some(out)
-    }
-
-    /// A constant scalar (broadcast) or vector of length `n`.
-    pub(crate) fn const_values(&mut self, e: &'a ast::Expr, n: usize) -> Option<Vec<f64>> {
-        let v = self.eval(e, Mode::Const)?;
-        let Some(nums) = v.numbers(&self.ctx) else {
-            self.error(Diagnostic::error("bounds must be constants", e.span, "not constant"));
-            return None;
-        };
-        match v.shape() {
-            Shape::Scalar => Some(vec![nums[0]; n]),
-            Shape::Vector(m) if m == n => Some(nums),
-            s => {
-                self.error(Diagnostic::error(
-                    format!("expected a scalar or a vector of length {n}, found {s}"),
-                    e.span,
-                    "wrong shape",
-                ));
-                None
-            }
-        }
     }
 
     fn unroll_model_for(
@@ -344,51 +236,6 @@ impl<'a> Elab<'a> {
                 }
             }
         }
-    }
-
-    /// The integer values of a loop range (at most 10,000).
-    pub(crate) fn loop_range(&mut self, lo: &'a ast::Expr, hi: &'a ast::Expr, inclusive: bool) -> Option<Vec<i64>> {
-        let a = self.const_f64(lo, "a loop bound")?;
-        let b = self.const_f64(hi, "a loop bound")?;
-        if a.fract() != 0.0 || b.fract() != 0.0 {
-            self.error(Diagnostic::error("loop bounds must be integers", lo.span.to(hi.span), "not integers"));
-            return None;
-        }
-        let end = b + if inclusive { 1.0 } else { 0.0 };
-        if end - a > 10_000.0 || a.abs() > 1e9 || end.abs() > 1e9 {
-            self.error(Diagnostic::error(
-                "a loop may run at most 10,000 times",
-                lo.span.to(hi.span),
-                "too many iterations",
-            ));
-            return None;
-        }
-        Some((a as i64..end as i64).collect())
-    }
-
-    /// Runs `f` in a fresh scope with loop variables bound as constants and iteration-local
-    /// `let`s defined.
-    pub(crate) fn with_loop_vars<T>(
-        &mut self,
-        loops: &[(&'a ast::Ident, f64)],
-        lets: &[&'a ast::Binding],
-        f: impl FnOnce(&mut Self) -> T,
-    ) -> T {
-        self.push_scope();
-        for (id, x) in loops {
-            let v = Value::Scalar(self.number(*x));
-            let scope = self.scopes.last_mut().expect("scope");
-            scope.insert(
-                id.name.clone(),
-                super::Def { kind: DefKind::LoopVar, span: id.span, state: DefState::Ready(v), default: None },
-            );
-        }
-        for b in lets {
-            self.define(&b.name, DefKind::Let, DefState::Pending(&b.value));
-        }
-        let r = f(self);
-        self.pop_scope();
-        r
     }
 
     fn free_form(&mut self, d: &Decls<'a>, states: &ir::VarList) -> ir::Dynamics {
@@ -438,7 +285,7 @@ impl<'a> Elab<'a> {
                 ),
                 None => {
                     let known: Vec<&str> = states.groups.iter().map(|g| g.name.as_str()).collect();
-                    self.error(super::unknown("state", name, &known));
+                    self.error(unknown("state", name, &known));
                 }
             }
             return;
@@ -536,26 +383,7 @@ impl<'a> Elab<'a> {
             );
         }
         let chain = d.chain[0];
-        let convention = match chain.convention.as_ref().map(|c| c.0.as_str()) {
-            Some("modified") => ir::DhConvention::Modified,
-            _ => ir::DhConvention::Standard,
-        };
-        let mut elements = Vec::new();
-        let errors_before = self.diags.iter().filter(|d| d.is_error()).count();
-        for item in &chain.items {
-            self.chain_item(item, &[], &mut elements);
-        }
-        if self.diags.iter().filter(|d| d.is_error()).count() > errors_before {
-            return None;
-        }
-        let dof: usize = elements.iter().map(ir::Element::dof).sum();
-        if dof == 0 {
-            self.error(
-                Diagnostic::error("the chain has no joint", chain.span, "no degrees of freedom")
-                    .with_help(format!("add {} elements", join_or(&keywords::elem_kind_words(true)))),
-            );
-            return None;
-        }
+        let (convention, elements, dof) = self.chain(chain)?;
         let gravity = match d.gravity.first() {
             Some((e, _)) => {
                 let v = self.eval(e, Mode::Params)?;
@@ -620,278 +448,6 @@ impl<'a> Elab<'a> {
         states.groups.push(ir::Group { name: name.name.clone(), start, len: Some(n), span: name.span });
     }
 
-    fn chain_item(&mut self, item: &'a ChainItem, loops: &[(&'a ast::Ident, f64)], out: &mut Vec<ir::Element>) {
-        match item {
-            ChainItem::Elem(e) => {
-                if let Some(el) = self.with_loop_vars(loops, &[], |s| s.chain_elem(e)) {
-                    out.push(el);
-                }
-            }
-            ChainItem::For(f) => {
-                let Some(range) = self.with_loop_vars(loops, &[], |s| s.loop_range(&f.lo, &f.hi, f.inclusive)) else {
-                    return;
-                };
-                for i in range {
-                    let mut inner = loops.to_vec();
-                    inner.push((&f.var, i as f64));
-                    for it in &f.body {
-                        self.chain_item(it, &inner, out);
-                    }
-                }
-            }
-        }
-    }
-
-    fn chain_elem(&mut self, e: &'a ast::ChainElem) -> Option<ir::Element> {
-        let (what, keys, required): (&str, &[&str], &[&str]) = match e.kind {
-            ElemKind::Revolute | ElemKind::Prismatic | ElemKind::Fixed => {
-                ("a DH joint", &["a", "alpha", "d", "theta", "mass", "com", "inertia", "damping", "spring"], &[])
-            }
-            ElemKind::Continuum => (
-                "a continuum joint",
-                &["height", "radius", "mass", "spring", "damping", "quadrature"],
-                &["height", "radius", "mass"],
-            ),
-            ElemKind::Rigid => ("a rigid link", &["length", "mass", "radius", "com", "inertia"], &["length"]),
-        };
-        let props = self.props(&e.props, keys, what)?;
-        for r in required {
-            if !props.contains_key(*r) {
-                self.error(
-                    Diagnostic::error(format!("{what} needs `{r}`"), e.span, format!("`{r}` is missing"))
-                        .with_help(format!("add `{r} = …` to the braces")),
-                );
-                return None;
-            }
-        }
-        let name = e.name.as_ref().map(|n| n.name.clone());
-        let zero = self.ctx.zero();
-        let scalar = |el: &mut Self, key: &str, min: Bound| -> Option<ExprId> {
-            match props.get(key) {
-                None => Some(el.ctx.zero()),
-                Some((v, span)) => el.checked_scalar(v.clone(), *span, key, min),
-            }
-        };
-        let mass =
-            scalar(self, "mass", if e.kind == ElemKind::Continuum { Bound::Positive } else { Bound::NonNegative })?;
-        let damping = scalar(self, "damping", Bound::WarnNegative)?;
-        let spring = scalar(self, "spring", Bound::WarnNegative)?;
-        match e.kind {
-            ElemKind::Continuum => {
-                let height = scalar(self, "height", Bound::Positive)?;
-                let radius = scalar(self, "radius", Bound::Positive)?;
-                let quadrature = match props.get("quadrature") {
-                    None => None,
-                    Some((v, span)) => match v.numbers(&self.ctx).as_deref() {
-                        Some([n]) if n.fract() == 0.0 && (1.0..=256.0).contains(n) => Some(*n as usize),
-                        _ => {
-                            self.error(
-                                Diagnostic::error(
-                                    "`quadrature` must be a constant integer from 1 to 256",
-                                    *span,
-                                    "bad node count",
-                                )
-                                .with_help(
-                                    "the number of Gauss–Legendre nodes along the spine, e.g. `quadrature = 16`",
-                                ),
-                            );
-                            return None;
-                        }
-                    },
-                };
-                Some(ir::Element::Continuum { name, height, radius, mass, spring, damping, quadrature })
-            }
-            ElemKind::Rigid => {
-                let length = scalar(self, "length", Bound::NonNegative)?;
-                let radius = scalar(self, "radius", Bound::NonNegative)?;
-                let com = match props.get("com") {
-                    Some((v, s)) => self.vec3(v.clone(), *s, "com")?,
-                    None => {
-                        let half = self.ctx.rational(1, 2);
-                        [zero, zero, self.ctx.mul2(half, length)]
-                    }
-                };
-                let inertia = match props.get("inertia") {
-                    Some((v, s)) => self.inertia(v.clone(), *s)?,
-                    None => {
-                        // Uniform solid cylinder about its centre, axis along z.
-                        let r2 = self.ctx.powi(radius, 2);
-                        let l2 = self.ctx.powi(length, 2);
-                        let three = self.ctx.int(3);
-                        let t = self.ctx.mul2(three, r2);
-                        let s = self.ctx.add2(t, l2);
-                        let twelfth = self.ctx.rational(1, 12);
-                        let ixx = self.ctx.mul(&[twelfth, mass, s]);
-                        let half = self.ctx.rational(1, 2);
-                        let izz = self.ctx.mul(&[half, mass, r2]);
-                        [ixx, zero, zero, zero, ixx, zero, zero, zero, izz]
-                    }
-                };
-                Some(ir::Element::Rigid { name, length, body: ir::Body { mass, com, inertia } })
-            }
-            kind => {
-                let row = ir::DhRow {
-                    a: scalar(self, "a", Bound::Any)?,
-                    alpha: scalar(self, "alpha", Bound::Any)?,
-                    d: scalar(self, "d", Bound::Any)?,
-                    theta: scalar(self, "theta", Bound::Any)?,
-                };
-                let com = match props.get("com") {
-                    Some((v, s)) => self.vec3(v.clone(), *s, "com")?,
-                    None => [zero; 3],
-                };
-                let inertia = match props.get("inertia") {
-                    Some((v, s)) => self.inertia(v.clone(), *s)?,
-                    None => [zero; 9],
-                };
-                let kind = match kind {
-                    ElemKind::Prismatic => ir::JointKind::Prismatic,
-                    ElemKind::Fixed => ir::JointKind::Fixed,
-                    _ => ir::JointKind::Revolute,
-                };
-                Some(ir::Element::Dh { name, kind, row, body: ir::Body { mass, com, inertia }, damping, spring })
-            }
-        }
-    }
-
-    /// Evaluates a property block against its known keys.
-    pub(crate) fn props(
-        &mut self,
-        p: &'a ast::Props,
-        keys: &[&str],
-        what: &str,
-    ) -> Option<FxHashMap<String, (Value, Span)>> {
-        let mut out: FxHashMap<String, (Value, Span)> = FxHashMap::default();
-        let mut seen: FxHashMap<String, Span> = FxHashMap::default();
-        let mut ok = true;
-        for item in &p.items {
-            let k = &item.key.name;
-            if !keys.contains(&k.as_str()) {
-                let d = Diagnostic::error(format!("unknown property `{k}` for {what}"), item.key.span, "unknown key");
-                let d = match closest(k, keys) {
-                    Some(s) => d.with_help(format!("did you mean `{s}`? valid keys: {}", keys.join(", "))),
-                    None => d.with_help(format!("valid keys: {}", keys.join(", "))),
-                };
-                self.error(d);
-                ok = false;
-                continue;
-            }
-            if let Some(first) = seen.get(k) {
-                self.error(
-                    Diagnostic::error(format!("property `{k}` is given twice"), item.key.span, "second value")
-                        .with_note(*first, "first value"),
-                );
-                ok = false;
-                continue;
-            }
-            seen.insert(k.clone(), item.key.span);
-            match &item.value {
-                PropValue::Expr(e) => match self.eval(e, Mode::Params) {
-                    Some(v) => {
-                        out.insert(k.clone(), (v, e.span));
-                    }
-                    None => ok = false,
-                },
-                PropValue::Word(w, s) => {
-                    self.error(Diagnostic::error(format!("`{k}` needs a number, found `{w}`"), *s, "not a number"));
-                    ok = false;
-                }
-            }
-        }
-        ok.then_some(out)
-    }
-
-    fn checked_scalar(&mut self, v: Value, span: Span, key: &str, min: Bound) -> Option<ExprId> {
-        let Some(x) = v.scalar() else {
-            self.error(Diagnostic::error(
-                format!("`{key}` must be a scalar, found {}", v.shape()),
-                span,
-                "not a scalar",
-            ));
-            return None;
-        };
-        let at = self.value_at_defaults(x);
-        let bad = match min {
-            Bound::Any => None,
-            Bound::Positive if !(at > 0.0) => Some("must be positive"),
-            Bound::NonNegative if !(at >= 0.0) => Some("must not be negative"),
-            Bound::WarnNegative if at < 0.0 => {
-                self.error(
-                    Diagnostic::warning(format!("`{key}` is negative ({at})"), span, "negative value")
-                        .with_help("a negative damping or stiffness feeds energy into the system"),
-                );
-                None
-            }
-            _ => None,
-        };
-        if let Some(msg) = bad {
-            self.error(Diagnostic::error(format!("`{key}` {msg}, found {at}"), span, msg.to_string()));
-            return None;
-        }
-        Some(x)
-    }
-
-    fn vec3(&mut self, v: Value, span: Span, key: &str) -> Option<[ExprId; 3]> {
-        match v {
-            Value::Vector(x) if x.len() == 3 => Some([x[0], x[1], x[2]]),
-            other => {
-                self.error(Diagnostic::error(
-                    format!("`{key}` must be a vector of length 3, found {}", other.shape()),
-                    span,
-                    "wrong shape",
-                ));
-                None
-            }
-        }
-    }
-
-    /// An inertia tensor from `[Ixx, Iyy, Izz]`, `[Ixx, Iyy, Izz, Ixy, Ixz, Iyz]` or a 3×3 matrix.
-    fn inertia(&mut self, v: Value, span: Span) -> Option<[ExprId; 9]> {
-        let z = self.ctx.zero();
-        let t = match &v {
-            Value::Vector(x) if x.len() == 3 => [x[0], z, z, z, x[1], z, z, z, x[2]],
-            Value::Vector(x) if x.len() == 6 => [x[0], x[3], x[4], x[3], x[1], x[5], x[4], x[5], x[2]],
-            Value::Matrix { rows: 3, cols: 3, data } => {
-                let mut a = [z; 9];
-                a.copy_from_slice(data);
-                a
-            }
-            other => {
-                self.error(
-                    Diagnostic::error(
-                        format!("`inertia` must have 3, 6 or 3×3 entries, found {}", other.shape()),
-                        span,
-                        "wrong shape",
-                    )
-                    .with_help(
-                        "[Ixx, Iyy, Izz], [Ixx, Iyy, Izz, Ixy, Ixz, Iyz] or a 3×3 matrix about the centre of mass",
-                    ),
-                );
-                return None;
-            }
-        };
-        let (ixx, iyy, izz) =
-            (self.value_at_defaults(t[0]), self.value_at_defaults(t[4]), self.value_at_defaults(t[8]));
-        let tol = 1e-12 * (ixx.abs() + iyy.abs() + izz.abs());
-        if ixx < 0.0
-            || iyy < 0.0
-            || izz < 0.0
-            || ixx + iyy + tol < izz
-            || ixx + izz + tol < iyy
-            || iyy + izz + tol < ixx
-        {
-            self.error(
-                Diagnostic::warning(
-                    format!("inertia diagonal ({ixx}, {iyy}, {izz}) is not physically consistent"),
-                    span,
-                    "violates Ixx + Iyy ≥ Izz (and permutations) or is negative",
-                )
-                .with_help("some published data sets (e.g. the Puma 560) have such values; check the source"),
-            );
-        }
-        Some(t)
-    }
-
     fn actuator(
         &mut self,
         a: &'a ast::Actuator,
@@ -901,7 +457,7 @@ impl<'a> Elab<'a> {
     ) -> Option<ir::Actuation> {
         let Some(input) = inputs.group(&a.input.name).cloned() else {
             let known: Vec<&str> = inputs.groups.iter().map(|g| g.name.as_str()).collect();
-            self.error(super::unknown("input", &a.input, &known));
+            self.error(unknown("input", &a.input, &known));
             return None;
         };
         let size_error = |el: &mut Self, want: usize, what: &str| {
@@ -1049,23 +605,5 @@ impl<'a> Elab<'a> {
                 None
             }
         }
-    }
-}
-
-/// Lower bounds checked for a property.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Bound {
-    Any,
-    Positive,
-    NonNegative,
-    WarnNegative,
-}
-
-/// Printable element names of a value named `name` of `shape`.
-pub(crate) fn element_names(name: &str, shape: Shape) -> Vec<String> {
-    match shape {
-        Shape::Scalar => vec![name.to_string()],
-        Shape::Vector(n) => (0..n).map(|i| format!("{name}[{i}]")).collect(),
-        Shape::Matrix(r, c) => (0..r * c).map(|k| format!("{name}[{},{}]", k / c, k % c)).collect(),
     }
 }

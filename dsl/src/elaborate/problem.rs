@@ -1,7 +1,9 @@
 //! `problem` blocks: horizon, costs, constraints, input parameterization and solver settings.
 
-use super::value::{Shape, Value};
-use super::{closest, Def, DefKind, DefState, Elab, Mode, ModelScope, ProblemScope};
+use super::scope::{DefKind, DefState, Elab, Mode, ModelScope, ProblemScope};
+use super::suggest::{closest, unknown};
+use super::units::{unit_scale, unit_text};
+use super::value::{element_names, Shape, Value};
 use crate::ast::{self, BinOp, ExprKind, Interp, Parameterization, ProblemStmt, PropValue, Span};
 use crate::diag::Diagnostic;
 use crate::ir;
@@ -78,20 +80,6 @@ enum Setting {
 }
 
 impl<'a> Elab<'a> {
-    /// Re-enters a model's names (states, inputs, parameters, lets) in a new scope.
-    pub(super) fn enter_model_scope(&mut self, scope: &ModelScope) {
-        self.push_scope();
-        self.param_values = scope.param_values.clone();
-        self.unit_scales = scope.unit_scales.clone();
-        let top = self.scopes.last_mut().expect("scope");
-        for (name, kind, span, v) in &scope.names {
-            top.insert(
-                name.clone(),
-                Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None },
-            );
-        }
-    }
-
     pub(super) fn problem(
         &mut self,
         p: &'a ast::Problem,
@@ -132,7 +120,7 @@ impl<'a> Elab<'a> {
                 ProblemStmt::Reference(items) => {
                     for it in items {
                         if let Some(u) = &it.unit {
-                            self.unit_scales.insert(it.name.name.clone(), super::model::unit_scale(u));
+                            self.unit_scales.insert(it.name.name.clone(), unit_scale(u));
                         }
                         if self.define_full(
                             &it.name,
@@ -165,14 +153,12 @@ impl<'a> Elab<'a> {
             let defaults =
                 self.resolve_default(&id, it.name.span).and_then(|d| d.numbers(&self.ctx)).unwrap_or_default();
             let start = references.len();
-            for ((&e, name), x) in
-                v.elems().iter().zip(super::model::element_names(&it.name.name, v.shape())).zip(defaults)
-            {
+            for ((&e, name), x) in v.elems().iter().zip(element_names(&it.name.name, v.shape())).zip(defaults) {
                 if let Some(sym) = self.ctx.as_sym(e) {
                     references.push(ir::Param {
                         var: ir::Var { name, sym },
                         default: x,
-                        unit: it.unit.as_ref().map(super::model::unit_text),
+                        unit: it.unit.as_ref().map(unit_text),
                         adaptive: false,
                     });
                 }
@@ -268,22 +254,7 @@ impl<'a> Elab<'a> {
             settings: Vec::new(),
         });
         self.resolve_all_in_scope(Mode::Stage);
-        let names = self
-            .scopes
-            .last()
-            .map(|s| {
-                let mut v: Vec<(String, DefKind, Span, Value)> = s
-                    .iter()
-                    .filter(|(_, d)| d.kind == DefKind::Reference)
-                    .filter_map(|(k, d)| match &d.state {
-                        DefState::Ready(v) => Some((k.clone(), d.kind, d.span, v.clone())),
-                        _ => None,
-                    })
-                    .collect();
-                v.sort_by_key(|n| n.2.start);
-                v
-            })
-            .unwrap_or_default();
+        let names = self.resolved_names(|k| k == DefKind::Reference);
         self.pop_scope();
         let zero = self.ctx.zero();
         let problem = ir::Problem {
@@ -480,7 +451,7 @@ impl<'a> Elab<'a> {
     fn solver(&mut self, sv: &'a ast::SolverSpec) -> Option<ir::SolverSpec> {
         let names: Vec<&str> = SOLVERS.iter().map(|s| s.0).collect();
         let Some(&(kind, positional, settings)) = SOLVERS.iter().find(|s| s.0 == sv.kind.name) else {
-            self.error(super::unknown("solver", &sv.kind, &names));
+            self.error(unknown("solver", &sv.kind, &names));
             return None;
         };
         let mut args = Vec::new();

@@ -1,7 +1,8 @@
 //! `scenario` blocks: simulation settings for a problem.
 
-use super::value::Shape;
-use super::{DefKind, DefState, Elab, Mode, ModelScope, ProblemScope};
+use super::scope::{DefKind, DefState, Elab, Mode, ModelScope, ProblemScope};
+use super::suggest::unknown;
+use super::value::{Shape, Value};
 use crate::ast::{self, RateKind, ScenarioStmt, Span};
 use crate::diag::Diagnostic;
 use crate::ir;
@@ -17,20 +18,12 @@ impl<'a> Elab<'a> {
         mscope: &ModelScope,
     ) -> Option<ir::Scenario> {
         self.enter_model_scope(mscope);
-        {
-            let top = self.scopes.last_mut().expect("scope");
-            for (name, kind, span, v) in &pscope.names {
-                top.insert(
-                    name.clone(),
-                    super::Def { kind: *kind, span: *span, state: DefState::Ready(v.clone()), default: None },
-                );
-            }
-        }
+        self.enter_names(&pscope.names);
         let t = self.ctx.symbol("t");
         let time = self.ctx.as_sym(t).expect("symbol");
         let tid = ast::Ident { name: "t".into(), span: s.name.span };
         if self.lookup_def("t").is_none() {
-            self.define(&tid, DefKind::Time, DefState::Ready(super::value::Value::Scalar(t)));
+            self.define(&tid, DefKind::Time, DefState::Ready(Value::Scalar(t)));
         }
         let mut duration = None;
         let mut initial_state = vec![0.0; model.states.len()];
@@ -130,7 +123,7 @@ impl<'a> Elab<'a> {
                         let Some(f) = self.positive(&sc.factor, "a mismatch factor") else { continue };
                         let Some(g) = model.param_groups.iter().find(|g| g.name == sc.name.name) else {
                             let known: Vec<&str> = model.param_groups.iter().map(|g| g.name.as_str()).collect();
-                            self.error(super::unknown("parameter", &sc.name, &known));
+                            self.error(unknown("parameter", &sc.name, &known));
                             continue;
                         };
                         mismatch.extend(g.range().map(|i| (i, f)));
@@ -155,7 +148,7 @@ impl<'a> Elab<'a> {
                                 if let ir::Dynamics::Mechanical(_) = &model.dynamics {
                                     known.extend(model.states.groups.first().map(|g| g.name.as_str()));
                                 }
-                                self.error(super::unknown("input", &b.name, &known).with_help(
+                                self.error(unknown("input", &b.name, &known).with_help(
                                     "a disturbance is added to a model input, or (mechanical models) is a \
                                      generalized force on the joints named by their position state",
                                 ));
@@ -272,7 +265,7 @@ impl<'a> Elab<'a> {
     ) -> Option<(std::ops::Range<usize>, Vec<f64>)> {
         let Some(g) = list.group(&name.name).cloned() else {
             let known: Vec<&str> = list.groups.iter().map(|g| g.name.as_str()).collect();
-            self.error(super::unknown(what, name, &known));
+            self.error(unknown(what, name, &known));
             return None;
         };
         let vals = self.const_values_for(value, g.size())?;

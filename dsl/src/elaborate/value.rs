@@ -105,3 +105,12 @@ pub fn constant_value(ctx: &Context, e: ExprId) -> Option<f64> {
     }
     ctx.free_symbols(&[e]).is_empty().then(|| ctx.eval_with(&[e], |_| f64::NAN)[0])
 }
+
+/// Printable element names of a value named `name` of `shape`.
+pub(crate) fn element_names(name: &str, shape: Shape) -> Vec<String> {
+    match shape {
+        Shape::Scalar => vec![name.to_string()],
+        Shape::Vector(n) => (0..n).map(|i| format!("{name}[{i}]")).collect(),
+        Shape::Matrix(r, c) => (0..r * c).map(|k| format!("{name}[{},{}]", k / c, k % c)).collect(),
+    }
+}
