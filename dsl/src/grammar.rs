@@ -1,5 +1,6 @@
 //! The pest parser generated from `ocp.pest`. Its [`Rule`]s name the grammar's productions for
-//! [`crate::parse`] (which drives it) and [`crate::keywords`] (which lists its words).
+//! the parser (`parse`, which drives it) and the keyword tables (`keywords`, which list its
+//! words).
 #![allow(missing_docs)]
 
 /// The pest parser generated from `ocp.pest`.

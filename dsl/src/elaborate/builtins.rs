@@ -1,5 +1,5 @@
 //! The built-in functions and constants, declared once: their names, how many arguments each
-//! takes, and what it does (evaluated in [`super::expr`]). Built-in names cannot be redefined,
+//! takes, and what it does (evaluated in `expr.rs`). Built-in names cannot be redefined,
 //! and they are among the suggestions for a misspelt name.
 
 use ocp_cas::{Context, ExprId};

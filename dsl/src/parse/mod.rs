@@ -1,9 +1,9 @@
-//! From text to [`ast::File`](crate::ast::File): the pest grammar ([`crate::grammar`]), a
-//! nesting guard, and resynchronisation after errors. After a syntax error the parser resumes at
-//! the next top-level keyword, so one run reports an error per broken item.
+//! From text to [`ast::File`](crate::ast::File): the pest grammar (`ocp.pest`), a nesting guard,
+//! and resynchronisation after errors. After a syntax error the parser resumes at the next
+//! top-level keyword, so one run reports an error per broken item.
 //!
-//! * [`ast_builder`]: pest pairs to AST nodes (with a Pratt parser for expression precedence).
-//! * [`syntax_error`]: pest errors to [`Diagnostic`]s with what was expected and a hint.
+//! * `ast_builder.rs`: pest pairs to AST nodes (with a Pratt parser for expression precedence).
+//! * `syntax_error.rs`: pest errors to [`Diagnostic`]s with what was expected and a hint.
 
 mod ast_builder;
 mod syntax_error;

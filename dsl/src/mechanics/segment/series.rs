@@ -135,7 +135,7 @@ impl UvSeries {
     /// Each `P` is emitted as `c · P̂` with `P̂` scaled to a leading coefficient of 1, so series
     /// that differ by a sign or a power of two share one Horner chain.
     ///
-    /// The chains' own derivatives go to `derivatives` (see [`series_chain`]).
+    /// The chains' own derivatives go to `derivatives` (see `series_chain`).
     pub fn emit(
         &self,
         ctx: &mut Context,
