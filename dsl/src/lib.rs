@@ -10,6 +10,8 @@
 
 pub mod ast;
 pub mod diag;
+mod grammar;
+mod keywords;
 pub mod parse;
 
 pub use diag::{Diagnostic, Severity};
