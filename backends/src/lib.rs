@@ -22,6 +22,7 @@ pub mod lmpc;
 pub mod parameterize;
 pub mod qp;
 pub mod sampling;
+pub mod setup;
 pub mod sim;
 
 pub use interpreter::{interpret, TapeKernels};

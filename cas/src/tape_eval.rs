@@ -3,7 +3,7 @@
 //! (`ocp_runtime::rt`), so the interpreter and generated code round identically, and a Tape can
 //! run on lanes (one dispatch per instruction for [`ocp_runtime::lanes::LANES`] points).
 
-use crate::expr::{CmpOp, Fn1, Fn2};
+use crate::numeric::{cmp, fn1, fn2};
 use crate::tape::{Op, Tape, TapeError};
 use ocp_runtime::rt::{self, Real};
 
@@ -115,42 +115,5 @@ impl Tape {
             self.eval(inp, &mut outputs[p * no..(p + 1) * no], ws)?;
         }
         Ok(())
-    }
-}
-
-/// A unary function on any [`Real`] (the CAS's semantics; `crate::numeric::fn1` for `f64`).
-#[inline(always)]
-pub fn fn1<R: Real>(f: Fn1, x: R) -> R {
-    match f {
-        Fn1::Sin => x.sin(),
-        Fn1::Cos => x.cos(),
-        Fn1::Tan => x.tan(),
-        Fn1::Exp => x.exp(),
-        Fn1::Log => x.ln(),
-        Fn1::Abs => x.abs(),
-        Fn1::Sign => rt::sign(x),
-    }
-}
-
-/// A binary function on any [`Real`].
-#[inline(always)]
-pub fn fn2<R: Real>(f: Fn2, a: R, b: R) -> R {
-    match f {
-        Fn2::Atan2 => a.atan2(b),
-        Fn2::Min => rt::min(a, b),
-        Fn2::Max => rt::max(a, b),
-    }
-}
-
-/// A comparison as 1 or 0 on any [`Real`].
-#[inline(always)]
-pub fn cmp<R: Real>(c: CmpOp, a: R, b: R) -> R {
-    match c {
-        CmpOp::Lt => rt::lt(a, b),
-        CmpOp::Le => rt::le(a, b),
-        CmpOp::Gt => rt::gt(a, b),
-        CmpOp::Ge => rt::ge(a, b),
-        CmpOp::Eq => rt::eq(a, b),
-        CmpOp::Ne => rt::ne(a, b),
     }
 }

@@ -1,47 +1,23 @@
-//! Building the nonlinear controllers (EMPC, NEMPC, MPPI, DDP) of a file's problem: the model
-//! through the Tape interpreter, the cost compiled by `ocp_dsl::cost`, the settings from the
-//! problem's `solver` block with command-line overrides, and the rollout engine — the CPU on all
-//! cores, or a GPU through wgpu with a shader generated from the same kernels (falling back to
-//! the CPU with a one-line notice when no adapter exists).
+//! The command line's side of building a problem's controller: the flags of the sampling and DDP
+//! solvers, the GPU rollout engine (a shader generated from the same kernels, falling back to the
+//! CPU with a one-line notice when no adapter exists), and the errors as [`Failure`]s. The
+//! construction itself — solver, settings, cost, parameterization — is `ocp_backends::setup`'s,
+//! shared with the crates `ocp build` writes.
 
 use crate::Failure;
 use ocp_backends::control::{Controller, NonlinearProblem};
-use ocp_backends::ddp::{DdpConstraint, DdpMpc, DdpSettings};
-use ocp_backends::discretize::Scheme;
-use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
-use ocp_backends::lmpc::linearize::Discretization;
-use ocp_backends::lmpc::{Formulation, LinearMpc, LinearMpcController, LinearMpcSettings};
-use ocp_backends::parameterize::InputParameterization;
-use ocp_backends::sampling::{
-    CpuEngine, Crossover, Evolution, EvolutionDynamics, EvolutionSettings, FallbackEngine, GpuEngine, GpuOptions,
-    GpuShader, Mppi, MppiSettings, RolloutEngine,
-};
+use ocp_backends::lmpc::LinearMpcSettings;
+use ocp_backends::sampling::{CpuEngine, FallbackEngine, GpuEngine, GpuOptions, GpuShader, RolloutEngine};
+use ocp_backends::setup::{self, EngineChoice, SetupError};
+pub use ocp_backends::setup::{qp_settings, Built, Overrides, QpOverrides, NONLINEAR_SOLVERS};
 use ocp_backends::{CompiledModel, Model, TapeKernels};
-use ocp_dsl::ir::{self, SettingValue};
-use ocp_dsl::kernels::{model_kernels, KernelOptions, ModelKernels};
+use ocp_dsl::ir;
 use std::sync::Arc;
 
-/// The nonlinear solvers.
-pub const NONLINEAR_SOLVERS: [&str; 4] = ["empc", "nempc", "mppi", "ddp"];
-
-/// Command-line overrides of a problem's solver settings.
-#[derive(Clone, Debug, Default)]
-pub struct Overrides {
-    /// Population (EMPC/NEMPC) or samples (MPPI).
-    pub population: Option<usize>,
-    /// Generations per step (EMPC/NEMPC).
-    pub generations: Option<usize>,
-    /// Iterations per step (MPPI, DDP).
-    pub iterations: Option<usize>,
-    /// Seed.
-    pub seed: Option<u64>,
-    /// `cpu`, `gpu` (any adapter, lavapipe included) or `auto` (a hardware GPU if there is one,
-    /// else the CPU without a notice).
-    pub device: Option<String>,
-    /// Horizon.
-    pub horizon: Option<usize>,
-    /// Knots (keeps the problem's kind).
-    pub knots: Option<usize>,
+impl From<SetupError> for Failure {
+    fn from(e: SetupError) -> Failure {
+        Failure::new(e.to_string())
+    }
 }
 
 /// The command-line flags of the sampling and DDP solvers (`ocp plan`, `ocp simulate`).
@@ -66,57 +42,11 @@ pub struct SamplingFlags {
     pub device: Option<String>,
 }
 
-/// A built controller with what to report about it.
-pub struct Built {
-    /// The controller.
-    pub controller: Box<dyn Controller>,
-    /// The problem it solves.
-    pub problem: NonlinearProblem,
-    /// Where rollouts run (`cpu (2 threads)`, `gpu: …`), or `cpu` for DDP.
-    pub device: String,
-    /// A one-line notice (the GPU fallback), if any.
-    pub notice: Option<String>,
-    /// The parameterization (sampling solvers).
-    pub parameterization: InputParameterization,
-}
-
 type Interpreted = CompiledModel<TapeKernels>;
-
-struct Settings<'a> {
-    pairs: &'a [(String, SettingValue)],
-}
-
-impl Settings<'_> {
-    fn number(&self, name: &str) -> Option<f64> {
-        self.pairs.iter().find(|(n, _)| n == name).and_then(|(_, v)| match v {
-            SettingValue::Number(x) => Some(*x),
-            SettingValue::Word(_) => None,
-        })
-    }
-
-    fn word(&self, name: &str) -> Option<&str> {
-        self.pairs.iter().find(|(n, _)| n == name).and_then(|(_, v)| match v {
-            SettingValue::Word(w) => Some(w.as_str()),
-            SettingValue::Number(_) => None,
-        })
-    }
-
-    fn count(&self, name: &str) -> Option<usize> {
-        self.number(name).map(|v| v as usize)
-    }
-}
-
-/// The model's kernels (without the regressor), compiled to Tapes.
-pub fn kernels_of(program: &mut ir::Program, model: usize) -> Result<ModelKernels, Failure> {
-    let model_ir = program.models[model].clone();
-    model_kernels(&mut program.ctx, &model_ir, &KernelOptions { regressor: false, ..KernelOptions::default() })
-        .map_err(|e| Failure::new(format!("model {}: {e}", model_ir.name)))
-}
 
 /// The model of problem `pi` through the Tape interpreter.
 pub fn interpreted(program: &mut ir::Program, pi: usize) -> Result<Arc<Interpreted>, Failure> {
-    let k = kernels_of(program, program.problems[pi].model)?;
-    Ok(Arc::new(CompiledModel::new(TapeKernels::new(k))))
+    Ok(setup::interpreted(program, pi)?)
 }
 
 /// Builds the `kind` controller (one of [`NONLINEAR_SOLVERS`]) of problem `pi` of `program`,
@@ -144,182 +74,30 @@ pub fn build_with<M: Model + 'static>(
     o: &Overrides,
     model: Arc<M>,
 ) -> Result<Built, Failure> {
-    let pb = program.problems[pi].clone();
-    let cost =
-        ocp_dsl::cost::cost_kernels(program, pi).map_err(|e| Failure::new(format!("problem {}: {e}", pb.name)))?;
-    let own = if pb.solver.kind == kind { pb.solver.settings.as_slice() } else { &[] };
-    let s = Settings { pairs: own };
-    let horizon = o.horizon.unwrap_or(pb.horizon);
-    if horizon == 0 {
-        return Err(Failure::new("--horizon: the horizon must have at least one step"));
-    }
-    let mut problem = NonlinearProblem::new(Arc::new(cost), horizon, pb.step, params, pb.input_bounds.clone());
-    problem.references = references;
-    problem.state_bounds = pb.state_bounds.clone();
-    problem.scheme = match s.word("integrator") {
-        Some("euler") => Scheme::Euler,
-        Some("semi_implicit") => Scheme::SemiImplicitEuler,
-        _ => Scheme::Rk4,
-    };
-    problem.substeps = s.count("substeps").unwrap_or(1).max(1);
-    let parameterization = knots_override(pb.parameterization, o.knots, horizon)?;
-    let seed = o.seed.or(s.count("seed").map(|v| v as u64)).unwrap_or(0);
-    let device = o.device.clone().or(s.word("device").map(str::to_string)).unwrap_or_else(|| "cpu".into());
-    if !["cpu", "gpu", "auto"].contains(&device.as_str()) {
-        return Err(Failure::new(format!("--device: expected cpu, gpu or auto, got `{device}`")));
-    }
-    let err = |e: ocp_backends::control::MpcError| Failure::new(format!("problem {}: {e}", pb.name));
-    match kind {
-        "empc" | "nempc" => {
-            let d = EvolutionSettings::default();
-            let population = o.population.or(s.count("population")).unwrap_or(d.population);
-            let settings = EvolutionSettings {
-                population,
-                parents: s.count("parents").unwrap_or(d.parents.min(population.saturating_sub(1)).max(1)),
-                generations: o.generations.or(s.count("generations")).unwrap_or(d.generations),
-                sigma: s.number("sigma").unwrap_or(d.sigma),
-                sigma_min: s.number("sigma_min").unwrap_or(d.sigma_min),
-                crossover: match s.word("crossover") {
-                    Some("per_dof") => Crossover::PerDof,
-                    _ => Crossover::Uniform,
-                },
-                seed,
-                parameterization,
-                feedback: s.word("feedback") == Some("on"),
-                ilqr_steps: s.count("ilqr_steps").unwrap_or(if s.word("feedback") == Some("on") { 4 } else { 0 }),
-                cold_generations: s.count("cold_generations").unwrap_or(d.cold_generations),
-                dynamics: if kind == "empc" {
-                    EvolutionDynamics::Linearized(Discretization::ZeroOrderHold)
-                } else {
-                    EvolutionDynamics::Nonlinear
-                },
-                ..d
-            };
-            let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
-            let generations = settings.generations.max(settings.cold_generations);
-            let work = work_notice(
-                kind,
-                &[settings.population, horizon, problem.substeps, generations],
-                "population × horizon × substeps × generations (the first call's)",
-            );
-            let notice = join_notices(notice, work);
-            let c = Evolution::new(model, problem.clone(), settings, engine).map_err(err)?;
-            Ok(Built { controller: Box::new(c), problem, device, notice, parameterization })
-        }
-        "mppi" => {
-            let d = MppiSettings::default();
-            let settings = MppiSettings {
-                samples: o.population.or(s.count("samples")).unwrap_or(d.samples),
-                lambda: s.number("lambda").unwrap_or(d.lambda),
-                sigma: s.number("sigma").unwrap_or(d.sigma),
-                iterations: o.iterations.or(s.count("iterations")).unwrap_or(d.iterations),
-                seed,
-            };
-            let (engine, device, notice) = engine(program, pb.model, &model, &problem, &device)?;
-            let work = work_notice(
-                kind,
-                &[settings.samples, horizon, problem.substeps, settings.iterations],
-                "samples × horizon × substeps × iterations",
-            );
-            let notice = join_notices(notice, work);
-            let c = Mppi::new(model, problem.clone(), settings, engine).map_err(err)?;
-            Ok(Built {
-                controller: Box::new(c),
-                problem,
-                device,
-                notice,
-                parameterization: InputParameterization::Full,
-            })
-        }
-        "ddp" => {
-            let d = DdpSettings::default();
-            let iterations = o.iterations.or(s.count("iterations"));
-            let settings = DdpSettings {
-                iterations: iterations.unwrap_or(d.iterations),
-                cold_iterations: iterations.unwrap_or(d.cold_iterations).max(iterations.unwrap_or(0)),
-                tolerance: s.number("tolerance").unwrap_or(d.tolerance),
-                regularization: s.number("regularization").unwrap_or(d.regularization),
-                constraint: DdpConstraint::BoxQp,
-                ..d
-            };
-            let notice =
-                (device == "gpu").then(|| "ddp runs on the CPU (--device gpu applies to sampling solvers)".into());
-            let work = work_notice(
-                kind,
-                &[settings.cold_iterations, horizon, problem.substeps],
-                "iterations × horizon × substeps, each step with its Jacobian",
-            );
-            let notice = join_notices(notice, work);
-            let c = DdpMpc::new(model, problem.clone(), settings).map_err(err)?;
-            Ok(Built {
-                controller: Box::new(c),
-                problem,
-                device: "cpu".into(),
-                notice,
-                parameterization: InputParameterization::Full,
-            })
-        }
-        other => {
-            Err(Failure::new(format!("unknown nonlinear solver `{other}` (use {})", NONLINEAR_SOLVERS.join(", "))))
-        }
-    }
+    Ok(setup::nonlinear(program, pi, kind, params, references, o, model, engine)?)
 }
 
-/// Model steps of one controller call above which the user is told up front what it will cost.
-pub const LARGE_CALL_STEPS: f64 = 1e8;
-
-/// A notice when one call of a `kind` controller takes more than [`LARGE_CALL_STEPS`] model steps,
-/// the product of `factors` (named by `what`).
-fn work_notice(kind: &str, factors: &[usize], what: &str) -> Option<String> {
-    let steps: f64 = factors.iter().map(|&f| f as f64).product();
-    steps_notice(&format!("one {kind} call"), steps, what)
+/// Linear MPC of problem `pi` with explicit `settings` (see `ocp_backends::setup::linear_controller`).
+pub fn linear_controller<M: Model + 'static>(
+    program: &mut ir::Program,
+    pi: usize,
+    params: Vec<f64>,
+    references: Vec<f64>,
+    settings: LinearMpcSettings,
+    model: M,
+) -> Result<Box<dyn Controller>, Failure> {
+    Ok(setup::linear_controller(program, pi, params, references, settings, model)?)
 }
-
-/// A notice when `subject` takes more than [`LARGE_CALL_STEPS`] model steps (`steps`, the product
-/// named by `what`), with the time that takes at the 10⁶–10⁷ steps a second the CPU engines reach
-/// on the built-in models.
-pub fn steps_notice(subject: &str, steps: f64, what: &str) -> Option<String> {
-    (steps > LARGE_CALL_STEPS).then(|| {
-        format!(
-            "notice: {subject} takes about {steps:.1e} model steps ({what}); at the 1e6 to 1e7 steps a \
-             second of the CPU engines that is {} to {} — lower them for a faster run",
-            duration_words(steps / 1e7),
-            duration_words(steps / 1e6)
-        )
-    })
-}
-
-fn duration_words(s: f64) -> String {
-    if s < 120.0 {
-        format!("{s:.0} s")
-    } else if s < 7200.0 {
-        format!("{:.0} min", s / 60.0)
-    } else if s < 2.0 * 86400.0 {
-        format!("{:.0} h", s / 3600.0)
-    } else {
-        format!("{:.0} days", s / 86400.0)
-    }
-}
-
-fn join_notices(a: Option<String>, b: Option<String>) -> Option<String> {
-    match (a, b) {
-        (Some(a), Some(b)) => Some(format!("{a}\n{b}")),
-        (a, b) => a.or(b),
-    }
-}
-
-/// An engine, where it runs, and the fallback notice if any.
-type EngineChoice = (Box<dyn RolloutEngine>, String, Option<String>);
 
 /// The rollout engine for `device`: the GPU when asked for and available (for `auto`, only a
 /// hardware one), else the CPU.
-fn engine<M: Model + 'static>(
+pub fn engine<M: Model + 'static>(
     program: &mut ir::Program,
     model_index: usize,
     model: &Arc<M>,
     problem: &NonlinearProblem,
     device: &str,
-) -> Result<EngineChoice, Failure> {
+) -> Result<EngineChoice, SetupError> {
     let cpu = || -> Box<dyn RolloutEngine> { Box::new(CpuEngine::new(model.clone())) };
     if device == "cpu" {
         let e = cpu();
@@ -337,13 +115,13 @@ fn engine<M: Model + 'static>(
         return Ok((e, d, None));
     }
     let software = adapter.is_ok_and(|a| a.software);
-    let kernels = kernels_of(program, model_index)?;
+    let kernels = setup::kernels_of(program, model_index)?;
     let rollout_options = ocp_codegen::RolloutOptions {
         passes_above_ops: if software { 0 } else { ocp_codegen::RolloutOptions::default().passes_above_ops },
         ..Default::default()
     };
     let src = ocp_codegen::rollout::emit_rollout_shader(&kernels, &problem.cost, &rollout_options)
-        .map_err(|e| Failure::new(format!("the rollout shader could not be generated: {e}")))?;
+        .map_err(|e| SetupError::invalid("device", format!("the rollout shader could not be generated: {e}")))?;
     let shader = GpuShader {
         source: src.source,
         nx: src.nx,
@@ -373,158 +151,3 @@ fn engine<M: Model + 'static>(
     }
 }
 
-/// Command-line overrides of a problem's QP (linear MPC) settings.
-#[derive(Clone, Debug, Default)]
-pub struct QpOverrides {
-    /// Horizon.
-    pub horizon: Option<usize>,
-    /// Knots (keeps the problem's kind).
-    pub knots: Option<usize>,
-    /// `sparse`, `dense` or `partial[:N]`.
-    pub formulation: Option<String>,
-    /// `clarabel`, `boxqp` or `auto`.
-    pub solver: Option<String>,
-    /// `zoh` or `euler` (default zoh).
-    pub discretization: Option<String>,
-}
-
-/// The problem's parameterization with `--knots` applied (keeping the kind), checked against the horizon.
-fn knots_override(
-    p: InputParameterization,
-    knots: Option<usize>,
-    horizon: usize,
-) -> Result<InputParameterization, Failure> {
-    let parameterization = match (knots, p) {
-        (None, p) => p,
-        (Some(k), InputParameterization::CubicKnots(_)) => InputParameterization::CubicKnots(k),
-        (Some(k), InputParameterization::Hold(_)) => InputParameterization::Hold(k),
-        (Some(k), _) => InputParameterization::LinearKnots(k),
-    };
-    ocp_backends::parameterize::interpolation_matrix(parameterization, horizon)
-        .map_err(|e| Failure::new(format!("--knots/--horizon: {e}")))?;
-    Ok(parameterization)
-}
-
-/// Linear-MPC settings of `problem`: its `solver qp(dense|sparse|partial, clarabel|box|auto) {
-/// block, tolerance, max_iter }` choices, with the overrides applied.
-pub fn qp_settings(problem: &ir::Problem, o: &QpOverrides) -> Result<LinearMpcSettings, Failure> {
-    let horizon = o.horizon.unwrap_or(problem.horizon);
-    if horizon == 0 {
-        return Err(Failure::new("--horizon: the horizon must have at least one step"));
-    }
-    let parameterization = knots_override(problem.parameterization, o.knots, horizon)?;
-    let (qp_args, qp_settings) = if problem.solver.kind == "qp" {
-        (problem.solver.args.clone(), problem.solver.settings.clone())
-    } else {
-        (Vec::new(), Vec::new())
-    };
-    let s = Settings { pairs: &qp_settings };
-    let formulation = match o.formulation.as_deref() {
-        Some(f) => f.parse::<Formulation>().map_err(|e| Failure::new(format!("--formulation: {e}")))?,
-        None => match qp_args.iter().map(String::as_str).find(|a| ["dense", "sparse", "partial"].contains(a)) {
-            Some("sparse") => Formulation::Sparse,
-            Some("partial") => Formulation::Partial(s.count("block").unwrap_or(0)),
-            _ => Formulation::Condensed,
-        },
-    };
-    let solver = match &o.solver {
-        Some(s) => s.clone(),
-        None => match qp_args.iter().map(String::as_str).find(|a| ["clarabel", "box", "auto"].contains(a)) {
-            Some("box") => "boxqp".to_string(),
-            Some(other) => other.to_string(),
-            None => "auto".to_string(),
-        },
-    };
-    if ocp_backends::qp::solver_by_name(&solver).is_none() {
-        return Err(Failure::new(format!(
-            "--solver: unknown QP solver `{solver}` (use {})",
-            ocp_backends::qp::SOLVER_NAMES.join(", ")
-        )));
-    }
-    let solver_options = ocp_backends::qp::SolverOptions {
-        tolerance: s.number("tolerance"),
-        max_iter: s.number("max_iter").map(|m| m as u32),
-    };
-    let discretization: Discretization = o
-        .discretization
-        .as_deref()
-        .unwrap_or("zoh")
-        .parse()
-        .map_err(|e| Failure::new(format!("--discretization: {e}")))?;
-    Ok(LinearMpcSettings {
-        horizon,
-        dt: problem.step,
-        parameterization,
-        formulation,
-        solver,
-        solver_options,
-        discretization,
-        state_bounds: problem.state_bounds.clone(),
-        input_bounds: problem.input_bounds.clone(),
-        integral: None,
-        relinearize_every: 1,
-    })
-}
-
-/// Linear MPC of problem `pi` with explicit `settings` (from [`qp_settings`], possibly changed)
-/// and `model` implementing the problem's model, as a [`Controller`] steering towards
-/// `references`; the cost is the problem's, compiled by `ocp_dsl::quadratic`.
-pub fn linear_controller<M: Model + 'static>(
-    program: &mut ir::Program,
-    pi: usize,
-    params: Vec<f64>,
-    references: Vec<f64>,
-    settings: LinearMpcSettings,
-    model: M,
-) -> Result<Box<dyn Controller>, Failure> {
-    let name = program.problems[pi].name.clone();
-    let quad =
-        ocp_dsl::quadratic::quadratic_cost(program, pi).map_err(|e| Failure::new(format!("problem {name}: {e}")))?;
-    let source = CostSource::Compiled(CompiledCost {
-        stage: quad.stage,
-        terminal: quad.terminal,
-        params: params.clone(),
-        nr: quad.nr,
-    });
-    let mpc =
-        LinearMpc::new(model, params, source, settings).map_err(|e| Failure::new(format!("problem {name}: {e}")))?;
-    Ok(Box::new(LinearMpcController::new(mpc, references)))
-}
-
-/// Builds the QP (linear MPC) controller of problem `pi` with its settings and the overrides,
-/// steering towards `references`, with `model` implementing the problem's model; its `problem`
-/// carries the same cost for the actual-cost sums of a simulation.
-pub fn build_qp_with<M: Model + 'static>(
-    program: &mut ir::Program,
-    pi: usize,
-    params: Vec<f64>,
-    references: Vec<f64>,
-    o: &QpOverrides,
-    model: Arc<M>,
-) -> Result<Built, Failure> {
-    let pb = program.problems[pi].clone();
-    let settings = qp_settings(&pb, o)?;
-    let cost =
-        ocp_dsl::cost::cost_kernels(program, pi).map_err(|e| Failure::new(format!("problem {}: {e}", pb.name)))?;
-    let mut problem =
-        NonlinearProblem::new(Arc::new(cost), settings.horizon, pb.step, params.clone(), pb.input_bounds.clone());
-    problem.references = references.clone();
-    problem.state_bounds = pb.state_bounds.clone();
-    let parameterization = settings.parameterization;
-    let controller = linear_controller(program, pi, params, references, settings, model)?;
-    Ok(Built { controller, problem, device: "cpu".into(), notice: None, parameterization })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::work_notice;
-
-    #[test]
-    fn large_calls_are_announced_with_their_size_and_time() {
-        assert_eq!(work_notice("nempc", &[512, 100, 1, 1], "p × T"), None);
-        let n = work_notice("nempc", &[100_000, 100_000, 1, 1], "p × T").expect("1e10 steps");
-        assert!(n.contains("1.0e10 model steps") && n.contains("17 min to 3 h"), "{n}");
-        let n = work_notice("mppi", &[1_000_000, 1_000, 1, 1_000], "s × T × i").expect("1e12 steps");
-        assert!(n.contains("days"), "{n}");
-    }
-}

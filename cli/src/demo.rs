@@ -9,7 +9,7 @@
 //! 20 s; the demo holds it `--hold` seconds (4 by default) and integrates the plant at 200 Hz
 //! (RK4; `--plant-rate`), so that it finishes in under a minute on two cores.
 
-use crate::closed_loop::{self, Outcome, RunOptions};
+use crate::closed_loop::{self, Outcome, OutcomeFiles, RunOptions};
 use crate::controllers::Overrides;
 use crate::source;
 use crate::Failure;
@@ -112,8 +112,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
             overrides: Overrides { device: Some(args.device.clone()), ..Overrides::default() },
             time_scale: scale,
             plant_rate: Some(args.plant_rate),
-            progress: true,
-            ..RunOptions::default()
+                ..RunOptions::default()
         };
         let model = std::sync::Arc::new(ocp_models::orange_arm::model());
         let outcome = closed_loop::run_with(&mut program, pi, Some(si), params.clone(), &o, model)?;

@@ -29,7 +29,6 @@ mod closed_loop;
 mod controllers;
 mod demo;
 mod eval;
-mod eval_mech;
 mod experiment;
 mod export;
 mod plan;

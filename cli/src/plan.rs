@@ -10,6 +10,7 @@
 
 use crate::controllers::{self, qp_settings, Overrides, QpOverrides, SamplingFlags, NONLINEAR_SOLVERS};
 use crate::eval::{load_with_consts, parameter_values, parse_values};
+use ocp_backends::setup::tracked_group;
 use crate::source;
 use crate::Failure;
 use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
@@ -200,17 +201,6 @@ pub(crate) fn pick_problem(file: &str, program: &ir::Program, wanted: Option<&st
     }
 }
 
-/// The state group a reference group tracks, by the naming rule of the module doc.
-pub(crate) fn tracked_group<'a>(reference: &ir::Group, states: &'a ir::VarList) -> Option<&'a ir::Group> {
-    let r = reference.name.as_str();
-    states.groups.iter().find(|g| {
-        let s = g.name.as_str();
-        g.size() == reference.size()
-            && ["_goal", "_ref", "_des", "_cmd", "_d"].iter().any(|suf| r == format!("{s}{suf}"))
-            || r == format!("goal_{s}")
-    })
-}
-
 fn reference_values(model: &ir::Model, problem: &ir::Problem, args: &PlanArgs) -> Result<Vec<f64>, Failure> {
     let mut refs: Vec<f64> = problem.references.iter().map(|r| r.default).collect();
     let group_names: Vec<&str> = problem.reference_groups.iter().map(|g| g.name.as_str()).collect();
@@ -391,6 +381,7 @@ fn run_nonlinear(
         device: args.sampling.device.clone(),
         horizon: args.horizon,
         knots: args.knots,
+        compiled_cost: None,
     };
     let problem = program.problems[pi].clone();
     let model = program.models[problem.model].clone();

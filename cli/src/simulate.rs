@@ -2,7 +2,7 @@
 //! simulated plant (see [`crate::closed_loop`]), with the metrics table, the trajectory CSV, a
 //! JSON summary and plots.
 
-use crate::closed_loop::{self, RunOptions};
+use crate::closed_loop::{self, OutcomeFiles, RunOptions};
 use crate::controllers::{Overrides, QpOverrides, SamplingFlags};
 use crate::eval::{load_with_consts, parameter_values};
 use crate::source;
@@ -88,6 +88,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
             device: args.sampling.device.clone(),
             horizon: args.horizon,
             knots: args.knots,
+            compiled_cost: None,
         },
         qp: QpOverrides {
             horizon: args.horizon,
@@ -99,7 +100,6 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
         time_scale: 1.0,
         plant_rate: args.plant_rate,
         duration: args.duration,
-        progress: true,
     };
     if let Some(out) = &args.out {
         closed_loop::writable_dir(out)?;

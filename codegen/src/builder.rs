@@ -101,9 +101,14 @@ impl Builder {
     pub fn compile(self) -> Result<Built, GenerateError> {
         let out_dir = match &self.out_dir {
             Some(d) => d.clone(),
-            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| GenerateError::Io {
-                path: "$OUT_DIR".into(),
-                message: "not set: call the Builder from a build script or give it .out_dir(…)".into(),
+            None => PathBuf::from(std::env::var_os("OUT_DIR").ok_or_else(|| {
+                GenerateError::io(
+                    "$OUT_DIR",
+                    std::io::Error::new(
+                        std::io::ErrorKind::NotFound,
+                        "not set: call the Builder from a build script or give it .out_dir(…)",
+                    ),
+                )
             })?),
         };
         std::fs::create_dir_all(&out_dir).map_err(|e| io(&out_dir, e))?;
@@ -165,5 +170,5 @@ impl Builder {
 }
 
 fn io(path: &Path, e: std::io::Error) -> GenerateError {
-    GenerateError::Io { path: path.display().to_string(), message: e.to_string() }
+    GenerateError::io(path.display().to_string(), e)
 }

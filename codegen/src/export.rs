@@ -46,12 +46,13 @@
 use crate::c::{emit_c_with, COptions};
 use ocp_cas::print::{identifier, latex_symbol, latex_with, sympy_with, Lang};
 use ocp_cas::tape::Op;
-use ocp_cas::{Context, ExprId, Node, SymId, Tape};
+use ocp_cas::{Context, ExprId, Node, SymId, Tape, TapeError};
 use ocp_dsl::ir::{Dynamics, Model, Program};
 use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
-use ocp_dsl::mechanics::regressor::regressor;
+use ocp_dsl::mechanics::regressor::{regressor, RegressorError};
+use ocp_dsl::mechanics::MechanicsError;
 use serde_json::{json, Value};
 use std::collections::{HashMap, HashSet};
 use std::fmt::{self, Write as _};
@@ -129,7 +130,7 @@ impl Format {
 }
 
 /// Why an export failed.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug)]
 pub enum ExportError {
     /// The quantity needs a mechanical model.
     NotMechanical {
@@ -143,10 +144,38 @@ pub enum ExportError {
         /// The model.
         model: String,
     },
-    /// The equations of motion or the regressor could not be built.
-    Derivation(String),
+    /// The equations of motion could not be built.
+    Mechanics {
+        /// The model.
+        model: String,
+        /// Why.
+        source: MechanicsError,
+    },
+    /// The regressor could not be built.
+    Regressor {
+        /// The model.
+        model: String,
+        /// Why.
+        source: RegressorError,
+    },
+    /// A mechanical model with fewer states than 2 × its joints.
+    TooFewStates {
+        /// The model.
+        model: String,
+        /// Its joint coordinates.
+        dof: usize,
+    },
+    /// The quantity depends on a symbol that is not a state, input or parameter.
+    FreeSymbol {
+        /// The quantity.
+        what: &'static str,
+        /// The model.
+        model: String,
+        /// The symbol.
+        symbol: String,
+    },
     /// The expressions could not be compiled to a Tape.
-    Tape(String),
+    Tape(TapeError),
     /// The format is not available (yet) for this export.
     Unsupported(String),
 }
@@ -165,14 +194,34 @@ impl fmt::Display for ExportError {
                 "model `{model}` has no adaptive parameters, so it has no regressor; mark parameters `adaptive` \
                  (e.g. `param m = 1 kg adaptive`)"
             ),
-            ExportError::Derivation(s) => write!(f, "{s}"),
-            ExportError::Tape(s) => write!(f, "cannot compile the expressions: {s}"),
+            ExportError::Mechanics { model, source } => {
+                write!(f, "cannot build the equations of motion of `{model}`: {source}")
+            }
+            ExportError::Regressor { model, source } => write!(f, "cannot build the regressor of `{model}`: {source}"),
+            ExportError::TooFewStates { model, dof } => {
+                write!(f, "model `{model}` has fewer states than 2 × {dof} joints")
+            }
+            ExportError::FreeSymbol { what, model, symbol } => write!(
+                f,
+                "cannot compile the expressions: {what} of `{model}` depends on `{symbol}`, which is not a state, \
+                 input or parameter"
+            ),
+            ExportError::Tape(e) => write!(f, "cannot compile the expressions: {e}"),
             ExportError::Unsupported(s) => write!(f, "{s}"),
         }
     }
 }
 
-impl std::error::Error for ExportError {}
+impl std::error::Error for ExportError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ExportError::Mechanics { source, .. } => Some(source),
+            ExportError::Regressor { source, .. } => Some(source),
+            ExportError::Tape(e) => Some(e),
+            _ => None,
+        }
+    }
+}
 
 /// Options of [`export_with`].
 #[derive(Clone, Debug)]
@@ -209,12 +258,11 @@ pub fn export_with(
     let q = quantity(ctx, model, what, options.disc)?;
     let inputs: HashSet<SymId> = q.input_syms().into_iter().collect();
     if let Some(&s) = ctx.free_symbols(&q.output_exprs()).iter().find(|s| !inputs.contains(s)) {
-        return Err(ExportError::Tape(format!(
-            "{} of `{}` depends on `{}`, which is not a state, input or parameter",
-            what.name(),
-            model.name,
-            plain_name(ctx.symbol_name(s))
-        )));
+        return Err(ExportError::FreeSymbol {
+            what: what.name(),
+            model: model.name.clone(),
+            symbol: plain_name(ctx.symbol_name(s)).to_string(),
+        });
     }
     let source_name = options.source_name.clone().unwrap_or_else(|| model.name.clone());
     match format {
@@ -286,7 +334,7 @@ impl Quantity {
     }
 
     fn tape(&self, ctx: &Context) -> Result<Tape, ExportError> {
-        Tape::compile(ctx, &self.output_exprs(), &self.input_syms()).map_err(|e| ExportError::Tape(e.to_string()))
+        Tape::compile(ctx, &self.output_exprs(), &self.input_syms()).map_err(ExportError::Tape)
     }
 
     fn kernel(&self, ctx: &Context) -> Result<Kernel, ExportError> {
@@ -326,12 +374,11 @@ fn quantity(ctx: &mut Context, model: &Model, what: What, disc: DiscIntegration)
     if what == What::Regressor && !model.params.iter().any(|p| p.adaptive) {
         return Err(ExportError::NoAdaptiveParameters { model: model.name.clone() });
     }
-    let d = model_dynamics(ctx, model, disc).map_err(|e| {
-        ExportError::Derivation(format!("cannot build the equations of motion of `{}`: {e}", model.name))
-    })?;
+    let d = model_dynamics(ctx, model, disc)
+        .map_err(|e| ExportError::Mechanics { model: model.name.clone(), source: e })?;
     let n = d.dof;
     if xs.len() < 2 * n {
-        return Err(ExportError::Derivation(format!("model `{}` has fewer states than 2 × {n} joints", model.name)));
+        return Err(ExportError::TooFewStates { model: model.name.clone(), dof: n });
     }
     let (q, qd) = (xs[..n].to_vec(), xs[n..2 * n].to_vec());
     let mut out = Quantity {
@@ -387,7 +434,7 @@ fn quantity(ctx: &mut Context, model: &Model, what: What, disc: DiscIntegration)
             let qd_e: Vec<ExprId> = qd_ref.iter().map(|&s| ctx.sym(s)).collect();
             let qdd_e: Vec<ExprId> = qdd_ref.iter().map(|&s| ctx.sym(s)).collect();
             let reg = regressor(ctx, model, &d, &qd_e, &qdd_e)
-                .map_err(|e| ExportError::Derivation(format!("cannot build the regressor of `{}`: {e}", model.name)))?;
+                .map_err(|e| ExportError::Regressor { model: model.name.clone(), source: e })?;
             out.kind = KernelKind::Regressor;
             out.inputs = vec![("q", q), ("qd", qd), ("qd_ref", qd_ref), ("qdd_ref", qdd_ref), ("p", ps)];
             out.outputs = vec![matrix("Y", &reg.y), vector("f0", reg.known.clone())];
@@ -693,5 +740,5 @@ fn json_export(ctx: &Context, model: &Model, what: What, q: &Quantity) -> Result
     if !q.columns.is_empty() {
         obj["columns"] = json!(q.columns);
     }
-    serde_json::to_string(&obj).map(|s| s + "\n").map_err(|e| ExportError::Tape(e.to_string()))
+    Ok(obj.to_string() + "\n")
 }

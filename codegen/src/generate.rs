@@ -14,9 +14,10 @@ use crate::qp_assembly::{emit_problem_modules, QpOptions};
 use crate::rust::{emit_model_with_parts, RustOptions};
 use ocp_dsl::check_source_with;
 use ocp_dsl::diag::render;
-use ocp_dsl::kernels::{model_kernels, KernelOptions};
+use ocp_dsl::kernels::{model_kernels, KernelError, KernelOptions};
 pub use ocp_dsl::Diagnostic;
 use std::fmt;
+use std::sync::Arc;
 use std::path::Path;
 
 /// Generated Rust for one model.
@@ -38,12 +39,12 @@ pub struct GeneratedModel {
 /// Why generation failed.
 #[derive(Clone, Debug)]
 pub enum GenerateError {
-    /// The file could not be read.
+    /// The file could not be read or written.
     Io {
         /// The file.
         path: String,
         /// The OS error.
-        message: String,
+        source: Arc<std::io::Error>,
     },
     /// The `.ocp` file has errors.
     Diagnostics {
@@ -68,8 +69,15 @@ pub enum GenerateError {
         /// The model.
         model: String,
         /// What went wrong.
-        message: String,
+        source: KernelError,
     },
+}
+
+impl GenerateError {
+    /// An I/O failure on `path`.
+    pub fn io(path: impl Into<String>, e: std::io::Error) -> GenerateError {
+        GenerateError::Io { path: path.into(), source: Arc::new(e) }
+    }
 }
 
 impl GenerateError {
@@ -106,7 +114,7 @@ pub fn line_col(text: &str, at: usize) -> (usize, usize) {
 impl fmt::Display for GenerateError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            GenerateError::Io { path, message } => write!(f, "cannot read {path}: {message}"),
+            GenerateError::Io { path, source } => write!(f, "cannot read or write {path}: {source}"),
             GenerateError::Diagnostics { path, source, diagnostics } => {
                 let errors = diagnostics.iter().filter(|d| d.is_error()).count();
                 write!(f, "{path} has {errors} error(s):\n{}", render(path, source, diagnostics))
@@ -115,12 +123,20 @@ impl fmt::Display for GenerateError {
                 write!(f, "{path} has no model `{w}` (models: {})", available.join(", "))
             }
             GenerateError::NoModel { path, wanted: None, .. } => write!(f, "{path} defines no model"),
-            GenerateError::Kernels { model, message } => write!(f, "cannot compile model {model}: {message}"),
+            GenerateError::Kernels { model, source } => write!(f, "cannot compile model {model}: {source}"),
         }
     }
 }
 
-impl std::error::Error for GenerateError {}
+impl std::error::Error for GenerateError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            GenerateError::Io { source, .. } => Some(source.as_ref()),
+            GenerateError::Kernels { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
 
 /// A hash of the whole pipeline's source (CAS, language and mechanics, emitters; see build.rs):
 /// part of every cache key, so any change of the derivation or the emitter regenerates.
@@ -201,7 +217,7 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
     let mut out = Vec::new();
     for m in &models {
         let kernels = model_kernels(&mut program.ctx, m, &request.kernels)
-            .map_err(|e| GenerateError::Kernels { model: m.name.clone(), message: e.to_string() })?;
+            .map_err(|e| GenerateError::Kernels { model: m.name.clone(), source: e })?;
         let module = module_name(request.module.as_deref(), &m.name, models.len() == 1);
         let mut rust = request.rust.clone();
         if rust.origin.is_empty() {
@@ -234,7 +250,7 @@ pub fn generate_cached(
 ) -> Result<Vec<(GeneratedModel, bool)>, GenerateError> {
     let shown = path.display().to_string();
     let source =
-        std::fs::read_to_string(path).map_err(|e| GenerateError::Io { path: shown.clone(), message: e.to_string() })?;
+        std::fs::read_to_string(path).map_err(|e| GenerateError::io(shown.clone(), e))?;
     let key = key_line(request.key(&source));
     if let (Some(dir), Some(names)) = (cache_dir, cached_modules(path, request, &source)) {
         let hits: Option<Vec<GeneratedModel>> = names

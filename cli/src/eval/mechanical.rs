@@ -4,7 +4,7 @@
 //! With `--regressor`, also the regressor `f = M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + f₀` of
 //! [`ocp_dsl::mechanics::regressor`] at given q̇_ref, q̈_ref (extra Tape inputs after `p`).
 
-use crate::eval::{
+use super::{
     assignments, dimension_error, matrix, names, names_of_params, parameter_values, parse_values, EvalArgs,
 };
 use crate::source::{self, count};
@@ -491,8 +491,8 @@ fn table(ev: &MechEvaluation) -> String {
     if let Some(r) = &ev.regressor {
         out.push_str(&format!(
             "\nregressor: f = M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + known, at qd_ref = [{}], qdd_ref = [{}]\n",
-            r.qd_ref.iter().map(|&v| crate::eval::num(v)).collect::<Vec<_>>().join(", "),
-            r.qdd_ref.iter().map(|&v| crate::eval::num(v)).collect::<Vec<_>>().join(", ")
+            r.qd_ref.iter().map(|&v| super::num(v)).collect::<Vec<_>>().join(", "),
+            r.qdd_ref.iter().map(|&v| super::num(v)).collect::<Vec<_>>().join(", ")
         ));
         out.push_str("\nY (columns: the monomials a of the adaptive parameters)\n");
         out.push_str(&matrix(q, &r.columns, &r.y));

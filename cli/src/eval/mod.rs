@@ -1,6 +1,8 @@
 //! `ocp eval`: ẋ = f(x, u, p), A = ∂f/∂x and B = ∂f/∂u of a free-form model at one point, computed
 //! by one compiled Tape with inputs ordered `[x, u, p]`. Mechanical models (chains) are evaluated by
-//! [`crate::eval_mech`]: M, C, C q̇, g, D q̇, K q, τ and q̈.
+//! [`mechanical`]: M, C, C q̇, g, D q̇, K q, τ and q̈.
+
+mod mechanical;
 
 use crate::source::{self, count};
 use crate::Failure;
@@ -47,7 +49,7 @@ pub struct EvalArgs {
     pub(crate) json: bool,
     /// Regressor flags (mechanical models with `adaptive` parameters).
     #[command(flatten)]
-    pub(crate) regressor: Box<crate::eval_mech::RegressorArgs>,
+    pub(crate) regressor: Box<mechanical::RegressorArgs>,
 }
 
 /// The evaluated point and results.
@@ -77,7 +79,7 @@ pub fn run(args: &EvalArgs) -> Result<(), Failure> {
     let ir::Program { ctx, models, .. } = program;
     let model = pick_model(&loaded.name, models, args.model.as_deref())?;
     if matches!(model.dynamics, Dynamics::Mechanical(_)) {
-        return crate::eval_mech::run(&loaded.name, ctx, &model, args);
+        return mechanical::run(&loaded.name, ctx, &model, args);
     }
     let ev = evaluate(&loaded.name, ctx, model, args)?;
     let non_finite = ev.xdot.iter().chain(ev.a.iter().flatten()).chain(ev.b.iter().flatten()).any(|v| !v.is_finite());
