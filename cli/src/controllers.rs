@@ -42,6 +42,22 @@ pub struct SamplingFlags {
     pub device: Option<String>,
 }
 
+impl SamplingFlags {
+    /// These flags with `--horizon` and `--knots` as the builder's overrides.
+    pub fn overrides(&self, horizon: Option<usize>, knots: Option<usize>) -> Overrides {
+        Overrides {
+            population: self.population,
+            generations: self.generations,
+            iterations: self.iterations,
+            seed: self.seed,
+            device: self.device.clone(),
+            horizon,
+            knots,
+            compiled_cost: None,
+        }
+    }
+}
+
 type Interpreted = CompiledModel<TapeKernels>;
 
 /// The model of problem `pi` through the Tape interpreter.
@@ -100,9 +116,7 @@ pub fn engine<M: Model + 'static>(
 ) -> Result<EngineChoice, SetupError> {
     let cpu = || -> Box<dyn RolloutEngine> { Box::new(CpuEngine::new(model.clone())) };
     if device == "cpu" {
-        let e = cpu();
-        let d = e.describe();
-        return Ok((e, d, None));
+        return setup::cpu_engine(program, model_index, model, problem, device);
     }
     let auto = device == "auto";
     // One probe: `auto` wants a hardware adapter; on a software one (lavapipe) the model step is one

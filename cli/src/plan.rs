@@ -8,7 +8,7 @@
 //! `q_goal`, `q_ref`, `q_des`, `q_cmd` or `goal_q` of a state group `q`'s length stands for that
 //! group) or as reference assignments (`--r name=v1,v2`).
 
-use crate::controllers::{self, qp_settings, Overrides, QpOverrides, SamplingFlags, NONLINEAR_SOLVERS};
+use crate::controllers::{self, qp_settings, QpOverrides, SamplingFlags, NONLINEAR_SOLVERS};
 use crate::eval::{load_with_consts, parameter_values, parse_values};
 use ocp_backends::setup::tracked_group;
 use crate::source;
@@ -373,16 +373,7 @@ fn run_nonlinear(
     x0: Vec<f64>,
     u_prev: Vec<f64>,
 ) -> Result<ExitCode, Failure> {
-    let overrides = Overrides {
-        population: args.sampling.population,
-        generations: args.sampling.generations,
-        iterations: args.sampling.iterations,
-        seed: args.sampling.seed,
-        device: args.sampling.device.clone(),
-        horizon: args.horizon,
-        knots: args.knots,
-        compiled_cost: None,
-    };
+    let overrides = args.sampling.overrides(args.horizon, args.knots);
     let problem = program.problems[pi].clone();
     let model = program.models[problem.model].clone();
     let mut built = controllers::build(program, pi, kind, params, refs, &overrides)?;

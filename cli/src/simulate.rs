@@ -3,7 +3,7 @@
 //! JSON summary and plots.
 
 use crate::closed_loop::{self, OutcomeFiles, RunOptions};
-use crate::controllers::{Overrides, QpOverrides, SamplingFlags};
+use crate::controllers::{QpOverrides, SamplingFlags};
 use crate::eval::{load_with_consts, parameter_values};
 use crate::source;
 use crate::Failure;
@@ -80,16 +80,7 @@ pub fn run(args: &SimulateArgs) -> Result<(), Failure> {
     }
     let o = RunOptions {
         controller: args.controller.clone(),
-        overrides: Overrides {
-            population: args.sampling.population,
-            generations: args.sampling.generations,
-            iterations: args.sampling.iterations,
-            seed: args.sampling.seed,
-            device: args.sampling.device.clone(),
-            horizon: args.horizon,
-            knots: args.knots,
-            compiled_cost: None,
-        },
+        overrides: args.sampling.overrides(args.horizon, args.knots),
         qp: QpOverrides {
             horizon: args.horizon,
             knots: args.knots,

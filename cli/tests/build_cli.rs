@@ -85,6 +85,30 @@ fn generated_crates_build_and_pass_their_tests() {
             .expect("run cargo");
         assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
         assert!(String::from_utf8_lossy(&run.stdout).contains(" = "), "{}", String::from_utf8_lossy(&run.stdout));
+        if package == "pendulum-controller" {
+            // The crate's controller is the problem's (QP MPC here): one step from the same state
+            // equals `ocp plan`'s.
+            let step = cargo()
+                .args(["run", "--offline", "--quiet", "--example", "step", "--manifest-path"])
+                .arg(out.join("Cargo.toml"))
+                .args(["--", "3.0,0"])
+                .env("CARGO_TARGET_DIR", &target)
+                .output()
+                .expect("run cargo");
+            let text = String::from_utf8_lossy(&step.stdout).to_string();
+            assert!(step.status.success(), "{text}{}", String::from_utf8_lossy(&step.stderr));
+            let u: f64 = text
+                .lines()
+                .find_map(|l| l.strip_prefix("u = [")?.strip_suffix(']')?.parse().ok())
+                .unwrap_or_else(|| panic!("no u in {text}"));
+            assert!(text.contains("status = solved"), "{text}");
+            let plan = ocp(&["plan", file, "--x0", "3.0,0", "--json"]);
+            assert!(plan.status.success(), "{}", stderr(&plan));
+            let v: serde_json::Value = serde_json::from_str(&stdout(&plan)).expect("plan JSON");
+            let want = v["u0"][0].as_f64().expect("u0");
+            assert!((u - want).abs() <= 1e-9 * (1.0 + want.abs()), "generated controller u = {u}, ocp plan u0 = {want}");
+            assert!(want.abs() < 1.9, "a saturated input would be a weak comparison: {want}");
+        }
         // The generated sources are rustfmt-clean (when rustfmt is installed).
         if let Ok(fmt) =
             cargo().args(["fmt", "--all", "--check", "--manifest-path"]).arg(out.join("Cargo.toml")).output()
