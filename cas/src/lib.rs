@@ -63,6 +63,7 @@ mod diff;
 mod eval;
 pub mod expand;
 pub mod expr;
+mod functions;
 pub mod integrate;
 pub mod num;
 pub mod numeric;

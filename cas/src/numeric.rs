@@ -1,7 +1,7 @@
 //! Scalar semantics shared by every evaluator (the DAG evaluator, the Tape interpreter, constant
 //! folding), so that all of them round identically.
 
-use crate::expr::{Fn1, Fn2};
+use crate::functions::{Fn1, Fn2};
 
 /// `b^e` as the CAS means it: integer exponents by repeated multiplication (`powi`), `1/2` as
 /// `sqrt`, `-1/2` as `1/sqrt`, other exponents by `powf`.
