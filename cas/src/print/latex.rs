@@ -1,12 +1,11 @@
 //! The LaTeX printer; see the [module docs](super) for the conventions.
 
-use super::{select_chain, Exp, Mode, NameCache, Out, Parts, Prec, Style, Term};
-use crate::expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, SymId};
+use super::engine::{expand, float_text, relation, select_chain, Exp, Mode, Out, Parts, Prec, Style, Term};
+use super::spelling::{Spelling, LATEX as SPELLING};
+use crate::expr::{CmpOp, Context, ExprId, Fn1, Node};
 use crate::num::Num;
 
-pub(super) struct Latex<'a> {
-    pub(super) names: NameCache<'a>,
-}
+pub(super) struct Latex;
 
 /// Greek letter names and their LaTeX commands (capitals without a command of their own are
 /// the Latin letters they look like).
@@ -138,7 +137,7 @@ fn is_root(e: Num) -> bool {
     matches!(e, Num::Rat(r) if r.numer() == 1 && (2..=9).contains(&r.denom()))
 }
 
-impl Latex<'_> {
+impl Latex {
     /// Factors juxtaposed, with `\cdot` before a factor that starts with a digit.
     fn juxtapose(&mut self, ctx: &Context, ts: &[Term], mode: Mode, out: &mut Out) {
         if let [t] = ts {
@@ -152,40 +151,22 @@ impl Latex<'_> {
             out.e(*t, Prec::Power, mode);
         }
     }
-
-    fn call(&mut self, name: &'static str, args: &[ExprId], out: &mut Out) -> Prec {
-        out.s(name);
-        out.s("\\left(");
-        for (i, &a) in args.iter().enumerate() {
-            if i > 0 {
-                out.s(", ");
-            }
-            out.node(a, Prec::Lowest, Mode::ARG);
-        }
-        out.s("\\right)");
-        Prec::Atom
-    }
 }
 
-impl Style for Latex<'_> {
-    fn parens(&self) -> (&'static str, &'static str) {
-        ("\\left(", "\\right)")
+impl Style for Latex {
+    fn spelling(&self) -> &'static Spelling {
+        &SPELLING
     }
 
     fn relation_at_top(&self) -> bool {
         true
     }
 
-    fn symbol(&mut self, ctx: &Context, s: SymId) -> String {
-        self.names.get(ctx, s)
-    }
-
     fn literal(&mut self, n: Num, _mode: Mode, out: &mut Out) -> Prec {
         match n {
             Num::Rat(r) if r.is_integer() => out.t(r.numer().to_string()),
             Num::Rat(r) => out.t(format!("\\frac{{{}}}{{{}}}", r.numer(), r.denom())),
-            Num::Float(x) if x.is_nan() => out.s("\\mathrm{NaN}"),
-            Num::Float(x) if x.is_infinite() => out.s("\\infty"),
+            Num::Float(x) if !x.is_finite() => out.t(float_text(&SPELLING, x, |_| String::new())),
             Num::Float(x) => {
                 let s = format!("{x:?}");
                 if let Some((m, e)) = s.split_once('e') {
@@ -202,7 +183,7 @@ impl Style for Latex<'_> {
         let m = mode.num();
         if parts.den.is_empty() {
             if let [t] = parts.num[..] {
-                return super::expand(self, ctx, t, mode, out);
+                return expand(self, ctx, t, mode, out);
             }
             self.juxtapose(ctx, &parts.num, m, out);
             return Prec::Product;
@@ -221,7 +202,7 @@ impl Style for Latex<'_> {
 
     fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
         let e = match exp {
-            Exp::Num(e) if e == Num::ONE => return super::expand(self, ctx, Term::Node(base), mode, out),
+            Exp::Num(e) if e == Num::ONE => return expand(self, ctx, Term::Node(base), mode, out),
             Exp::Num(Num::Rat(r)) if is_root(Num::Rat(r)) => {
                 if r.denom() == 2 {
                     out.s("\\sqrt{");
@@ -242,69 +223,32 @@ impl Style for Latex<'_> {
         Prec::Power
     }
 
-    fn fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        match f {
-            Fn1::Sin => self.call("\\sin", &[a], out),
-            Fn1::Cos => self.call("\\cos", &[a], out),
-            Fn1::Tan => self.call("\\tan", &[a], out),
-            Fn1::Log => self.call("\\log", &[a], out),
-            Fn1::Sign => self.call("\\operatorname{sign}", &[a], out),
-            Fn1::Exp => {
-                out.s("e^{");
-                out.node(a, Prec::Lowest, Mode::ARG);
-                out.s("}");
-                Prec::Power
-            }
-            Fn1::Abs => {
-                out.s("\\left|");
-                out.node(a, Prec::Lowest, Mode::ARG);
-                out.s("\\right|");
-                Prec::Atom
-            }
+    fn custom_fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {
+        if f == Fn1::Exp {
+            out.s("e^{");
+            out.node(a, Prec::Lowest, Mode::ARG);
+            out.s("}");
+            return Prec::Power;
         }
+        debug_assert_eq!(f, Fn1::Abs, "exp and abs are LaTeX's own");
+        out.s("\\left|");
+        out.node(a, Prec::Lowest, Mode::ARG);
+        out.s("\\right|");
+        Prec::Atom
     }
 
-    fn fn2(&mut self, _ctx: &Context, f: Fn2, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        let name = match f {
-            Fn2::Atan2 => "\\operatorname{atan2}",
-            Fn2::Min => "\\min",
-            Fn2::Max => "\\max",
-        };
-        self.call(name, &[a, b], out)
-    }
-
-    fn stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
+    fn custom_stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
         out.t(format!("c_{{{n}}}\\left("));
         out.node(s, Prec::Lowest, Mode::ARG);
         out.s("\\right)");
         Prec::Atom
     }
 
-    fn relation(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec {
-        out.node(a, Prec::Sum, Mode::ARG);
-        out.s(match op {
-            CmpOp::Lt => " < ",
-            CmpOp::Le => " \\leq ",
-            CmpOp::Gt => " > ",
-            CmpOp::Ge => " \\geq ",
-            CmpOp::Eq => " = ",
-            CmpOp::Ne => " \\neq ",
-        });
-        out.node(b, Prec::Sum, Mode::ARG);
-        Prec::Cmp
-    }
-
-    fn cmp_number(&mut self, ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
+    fn cmp_number(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
         out.s("\\left[");
-        self.relation(ctx, op, a, b, out);
+        relation(&SPELLING, op, a, b, out);
         out.s("\\right]");
         Prec::Atom
-    }
-
-    fn nonzero(&mut self, _ctx: &Context, c: ExprId, out: &mut Out) -> Prec {
-        out.node(c, Prec::Sum, Mode::ARG);
-        out.s(" \\neq 0");
-        Prec::Cmp
     }
 
     fn select(&mut self, ctx: &Context, id: ExprId, _mode: Mode, out: &mut Out) -> Prec {

@@ -13,6 +13,10 @@
 //! | [`latex`] | LaTeX math mode | as written |
 //! | [`sympy`] | text for `sympy.sympify` / `parse_expr` | exact |
 //!
+//! How each language writes each function and operator is one table per language,
+//! [`Spelling`] ([`spelling`]), which the code emitters of `ocp-codegen` read too; the layout
+//! below is the engine's, shared by all languages.
+//!
 //! # Output is a tree
 //!
 //! Expressions are DAGs, text is a tree: a subexpression used twice is printed twice, so the
@@ -32,7 +36,7 @@
 //!   exponent as a division: `2*x*y/(z*w**2)`; `-1*x` prints as `-x`. Rational coefficients are
 //!   split over the fraction (`2*x/3`) except in WGSL, where every number is one `f32` literal.
 //! * A comparison is a number (1 or 0) in the CAS but a boolean in most languages. Used as a
-//!   [`Node::Select`] condition it prints as the bare relation; used as a number it becomes
+//!   [`Node::Select`](crate::Node::Select) condition it prints as the bare relation; used as a number it becomes
 //!   `if a < b { 1.0 } else { 0.0 }` (Rust), `a < b ? 1.0 : 0.0` (C) (both parenthesized as
 //!   operands), `select(0.0, 1.0, a < b)` (WGSL), `Piecewise((1, a < b), (0, True))` (SymPy) or
 //!   the Iverson bracket `\left[a < b\right]` (LaTeX). At the top level, the SymPy and LaTeX
@@ -127,32 +131,20 @@
 //! hook where that matters.
 
 mod c;
+mod engine;
 mod latex;
 mod names;
 mod rust;
+pub mod spelling;
 mod sympy;
 mod wgsl;
 
 pub use latex::latex_symbol;
+pub use spelling::{Form, Functions, Lang, Spelling};
 
-use crate::expr::{CmpOp, Context, ExprId, Fn1, Fn2, Node, SymId};
-use crate::num::{Num, Rational};
-use std::ops::Neg as _;
-
-/// A target language of the printers.
-#[derive(Clone, Copy, PartialEq, Eq, Hash, Debug)]
-pub enum Lang {
-    /// Rust, `f64` ([`rust`]).
-    Rust,
-    /// C99, `double` ([`c`]).
-    C,
-    /// WGSL, `f32` ([`wgsl`]).
-    Wgsl,
-    /// LaTeX math mode ([`latex`]).
-    Latex,
-    /// SymPy input ([`sympy`]).
-    Sympy,
-}
+use crate::expr::{Context, ExprId, SymId};
+use engine::{render, Names};
+use names::code_identifier;
 
 /// `e` as an `f64` Rust expression, symbols named by [`identifier`].
 pub fn rust(ctx: &Context, e: ExprId) -> String {
@@ -206,7 +198,7 @@ pub fn sympy_with(ctx: &Context, e: ExprId, names: &dyn Fn(SymId) -> String) -> 
 
 /// `e` in `lang`, symbols named by [`identifier`].
 pub fn print(ctx: &Context, e: ExprId, lang: Lang) -> String {
-    render_lang(ctx, e, lang, Names::Default(lang))
+    render_lang(ctx, e, lang, Names::Default(default_names(lang)))
 }
 
 /// `e` in `lang`, each symbol printed as `names(symbol)`.
@@ -218,544 +210,28 @@ pub fn print_with(ctx: &Context, e: ExprId, lang: Lang, names: &dyn Fn(SymId) ->
 /// keyword (Rust, C, WGSL; see the module docs), [`latex_symbol`] (LaTeX), or the bare name
 /// when SymPy reads it as a fresh symbol and `Symbol('name')` otherwise (SymPy).
 pub fn identifier(name: &str, lang: Lang) -> String {
-    match lang {
-        Lang::Rust => code_identifier(name, names::RUST, false),
-        Lang::C => code_identifier(name, names::C, true),
-        Lang::Wgsl => code_identifier(name, names::WGSL, true),
-        Lang::Latex => latex_symbol(name),
-        Lang::Sympy => sympy::symbol_text(name),
-    }
+    default_names(lang)(name)
 }
 
-/// Sanitizes `name` to an ASCII identifier avoiding `reserved` (sorted). `strict_underscore`
-/// also avoids the `__` prefix (WGSL, C) and `_` + capital (C).
-fn code_identifier(name: &str, reserved: &[&str], strict_underscore: bool) -> String {
-    let mut s: String = name.chars().map(|ch| if ch.is_ascii_alphanumeric() || ch == '_' { ch } else { '_' }).collect();
-    let bytes = s.as_bytes();
-    let needs_prefix = bytes.is_empty()
-        || bytes[0].is_ascii_digit()
-        || bytes.iter().all(|&b| b == b'_')
-        || (strict_underscore
-            && bytes[0] == b'_'
-            && bytes.get(1).is_some_and(|b| *b == b'_' || b.is_ascii_uppercase()));
-    if needs_prefix {
-        s.insert(0, 'v');
+/// [`identifier`] in `lang`, as a function.
+fn default_names(lang: Lang) -> fn(&str) -> String {
+    match lang {
+        Lang::Rust => |name| code_identifier(name, names::RUST, false),
+        Lang::C => |name| code_identifier(name, names::C, true),
+        Lang::Wgsl => |name| code_identifier(name, names::WGSL, true),
+        Lang::Latex => latex_symbol,
+        Lang::Sympy => sympy::symbol_text,
     }
-    if reserved.binary_search(&s.as_str()).is_ok() {
-        s.push('_');
-    }
-    s
 }
 
 fn render_lang(ctx: &Context, e: ExprId, lang: Lang, names: Names<'_>) -> String {
-    let names = NameCache::new(names);
     match lang {
-        Lang::Rust => render(&mut rust::Rust { names }, ctx, e),
-        Lang::C => render(&mut c::C { names }, ctx, e),
-        Lang::Wgsl => render(&mut wgsl::Wgsl { names }, ctx, e),
-        Lang::Latex => render(&mut latex::Latex { names }, ctx, e),
-        Lang::Sympy => render(&mut sympy::Sympy { names }, ctx, e),
+        Lang::Rust => render(&mut rust::Rust, ctx, e, names),
+        Lang::C => render(&mut c::C, ctx, e, names),
+        Lang::Wgsl => render(&mut wgsl::Wgsl, ctx, e, names),
+        Lang::Latex => render(&mut latex::Latex, ctx, e, names),
+        Lang::Sympy => render(&mut sympy::Sympy, ctx, e, names),
     }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The engine shared by all printers.
-// ---------------------------------------------------------------------------------------------
-
-/// How a symbol is spelled.
-enum Names<'a> {
-    Default(Lang),
-    Custom(&'a dyn Fn(SymId) -> String),
-}
-
-/// Symbol spellings, computed once per symbol.
-struct NameCache<'a> {
-    names: Names<'a>,
-    cache: Vec<Option<String>>,
-}
-
-impl<'a> NameCache<'a> {
-    fn new(names: Names<'a>) -> NameCache<'a> {
-        NameCache { names, cache: Vec::new() }
-    }
-
-    fn get(&mut self, ctx: &Context, s: SymId) -> String {
-        let i = s.index();
-        if i >= self.cache.len() {
-            self.cache.resize(i + 1, None);
-        }
-        if let Some(t) = &self.cache[i] {
-            return t.clone();
-        }
-        let t = match &self.names {
-            Names::Default(lang) => identifier(ctx.symbol_name(s), *lang),
-            Names::Custom(f) => f(s),
-        };
-        self.cache[i] = Some(t.clone());
-        t
-    }
-}
-
-/// Binding strength of printed text, loosest first. A child printed where at least `min` is
-/// required gets parentheses when its own precedence is lower.
-#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Debug)]
-enum Prec {
-    /// Rust `if`, C `?:`.
-    Lowest,
-    /// `a < b`.
-    Cmp,
-    /// `a + b`, `a - b`.
-    Sum,
-    /// `a * b`, `a / b`.
-    Product,
-    /// `-a`.
-    Neg,
-    /// `a ** b`, `a^{b}`.
-    Power,
-    /// Calls, symbols, non-negative literals, parenthesized forms.
-    Atom,
-}
-
-/// What the context of a term expects.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-enum Want {
-    /// The whole expression: a comparison may print as a relation where the language lets a
-    /// relation stand as a value (SymPy, LaTeX).
-    Top,
-    /// A number.
-    Number,
-    /// A boolean (a select condition).
-    Bool,
-}
-
-/// The printing context of a term.
-#[derive(Clone, Copy, PartialEq, Eq, Debug)]
-struct Mode {
-    want: Want,
-    /// Rust only: the text must have type `f64` on its own (it is a method receiver), so float
-    /// literals need an `_f64` suffix.
-    typed: bool,
-}
-
-impl Mode {
-    const TOP: Mode = Mode { want: Want::Top, typed: false };
-    /// A function argument: a number whose type the callee fixes.
-    const ARG: Mode = Mode { want: Want::Number, typed: false };
-    /// A select condition.
-    const COND: Mode = Mode { want: Want::Bool, typed: false };
-    /// A Rust method receiver.
-    const RECV: Mode = Mode { want: Want::Number, typed: true };
-
-    /// An arithmetic operand of a term printed in this mode (keeps `typed`).
-    fn num(self) -> Mode {
-        Mode { want: Want::Number, typed: self.typed }
-    }
-}
-
-/// Something to print: a node, or a piece of a node that has no id of its own.
-#[derive(Clone, Copy, Debug)]
-enum Term {
-    /// An interned expression.
-    Node(ExprId),
-    /// A number.
-    Num(Num),
-    /// The `Mul` node `id` with its numeric coefficient replaced by `coeff` (non-negative or NaN;
-    /// exact one means none): the magnitude of a negated product.
-    MulAbs(ExprId, Num),
-    /// `base ^ exp` for a positive numeric exponent (a denominator factor).
-    PowNum(ExprId, Num),
-}
-
-/// An exponent: numeric or a node.
-#[derive(Clone, Copy, Debug)]
-enum Exp {
-    Num(Num),
-    Node(ExprId),
-}
-
-/// One element of printed output: fixed text, computed text, or a term still to expand.
-enum Item {
-    S(&'static str),
-    T(String),
-    E(Term, Prec, Mode),
-}
-
-/// The items a term expands to, in output order.
-#[derive(Default)]
-struct Out {
-    items: Vec<Item>,
-}
-
-impl Out {
-    fn s(&mut self, s: &'static str) {
-        self.items.push(Item::S(s));
-    }
-    fn t(&mut self, s: String) {
-        self.items.push(Item::T(s));
-    }
-    fn e(&mut self, t: Term, min: Prec, mode: Mode) {
-        self.items.push(Item::E(t, min, mode));
-    }
-    fn node(&mut self, id: ExprId, min: Prec, mode: Mode) {
-        self.e(Term::Node(id), min, mode);
-    }
-    /// A call: `open` (name and parenthesis), the arguments separated by `, `, then `)`.
-    fn call(&mut self, open: &'static str, args: &[ExprId]) -> Prec {
-        self.s(open);
-        self.args(args)
-    }
-    /// Like [`Out::call`] with a computed opening (e.g. one that holds an order).
-    fn call_t(&mut self, open: String, args: &[ExprId]) -> Prec {
-        self.t(open);
-        self.args(args)
-    }
-    fn args(&mut self, args: &[ExprId]) -> Prec {
-        for (i, &a) in args.iter().enumerate() {
-            if i > 0 {
-                self.s(", ");
-            }
-            self.node(a, Prec::Lowest, Mode::ARG);
-        }
-        self.s(")");
-        Prec::Atom
-    }
-    /// `a op b` for a relation, operands at sum precedence.
-    fn infix(&mut self, a: ExprId, op: &'static str, b: ExprId) -> Prec {
-        self.node(a, Prec::Sum, Mode::ARG);
-        self.s(op);
-        self.node(b, Prec::Sum, Mode::ARG);
-        Prec::Cmp
-    }
-}
-
-/// Numerator and denominator factors of a product (all with positive exponents).
-struct Parts {
-    num: Vec<Term>,
-    den: Vec<Term>,
-}
-
-/// A language: how each kind of term expands. The shared skeleton ([`expand`]) handles signs,
-/// sums, product decomposition and conditions, and calls these hooks for the rest.
-trait Style {
-    /// Split a rational coefficient `p/q` into numerator `p` and denominator `q`.
-    fn split_rational(&self) -> bool {
-        true
-    }
-    /// Opening and closing parentheses.
-    fn parens(&self) -> (&'static str, &'static str) {
-        ("(", ")")
-    }
-    /// Whether a top-level comparison prints as a relation rather than as a number.
-    fn relation_at_top(&self) -> bool {
-        false
-    }
-    /// Separator of product factors.
-    fn times(&self) -> &'static str {
-        " * "
-    }
-    /// Division operator.
-    fn divide(&self) -> &'static str {
-        " / "
-    }
-    /// Whether a factor `b^e` with numeric `e` goes to the denominator (as `b^-e`). Never
-    /// asked for a zero base: `0^-2` stays a power (`1/0^2` would fold to `1/0`).
-    fn in_denominator(&self, e: Num) -> bool {
-        e.is_negative()
-    }
-    /// The mode for the operands of a sum or product printed in `mode`.
-    fn operand_mode(&self, _ctx: &Context, _operands: &[Term], mode: Mode) -> Mode {
-        mode.num()
-    }
-    /// A symbol's text.
-    fn symbol(&mut self, ctx: &Context, s: SymId) -> String;
-    /// A number that is not negative (or NaN); for [`Style::split_rational`] styles an integer
-    /// or a float.
-    fn literal(&mut self, n: Num, mode: Mode, out: &mut Out) -> Prec;
-    /// `a / b` style product; the default joins factors with [`Style::times`] and
-    /// [`Style::divide`].
-    fn product(&mut self, ctx: &Context, parts: Parts, mode: Mode, out: &mut Out) -> Prec
-    where
-        Self: Sized,
-    {
-        generic_product(self, ctx, parts, mode, out)
-    }
-    /// `base ^ exp`. A numeric `exp` is positive or NaN here (negative ones print as divisions)
-    /// unless `base` is zero.
-    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec;
-    /// A unary function.
-    fn fn1(&mut self, ctx: &Context, f: Fn1, a: ExprId, mode: Mode, out: &mut Out) -> Prec;
-    /// A binary function.
-    fn fn2(&mut self, ctx: &Context, f: Fn2, a: ExprId, b: ExprId, mode: Mode, out: &mut Out) -> Prec;
-    /// The Stumpff function `c_n(s)`.
-    fn stumpff(&mut self, ctx: &Context, n: u32, s: ExprId, mode: Mode, out: &mut Out) -> Prec;
-    /// A comparison as a boolean.
-    fn relation(&mut self, ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec;
-    /// A comparison as a number (1 or 0).
-    fn cmp_number(&mut self, ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, mode: Mode, out: &mut Out) -> Prec;
-    /// `c ≠ 0` as a boolean, for a condition that is not a comparison.
-    fn nonzero(&mut self, ctx: &Context, c: ExprId, out: &mut Out) -> Prec;
-    /// `select(c, a, b)` (the node `id`).
-    fn select(&mut self, ctx: &Context, id: ExprId, mode: Mode, out: &mut Out) -> Prec;
-}
-
-/// Prints `root` with style `s`: an explicit-stack walk, so depth is bounded only by memory.
-fn render<S: Style>(s: &mut S, ctx: &Context, root: ExprId) -> String {
-    let (open, close) = s.parens();
-    let mut text = String::new();
-    let mut stack: Vec<Item> = vec![Item::E(Term::Node(root), Prec::Lowest, Mode::TOP)];
-    let mut out = Out::default();
-    while let Some(item) = stack.pop() {
-        match item {
-            Item::S(x) => text.push_str(x),
-            Item::T(x) => text.push_str(&x),
-            Item::E(term, min, mode) => {
-                out.items.clear();
-                let prec = expand(s, ctx, term, mode, &mut out);
-                let paren = prec < min;
-                if paren {
-                    stack.push(Item::S(close));
-                }
-                stack.extend(out.items.drain(..).rev());
-                if paren {
-                    stack.push(Item::S(open));
-                }
-            }
-        }
-    }
-    text
-}
-
-/// Expands one term into `out` and returns the precedence of its text. Recurses at most a
-/// couple of levels (a one-factor product expands as its factor), never along the expression.
-fn expand<S: Style>(s: &mut S, ctx: &Context, term: Term, mode: Mode, out: &mut Out) -> Prec {
-    let id = match term {
-        Term::Num(n) => return number(s, ctx, n, mode, out),
-        Term::MulAbs(id, c) => {
-            let parts = mul_parts(s, ctx, id, c);
-            return s.product(ctx, parts, mode, out);
-        }
-        Term::PowNum(b, e) => return s.power(ctx, b, Exp::Num(e), mode, out),
-        Term::Node(id) => id,
-    };
-    let node = ctx.node(id);
-    if mode.want == Want::Bool && !matches!(node, Node::Cmp(..)) {
-        return s.nonzero(ctx, id, out);
-    }
-    match node {
-        Node::Num(n) => number(s, ctx, *n, mode, out),
-        Node::Sym(sym) => {
-            let t = s.symbol(ctx, *sym);
-            out.t(t);
-            Prec::Atom
-        }
-        Node::Add(xs) => sum(s, ctx, xs, mode, out),
-        Node::Mul(xs) => {
-            let c = ctx.as_num(xs[0]).unwrap_or(Num::ONE);
-            if c.is_negative() {
-                let t = Term::MulAbs(id, c.neg());
-                let m = s.operand_mode(ctx, &[t], mode);
-                out.s("-");
-                out.e(t, Prec::Product, m);
-                Prec::Neg
-            } else {
-                let parts = mul_parts(s, ctx, id, c);
-                s.product(ctx, parts, mode, out)
-            }
-        }
-        Node::Pow(b, e) => match ctx.as_num(*e) {
-            Some(en) if s.in_denominator(en) && !ctx.is_zero(*b) => {
-                let parts = Parts { num: Vec::new(), den: vec![pow_term(*b, en.neg())] };
-                s.product(ctx, parts, mode, out)
-            }
-            Some(en) => s.power(ctx, *b, Exp::Num(en), mode, out),
-            None => s.power(ctx, *b, Exp::Node(*e), mode, out),
-        },
-        Node::Fn1(f, a) => s.fn1(ctx, *f, *a, mode, out),
-        Node::Fn2(f, a, b) => s.fn2(ctx, *f, *a, *b, mode, out),
-        Node::Stumpff(n, a) => s.stumpff(ctx, *n, *a, mode, out),
-        Node::Cmp(op, a, b) => {
-            if mode.want == Want::Bool || (mode.want == Want::Top && s.relation_at_top()) {
-                s.relation(ctx, *op, *a, *b, out)
-            } else {
-                s.cmp_number(ctx, *op, *a, *b, mode, out)
-            }
-        }
-        Node::Select(..) => s.select(ctx, id, mode, out),
-    }
-}
-
-/// A number: sign, then a fraction or a literal.
-fn number<S: Style>(s: &mut S, ctx: &Context, n: Num, mode: Mode, out: &mut Out) -> Prec {
-    if n.is_negative() {
-        let t = Term::Num(n.neg());
-        out.s("-");
-        out.e(t, Prec::Product, mode.num());
-        return Prec::Neg;
-    }
-    if let Num::Rat(r) = n {
-        if s.split_rational() && !r.is_integer() {
-            let mut parts = Parts { num: Vec::new(), den: vec![Term::Num(int(r.denom()))] };
-            if r.numer() != 1 {
-                parts.num.push(Term::Num(int(r.numer())));
-            }
-            return s.product(ctx, parts, mode, out);
-        }
-    }
-    s.literal(n, mode, out)
-}
-
-fn int(n: i128) -> Num {
-    Num::Rat(Rational::int(n))
-}
-
-/// A sum: non-numeric terms in order, the numeric term last, negative terms subtracted.
-fn sum<S: Style>(s: &mut S, ctx: &Context, xs: &[ExprId], mode: Mode, out: &mut Out) -> Prec {
-    let mut terms: Vec<(bool, Term)> = Vec::with_capacity(xs.len());
-    let mut constant = None;
-    for &t in xs {
-        let signed = signed_term(ctx, t);
-        if ctx.as_num(t).is_some() {
-            constant = Some(signed);
-        } else {
-            terms.push(signed);
-        }
-    }
-    terms.extend(constant);
-    let plain: Vec<Term> = terms.iter().map(|t| t.1).collect();
-    let m = s.operand_mode(ctx, &plain, mode);
-    for (i, &(neg, t)) in terms.iter().enumerate() {
-        match (i, neg) {
-            (0, false) => out.e(t, Prec::Sum, m),
-            (0, true) => {
-                out.s("-");
-                out.e(t, Prec::Product, m);
-            }
-            (_, false) => {
-                out.s(" + ");
-                out.e(t, Prec::Product, m);
-            }
-            (_, true) => {
-                out.s(" - ");
-                out.e(t, Prec::Product, m);
-            }
-        }
-    }
-    Prec::Sum
-}
-
-/// A term as (negated?, magnitude).
-fn signed_term(ctx: &Context, t: ExprId) -> (bool, Term) {
-    match ctx.node(t) {
-        Node::Num(n) if n.is_negative() => (true, Term::Num(n.neg())),
-        Node::Mul(xs) => match ctx.as_num(xs[0]) {
-            Some(c) if c.is_negative() => (true, Term::MulAbs(t, c.neg())),
-            _ => (false, Term::Node(t)),
-        },
-        _ => (false, Term::Node(t)),
-    }
-}
-
-/// `base ^ e` for a positive numeric `e`, as a term (`base` itself for exact 1).
-fn pow_term(base: ExprId, e: Num) -> Term {
-    if e == Num::ONE {
-        Term::Node(base)
-    } else {
-        Term::PowNum(base, e)
-    }
-}
-
-/// Numerator and denominator of the `Mul` node `id` with coefficient `coeff`.
-fn mul_parts<S: Style>(s: &S, ctx: &Context, id: ExprId, coeff: Num) -> Parts {
-    let mut parts = Parts { num: Vec::new(), den: Vec::new() };
-    match coeff {
-        Num::Rat(r) if s.split_rational() => {
-            if r.numer() != 1 {
-                parts.num.push(Term::Num(int(r.numer())));
-            }
-            if r.denom() != 1 {
-                parts.den.push(Term::Num(int(r.denom())));
-            }
-        }
-        c if c == Num::ONE => {}
-        c => parts.num.push(Term::Num(c)),
-    }
-    let Node::Mul(xs) = ctx.node(id) else {
-        parts.num.push(Term::Node(id));
-        return parts;
-    };
-    for &f in xs.iter() {
-        match ctx.node(f) {
-            Node::Num(_) => {}
-            Node::Pow(b, e) => match ctx.as_num(*e) {
-                Some(en) if s.in_denominator(en) && !ctx.is_zero(*b) => parts.den.push(pow_term(*b, en.neg())),
-                _ => parts.num.push(Term::Node(f)),
-            },
-            _ => parts.num.push(Term::Node(f)),
-        }
-    }
-    parts
-}
-
-/// The default product layout: `a * b / (c * d)`.
-fn generic_product<S: Style>(s: &mut S, ctx: &Context, mut parts: Parts, mode: Mode, out: &mut Out) -> Prec {
-    if parts.den.is_empty() && parts.num.len() == 1 {
-        let t = parts.num[0];
-        return expand(s, ctx, t, mode, out);
-    }
-    if parts.num.is_empty() {
-        parts.num.push(Term::Num(Num::ONE));
-    }
-    let all: Vec<Term> = parts.num.iter().chain(parts.den.iter()).copied().collect();
-    let m = s.operand_mode(ctx, &all, mode);
-    let times = s.times();
-    let (open, close) = s.parens();
-    for (i, &t) in parts.num.iter().enumerate() {
-        if i > 0 {
-            out.s(times);
-        }
-        out.e(t, Prec::Power, m);
-    }
-    if !parts.den.is_empty() {
-        out.s(s.divide());
-        let many = parts.den.len() > 1;
-        if many {
-            out.s(open);
-        }
-        for (i, &t) in parts.den.iter().enumerate() {
-            if i > 0 {
-                out.s(times);
-            }
-            out.e(t, Prec::Power, m);
-        }
-        if many {
-            out.s(close);
-        }
-    }
-    Prec::Product
-}
-
-/// The integer value of a numeric exponent when [`crate::numeric::pow`] treats it as an integer
-/// power (integral, magnitude at most 64).
-fn small_int_exponent(e: Num) -> Option<i32> {
-    let v = e.to_f64();
-    (v == v.trunc() && v.abs() <= 64.0).then_some(v as i32)
-}
-
-/// True for the exact rational 1/2 (a square root).
-fn is_half(e: Num) -> bool {
-    matches!(e, Num::Rat(r) if r.numer() == 1 && r.denom() == 2)
-}
-
-/// The pairs `(condition, value)` of a chain of selects nested in else branches, and the final
-/// else value.
-fn select_chain(ctx: &Context, id: ExprId) -> (Vec<(ExprId, ExprId)>, ExprId) {
-    let mut pairs = Vec::new();
-    let mut cur = id;
-    while let Node::Select(c, a, b) = ctx.node(cur) {
-        pairs.push((*c, *a));
-        cur = *b;
-    }
-    (pairs, cur)
 }
 
 #[cfg(test)]

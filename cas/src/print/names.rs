@@ -1,4 +1,25 @@
-//! Reserved words of the target languages, consulted when spelling symbol names.
+//! Symbol names in the code languages: reserved words of the target languages, and the
+//! sanitizing of names into identifiers that avoid them.
+
+/// Sanitizes `name` to an ASCII identifier avoiding `reserved` (sorted). `strict_underscore`
+/// also avoids the `__` prefix (WGSL, C) and `_` + capital (C).
+pub(super) fn code_identifier(name: &str, reserved: &[&str], strict_underscore: bool) -> String {
+    let mut s: String = name.chars().map(|ch| if ch.is_ascii_alphanumeric() || ch == '_' { ch } else { '_' }).collect();
+    let bytes = s.as_bytes();
+    let needs_prefix = bytes.is_empty()
+        || bytes[0].is_ascii_digit()
+        || bytes.iter().all(|&b| b == b'_')
+        || (strict_underscore
+            && bytes[0] == b'_'
+            && bytes.get(1).is_some_and(|b| *b == b'_' || b.is_ascii_uppercase()));
+    if needs_prefix {
+        s.insert(0, 'v');
+    }
+    if reserved.binary_search(&s.as_str()).is_ok() {
+        s.push('_');
+    }
+    s
+}
 
 /// Rust keywords (strict, reserved and weak ones that cannot name a local), plus `f64`.
 #[rustfmt::skip]

@@ -1,52 +1,37 @@
 //! The WGSL (`f32`) printer; see the [module docs](super) for the conventions.
 
-use super::c::c_like_op;
-use super::{select_chain, small_int_exponent, Exp, Mode, NameCache, Out, Prec, Style, Term};
-use crate::expr::{CmpOp, Context, ExprId, Fn1, Fn2, SymId};
+use super::engine::{
+    apply, expand, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term,
+};
+use super::spelling::{Spelling, WGSL as SPELLING};
+use crate::expr::{CmpOp, Context, ExprId, Fn1};
 use crate::num::Num;
 
-pub(super) struct Wgsl<'a> {
-    pub(super) names: NameCache<'a>,
-}
+pub(super) struct Wgsl;
 
-/// The `f32` nearest to `x`, as the shortest decimal that reads back as it (`{:?}` of the
-/// `f32`, which always has a `.` or an exponent), or a bit pattern for non-finite values.
-fn f32_text(x: f64) -> String {
-    let y = x as f32;
-    if y.is_nan() {
-        "bitcast<f32>(0x7fc00000u)".to_string()
-    } else if y.is_infinite() {
-        // Negative values reach here as magnitudes; the sign is printed by the caller.
-        "bitcast<f32>(0x7f800000u)".to_string()
-    } else {
-        format!("{y:?}")
+impl Style for Wgsl {
+    fn spelling(&self) -> &'static Spelling {
+        &SPELLING
     }
-}
 
-impl Wgsl<'_> {
-    fn call1(&mut self, name: &'static str, a: ExprId, out: &mut Out) -> Prec {
-        out.call(name, &[a])
-    }
-}
-
-impl Style for Wgsl<'_> {
     fn split_rational(&self) -> bool {
         false
     }
 
-    fn symbol(&mut self, ctx: &Context, s: SymId) -> String {
-        self.names.get(ctx, s)
-    }
-
     fn literal(&mut self, n: Num, _mode: Mode, out: &mut Out) -> Prec {
-        out.t(f32_text(n.to_f64()));
+        // The `f32` nearest to the number, as the shortest decimal that reads back as it (`{:?}`
+        // of the `f32`, which always has a `.` or an exponent), or a bit pattern for non-finite
+        // values (negative ones reach here as magnitudes: the sign is printed by the caller).
+        let y = n.to_f64() as f32;
+        out.t(float_text(&SPELLING, f64::from(y), |_| format!("{y:?}")));
         Prec::Atom
     }
 
     fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
+        let f = &SPELLING.builtin;
         match exp {
-            Exp::Num(e) if e.to_f64() == 1.0 => super::expand(self, ctx, Term::Node(base), mode, out),
-            Exp::Num(e) if e.to_f64() == 0.5 => self.call1("sqrt(", base, out),
+            Exp::Num(e) if e.to_f64() == 1.0 => expand(self, ctx, Term::Node(base), mode, out),
+            Exp::Num(e) if e.to_f64() == 0.5 => apply(&SPELLING, f.sqrt, &[Term::Node(base)], out),
             Exp::Num(e) => {
                 let v = e.to_f64();
                 if v == v.trunc() && v.is_finite() {
@@ -54,77 +39,37 @@ impl Style for Wgsl<'_> {
                     if let Some(n) = small_int_exponent(e).filter(|n| (2..=4).contains(n)) {
                         for i in 0..n {
                             if i > 0 {
-                                out.s(" * ");
+                                out.s(SPELLING.times.text());
                             }
                             out.node(base, Prec::Power, mode.num());
                         }
                         return Prec::Product;
                     }
+                    // `sign(x) * pow(abs(x), n)` for odd `n`, `pow(abs(x), n)` for even ones.
                     let odd = v % 2.0 != 0.0;
                     if odd {
-                        out.s("sign(");
-                        out.node(base, Prec::Lowest, Mode::ARG);
-                        out.s(") * ");
+                        apply(&SPELLING, f.fn1(Fn1::Sign), &[Term::Node(base)], out);
+                        out.s(SPELLING.times.text());
                     }
-                    out.s("pow(abs(");
-                    out.node(base, Prec::Lowest, Mode::ARG);
-                    out.s("), ");
+                    out.s(f.pow.text());
+                    out.s("(");
+                    apply(&SPELLING, f.fn1(Fn1::Abs), &[Term::Node(base)], out);
+                    out.s(", ");
                     out.e(Term::Num(e), Prec::Lowest, Mode::ARG);
                     out.s(")");
                     return if odd { Prec::Product } else { Prec::Atom };
                 }
-                out.s("pow(");
-                out.node(base, Prec::Lowest, Mode::ARG);
-                out.s(", ");
-                out.e(Term::Num(e), Prec::Lowest, Mode::ARG);
-                out.s(")");
-                Prec::Atom
+                apply(&SPELLING, f.pow, &[Term::Node(base), Term::Num(e)], out)
             }
-            Exp::Node(e) => out.call("pow(", &[base, e]),
+            Exp::Node(e) => apply(&SPELLING, f.pow, &[Term::Node(base), Term::Node(e)], out),
         }
     }
 
-    fn fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        let name = match f {
-            Fn1::Sin => "sin(",
-            Fn1::Cos => "cos(",
-            Fn1::Tan => "tan(",
-            Fn1::Exp => "exp(",
-            Fn1::Log => "log(",
-            Fn1::Abs => "abs(",
-            Fn1::Sign => "sign(",
-        };
-        self.call1(name, a, out)
-    }
-
-    fn fn2(&mut self, _ctx: &Context, f: Fn2, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        let open = match f {
-            Fn2::Atan2 => "atan2(",
-            Fn2::Min => "min(",
-            Fn2::Max => "max(",
-        };
-        out.call(open, &[a, b])
-    }
-
-    fn stumpff(&mut self, _ctx: &Context, n: u32, s: ExprId, _mode: Mode, out: &mut Out) -> Prec {
-        out.call_t(format!("ocp_stumpff({n}u, "), &[s])
-    }
-
-    fn relation(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, out: &mut Out) -> Prec {
-        out.infix(a, c_like_op(op), b)
-    }
-
-    fn cmp_number(&mut self, ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
+    fn cmp_number(&mut self, _ctx: &Context, op: CmpOp, a: ExprId, b: ExprId, _mode: Mode, out: &mut Out) -> Prec {
         out.s("select(0.0, 1.0, ");
-        self.relation(ctx, op, a, b, out);
+        relation(&SPELLING, op, a, b, out);
         out.s(")");
         Prec::Atom
-    }
-
-    fn nonzero(&mut self, _ctx: &Context, c: ExprId, out: &mut Out) -> Prec {
-        out.node(c, Prec::Sum, Mode::ARG);
-        out.s(" != 0.0");
-        Prec::Cmp
     }
 
     fn select(&mut self, ctx: &Context, id: ExprId, _mode: Mode, out: &mut Out) -> Prec {
