@@ -19,6 +19,7 @@
 //! without `-ffast-math`; the result then matches the Tape interpreter to about 1e-15.
 
 use crate::split::SplitPlan;
+use ocp_cas::print::spelling::C;
 use ocp_cas::tape::{Op, Reg};
 use ocp_cas::{Fn1, Fn2, Tape};
 use ocp_dsl::kernels::{Kernel, ModelKernels};
@@ -508,64 +509,18 @@ fn emit_kernel(
     out.push_str("}\n\n");
 }
 
+/// The C expression of `op` (spelled by the C table of `ocp_cas::print::spelling`), marking the
+/// helpers it calls.
 fn op_text(op: &Op, names: &Names, helpers: &mut Helpers) -> String {
-    let g = |r: Reg| names.reg(r);
     match *op {
-        Op::Add(a, b) => format!("{} + {}", g(a), g(b)),
-        Op::Sub(a, b) => format!("{} - {}", g(a), g(b)),
-        Op::Mul(a, b) => format!("{} * {}", g(a), g(b)),
-        Op::Div(a, b) => format!("{} / {}", g(a), g(b)),
-        Op::Neg(a) => format!("-{}", g(a)),
-        Op::Square(a) => format!("{} * {}", g(a), g(a)),
-        Op::Recip(a) => format!("1.0 / {}", g(a)),
-        Op::Sqrt(a) => format!("sqrt({})", g(a)),
-        Op::PowI(a, n) => {
-            helpers.powi = true;
-            format!("ocp_powi({}, {n})", g(a))
-        }
-        Op::PowF(a, b) => {
-            helpers.pow = true;
-            format!("ocp_pow({}, {})", g(a), g(b))
-        }
-        Op::Fn1(f, a) => {
-            let name = match f {
-                Fn1::Sin => "sin",
-                Fn1::Cos => "cos",
-                Fn1::Tan => "tan",
-                Fn1::Exp => "exp",
-                Fn1::Log => "log",
-                Fn1::Abs => "fabs",
-                Fn1::Sign => {
-                    helpers.sign = true;
-                    "ocp_sign"
-                }
-            };
-            format!("{name}({})", g(a))
-        }
-        Op::Fn2(f, a, b) => {
-            let name = match f {
-                Fn2::Atan2 => "atan2",
-                Fn2::Min => {
-                    helpers.minmax = true;
-                    "ocp_fmin"
-                }
-                Fn2::Max => {
-                    helpers.minmax = true;
-                    "ocp_fmax"
-                }
-            };
-            format!("{name}({}, {})", g(a), g(b))
-        }
-        Op::Stumpff(n, a) => {
-            helpers.stumpff_max = Some(helpers.stumpff_max.map_or(n, |m| m.max(n)));
-            format!("ocp_stumpff({n}, {})", g(a))
-        }
-        Op::Cmp(c, a, b) => {
-            let sym = c.symbol();
-            format!("({} {sym} {}) ? 1.0 : 0.0", g(a), g(b))
-        }
-        Op::Select(c, a, b) => format!("({} != 0.0) ? {} : {}", g(c), g(a), g(b)),
+        Op::PowI(..) => helpers.powi = true,
+        Op::PowF(..) => helpers.pow = true,
+        Op::Fn1(Fn1::Sign, _) => helpers.sign = true,
+        Op::Fn2(Fn2::Min | Fn2::Max, ..) => helpers.minmax = true,
+        Op::Stumpff(n, _) => helpers.stumpff_max = Some(helpers.stumpff_max.map_or(n, |m| m.max(n))),
+        _ => {}
     }
+    C.instruction(op, &|r, _| names.reg(r))
 }
 
 /// A `double` literal that reads back exactly (`INFINITY`, `NAN` for non-finite values).

@@ -20,8 +20,9 @@
 //! generated files pass `rustfmt --check`.
 
 use crate::split::SplitPlan;
+use ocp_cas::print::spelling::RUST;
 use ocp_cas::tape::{Op, Reg};
-use ocp_cas::{CmpOp, Fn1, Fn2, Tape};
+use ocp_cas::{Fn1, Fn2, Tape};
 use ocp_dsl::kernels::{Kernel, KernelKind, ModelKernels};
 use std::fmt::Write;
 
@@ -462,53 +463,12 @@ impl<'k> Operands<'k> {
     }
 }
 
-/// The Rust expression of `op`, its operands written by `name(r, operator)` (`operator`: the
-/// operand of an arithmetic operator or a method's receiver, where a compound operand needs
-/// parentheses; not a function's argument).
+/// The Rust expression of `op` (spelled by the Rust table of `ocp_cas::print::spelling`), its
+/// operands written by `name(r, operator)` (`operator`: the operand of an arithmetic operator
+/// or a method's receiver, where a compound operand needs parentheses; not a function's
+/// argument).
 fn expr_of(op: &Op, name: &dyn Fn(Reg, bool) -> String) -> String {
-    let f1 = |f: Fn1, r: Reg| {
-        let a = name(r, true);
-        match f {
-            Fn1::Sin => format!("{a}.sin()"),
-            Fn1::Cos => format!("{a}.cos()"),
-            Fn1::Tan => format!("{a}.tan()"),
-            Fn1::Exp => format!("{a}.exp()"),
-            Fn1::Log => format!("{a}.ln()"),
-            Fn1::Abs => format!("{a}.abs()"),
-            Fn1::Sign => format!("rt::sign({})", name(r, false)),
-        }
-    };
-    let op2 = |a: Reg, sym: &str, b: Reg| format!("{} {sym} {}", name(a, true), name(b, true));
-    let arg = |a: Reg| name(a, false);
-    match *op {
-        Op::Add(a, b) => op2(a, "+", b),
-        Op::Sub(a, b) => op2(a, "-", b),
-        Op::Mul(a, b) => op2(a, "*", b),
-        Op::Div(a, b) => op2(a, "/", b),
-        Op::Neg(a) => format!("-{}", name(a, true)),
-        Op::Square(a) => format!("{0} * {0}", name(a, true)),
-        Op::Recip(a) => format!("R::ONE / {}", name(a, true)),
-        Op::Sqrt(a) => format!("{}.sqrt()", name(a, true)),
-        Op::PowI(a, n) => format!("rt::powi({}, {n})", arg(a)),
-        Op::PowF(a, b) => format!("rt::pow({}, {})", arg(a), arg(b)),
-        Op::Fn1(f, a) => f1(f, a),
-        Op::Fn2(Fn2::Atan2, a, b) => format!("{}.atan2({})", name(a, true), arg(b)),
-        Op::Fn2(Fn2::Min, a, b) => format!("rt::min({}, {})", arg(a), arg(b)),
-        Op::Fn2(Fn2::Max, a, b) => format!("rt::max({}, {})", arg(a), arg(b)),
-        Op::Stumpff(n, a) => format!("rt::stumpff({n}, {})", arg(a)),
-        Op::Cmp(c, a, b) => {
-            let f = match c {
-                CmpOp::Lt => "lt",
-                CmpOp::Le => "le",
-                CmpOp::Gt => "gt",
-                CmpOp::Ge => "ge",
-                CmpOp::Eq => "eq",
-                CmpOp::Ne => "ne",
-            };
-            format!("rt::{f}({}, {})", arg(a), arg(b))
-        }
-        Op::Select(c, a, b) => format!("rt::select({}, {}, {})", arg(c), arg(a), arg(b)),
-    }
+    RUST.instruction(op, name)
 }
 
 /// `head(params) {` on one line if it fits in the width at `indent`, else one parameter a line.
