@@ -11,7 +11,7 @@ fn files(dir: &Path, out: &mut Vec<PathBuf>) {
         let p = e.path();
         if p.is_dir() {
             files(&p, out);
-        } else if p.extension().is_some_and(|x| x == "rs" || x == "pest") {
+        } else if p.extension().is_some_and(|x| x == "rs" || x == "pest" || x == "wgsl") {
             out.push(p);
         }
     }

@@ -17,10 +17,11 @@ pub mod rollout;
 pub mod rust;
 pub mod split;
 pub mod wgsl;
-pub mod wgsl_interpreter;
 
 pub use builder::{Builder, Built};
 pub use generate::{generate, generate_cached, GenerateError, GeneratedModel, Request};
 pub use qp_assembly::QpOptions;
 pub use rollout::{emit_rollout_shader, RolloutError, RolloutOptions, RolloutShaderSource};
 pub use rust::{emit_model, emit_model_with_parts, EmittedModel, PartCrate, PartCrates, RustOptions};
+/// The Tape interpreter of the WGSL modules (at home in [`wgsl`], reachable here as before).
+pub use wgsl::interpreter as wgsl_interpreter;

@@ -48,7 +48,9 @@
 //! inlines as a product and the interpreter computes by binary powering (x⁴ = (x²)² instead of
 //! ((x·x)·x)·x): the two differ by an `f32` rounding at most.
 
-use crate::wgsl::Helper;
+use super::convention::params;
+use super::helpers::{self, Helper};
+use ocp_cas::print::spelling::WGSL;
 use ocp_cas::{CmpOp, Fn1, Fn2, Op, Reg, Tape};
 use ocp_dsl::kernels::Arg;
 use std::fmt::Write as _;
@@ -132,39 +134,53 @@ fn opcode(op: &Op) -> u32 {
     }
 }
 
-/// The WGSL statement of each opcode: `ocp_a`, `ocp_b` are the operand values, `ocp_w3` the
-/// fourth word, `ocp_r` the result (every local is `ocp_`-prefixed, so no argument group's name
-/// is shadowed). Straight-line code writes the same expressions (`Emitter::op_text`).
-const CASES: [&str; 28] = [
-    "ocp_r = ocp_a + ocp_b;",
-    "ocp_r = ocp_a - ocp_b;",
-    "ocp_r = ocp_a * ocp_b;",
-    "ocp_r = ocp_a / ocp_b;",
-    "ocp_r = -ocp_a;",
-    "ocp_r = ocp_a * ocp_a;",
-    "ocp_r = 1.0f / ocp_a;",
-    "ocp_r = sqrt(ocp_a);",
-    "ocp_r = ocp_powi(ocp_a, bitcast<i32>(ocp_w3));",
-    "ocp_r = ocp_pow(ocp_a, ocp_b);",
-    "ocp_r = sin(ocp_a);",
-    "ocp_r = cos(ocp_a);",
-    "ocp_r = tan(ocp_a);",
-    "ocp_r = exp(ocp_a);",
-    "ocp_r = log(ocp_a);",
-    "ocp_r = abs(ocp_a);",
-    "ocp_r = ocp_sign(ocp_a);",
-    "ocp_r = atan2(ocp_a, ocp_b);",
-    "ocp_r = ocp_min(ocp_a, ocp_b);",
-    "ocp_r = ocp_max(ocp_a, ocp_b);",
-    "ocp_r = ocp_stumpff(ocp_w3, ocp_a);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a < ocp_b);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a <= ocp_b);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a > ocp_b);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a >= ocp_b);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a == ocp_b);",
-    "ocp_r = select(0.0f, 1.0f, ocp_a != ocp_b);",
-    "ocp_r = select(ocp_b, ocp_a, ocp_regs[ocp_is * ocp_w3 + ocp_ir] != 0.0f);",
+/// An instruction of each opcode, on the registers 0 and 1 (2 the condition of `select`).
+const OPS: [Op; 28] = [
+    Op::Add(0, 1),
+    Op::Sub(0, 1),
+    Op::Mul(0, 1),
+    Op::Div(0, 1),
+    Op::Neg(0),
+    Op::Square(0),
+    Op::Recip(0),
+    Op::Sqrt(0),
+    Op::PowI(0, 0),
+    Op::PowF(0, 1),
+    Op::Fn1(Fn1::Sin, 0),
+    Op::Fn1(Fn1::Cos, 0),
+    Op::Fn1(Fn1::Tan, 0),
+    Op::Fn1(Fn1::Exp, 0),
+    Op::Fn1(Fn1::Log, 0),
+    Op::Fn1(Fn1::Abs, 0),
+    Op::Fn1(Fn1::Sign, 0),
+    Op::Fn2(Fn2::Atan2, 0, 1),
+    Op::Fn2(Fn2::Min, 0, 1),
+    Op::Fn2(Fn2::Max, 0, 1),
+    Op::Stumpff(0, 0),
+    Op::Cmp(CmpOp::Lt, 0, 1),
+    Op::Cmp(CmpOp::Le, 0, 1),
+    Op::Cmp(CmpOp::Gt, 0, 1),
+    Op::Cmp(CmpOp::Ge, 0, 1),
+    Op::Cmp(CmpOp::Eq, 0, 1),
+    Op::Cmp(CmpOp::Ne, 0, 1),
+    Op::Select(2, 0, 1),
 ];
+
+/// The WGSL statement of opcode `code`: `ocp_a`, `ocp_b` are the operand values, `ocp_w3` the
+/// fourth word, `ocp_r` the result (every local is `ocp_`-prefixed, so no argument group's name
+/// is shadowed). The expressions are those of straight-line code (`Emitter::op_text`, both
+/// spelled by the WGSL table of `ocp_cas::print::spelling`), with the exponent of `powi`, the
+/// order of the Stumpff function and the condition of `select` read through `ocp_w3`.
+fn statement(code: u32) -> String {
+    let f = &WGSL.exact;
+    let e = match OPS[code as usize] {
+        Op::PowI(..) => f.powi.apply(&["ocp_a", "bitcast<i32>(ocp_w3)"]),
+        Op::Stumpff(..) => f.stumpff.apply(&["ocp_w3", "ocp_a"]),
+        Op::Select(..) => f.select.apply(&["ocp_regs[ocp_is * ocp_w3 + ocp_ir]", "ocp_a", "ocp_b"]),
+        op => WGSL.instruction(&op, &|r, _| ["ocp_a", "ocp_b"][r as usize].to_string()),
+    };
+    format!("ocp_r = {e};")
+}
 
 /// Whether an opcode's helper loops (`powi`, `pow`, Stumpff): such instructions end a segment.
 fn loops(code: u32) -> bool {
@@ -173,15 +189,7 @@ fn loops(code: u32) -> bool {
 
 /// The helpers that an opcode's statement calls.
 pub(crate) fn helpers_of(code: u32) -> &'static [Helper] {
-    match code {
-        8 => &[Helper::Powi],
-        9 => &[Helper::Powi, Helper::Pow, Helper::Bits],
-        16 => &[Helper::Sign],
-        18 => &[Helper::Min],
-        19 => &[Helper::Max],
-        20 => &[Helper::Stumpff, Helper::Bits],
-        _ => &[],
-    }
+    helpers::helpers_of(&OPS[code as usize])
 }
 
 /// The register of each instruction's result after liveness-based reuse (numbered after the
@@ -356,7 +364,7 @@ fn step_function(fname: &str, codes: &[u32]) -> String {
     switch (ocp_w0 & 0xffu) {{"
     );
     for &c in codes {
-        let _ = writeln!(s, "        case {c}u: {{\n            {}\n        }}", CASES[c as usize]);
+        let _ = writeln!(s, "        case {c}u: {{\n            {}\n        }}", statement(c));
     }
     s.push_str(
         "        default: {
@@ -392,7 +400,7 @@ pub fn function(name: &str, inputs: &[Arg], outputs: &[Arg], enc: &EncodedTape) 
         o = enc.ops,
         r = enc.registers
     );
-    let _ = writeln!(s, "fn {name}({}) {{", crate::wgsl::params(inputs, outputs));
+    let _ = writeln!(s, "fn {name}({}) {{", params(inputs, outputs));
     s.push_str("    let ocp_ir = ocp_ireg;\n    let ocp_is = ocp_istride;\n");
     let mut off = 0usize;
     for a in inputs {
@@ -598,6 +606,15 @@ actuator torque(tau) }";
             assert!((e - g).abs() <= 1e-6 * e.abs().max(1.0), "output {j}: tape {e} program {g}");
         }
         assert!(enc.registers < tape.n_registers() / 2, "{} of {}", enc.registers, tape.n_registers());
+    }
+
+    #[test]
+    fn every_opcode_has_its_instruction_and_statement() {
+        for (c, op) in OPS.iter().enumerate() {
+            assert_eq!(opcode(op) as usize, c);
+        }
+        assert_eq!(statement(18), "ocp_r = ocp_min(ocp_a, ocp_b);");
+        assert_eq!(statement(27), "ocp_r = select(ocp_b, ocp_a, ocp_regs[ocp_is * ocp_w3 + ocp_ir] != 0.0f);");
     }
 
     #[test]
