@@ -1,8 +1,6 @@
 //! The C99 (`double`) printer; see the [module docs](super) for the conventions.
 
-use super::engine::{
-    apply, expand, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term,
-};
+use super::engine::{apply, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term};
 use super::spelling::{Spelling, C as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1};
 use crate::num::Num;
@@ -20,26 +18,17 @@ impl Style for C {
         Prec::Atom
     }
 
-    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
+    fn general_power(&mut self, _ctx: &Context, base: ExprId, exp: Exp, _mode: Mode, out: &mut Out) -> Prec {
         let f = &SPELLING.builtin;
-        match exp {
-            Exp::Num(e) if e.to_f64() == 1.0 => expand(self, ctx, Term::Node(base), mode, out),
-            Exp::Num(e) if e.to_f64() == 0.5 => apply(&SPELLING, f.sqrt, &[Term::Node(base)], out),
-            Exp::Num(e) => {
-                // `pow(x, 3)`: an integer exponent as an integer literal.
-                out.s(f.powi.text());
-                out.s("(");
-                out.node(base, Prec::Lowest, Mode::ARG);
-                out.s(", ");
-                match small_int_exponent(e) {
-                    Some(n) => out.t(n.to_string()),
-                    None => out.e(Term::Num(e), Prec::Lowest, Mode::ARG),
-                }
-                out.s(")");
-                Prec::Atom
-            }
-            Exp::Node(e) => apply(&SPELLING, f.pow, &[Term::Node(base), Term::Node(e)], out),
+        if let Some(n) = exp.num().and_then(small_int_exponent) {
+            // `pow(x, 3)`: an integer exponent as an integer literal.
+            out.s(f.powi.text());
+            out.s("(");
+            out.node(base, Prec::Lowest, Mode::ARG);
+            out.t(format!(", {n})"));
+            return Prec::Atom;
         }
+        apply(&SPELLING, f.pow, &[Term::Node(base), exp.term()], out)
     }
 
     fn custom_fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {

@@ -118,6 +118,24 @@ pub(super) enum Exp {
     Node(ExprId),
 }
 
+impl Exp {
+    /// The numeric exponent, if it is one.
+    pub(super) fn num(self) -> Option<Num> {
+        match self {
+            Exp::Num(e) => Some(e),
+            Exp::Node(_) => None,
+        }
+    }
+
+    /// The exponent as a term to print.
+    pub(super) fn term(self) -> Term {
+        match self {
+            Exp::Num(e) => Term::Num(e),
+            Exp::Node(e) => Term::Node(e),
+        }
+    }
+}
+
 /// One element of printed output: fixed text, computed text, a symbol, or a term still to
 /// expand.
 enum Item {
@@ -242,8 +260,28 @@ pub(super) trait Style {
         generic_product(self, ctx, parts, mode, out)
     }
     /// `base ^ exp`. A numeric `exp` is positive or NaN here (negative ones print as divisions)
-    /// unless `base` is zero.
-    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec;
+    /// unless `base` is zero. The default (for the code languages) writes an exponent of value
+    /// 1 as the base itself and one of value 1/2 with the table's square root, and leaves the
+    /// rest to [`Style::general_power`].
+    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec
+    where
+        Self: Sized,
+    {
+        match exp {
+            Exp::Num(e) if e.to_f64() == 1.0 => expand(self, ctx, Term::Node(base), mode, out),
+            Exp::Num(e) if e.to_f64() == 0.5 => {
+                let sp = self.spelling();
+                apply(sp, sp.builtin.sqrt, &[Term::Node(base)], out)
+            }
+            _ => self.general_power(ctx, base, exp, mode, out),
+        }
+    }
+    /// `base ^ exp` where the default [`Style::power`] has no shortcut (by default the table's
+    /// general power as a call or method).
+    fn general_power(&mut self, _ctx: &Context, base: ExprId, exp: Exp, _mode: Mode, out: &mut Out) -> Prec {
+        let sp = self.spelling();
+        apply(sp, sp.builtin.pow, &[Term::Node(base), exp.term()], out)
+    }
     /// A unary function the table spells [`Form::Custom`] (by default the call `name(a)`).
     fn custom_fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {
         apply(self.spelling(), Form::Call(f.name()), &[Term::Node(a)], out)

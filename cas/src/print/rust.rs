@@ -1,8 +1,6 @@
 //! The Rust (`f64`) printer; see the [module docs](super) for the conventions.
 
-use super::engine::{
-    apply, expand, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term,
-};
+use super::engine::{apply, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term};
 use super::spelling::{Spelling, RUST as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1, Node};
 use crate::num::Num;
@@ -48,24 +46,15 @@ impl Style for Rust {
         Prec::Atom
     }
 
-    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
+    fn general_power(&mut self, _ctx: &Context, base: ExprId, exp: Exp, _mode: Mode, out: &mut Out) -> Prec {
         let f = &SPELLING.builtin;
-        match exp {
-            Exp::Num(e) if e.to_f64() == 1.0 => expand(self, ctx, Term::Node(base), mode, out),
-            Exp::Num(e) => {
-                if let Some(n) = small_int_exponent(e) {
-                    // `x.powi(3)`: the exponent as an integer literal.
-                    out.node(base, Prec::Atom, Mode::RECV);
-                    out.t(format!(".{}({n})", f.powi.text()));
-                    Prec::Atom
-                } else if e.to_f64() == 0.5 {
-                    apply(&SPELLING, f.sqrt, &[Term::Node(base)], out)
-                } else {
-                    apply(&SPELLING, f.pow, &[Term::Node(base), Term::Num(e)], out)
-                }
-            }
-            Exp::Node(e) => apply(&SPELLING, f.pow, &[Term::Node(base), Term::Node(e)], out),
+        if let Some(n) = exp.num().and_then(small_int_exponent) {
+            // `x.powi(3)`: the exponent as an integer literal.
+            out.node(base, Prec::Atom, Mode::RECV);
+            out.t(format!(".{}({n})", f.powi.text()));
+            return Prec::Atom;
         }
+        apply(&SPELLING, f.pow, &[Term::Node(base), exp.term()], out)
     }
 
     fn custom_fn1(&mut self, _ctx: &Context, f: Fn1, a: ExprId, _mode: Mode, out: &mut Out) -> Prec {

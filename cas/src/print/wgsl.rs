@@ -1,8 +1,6 @@
 //! The WGSL (`f32`) printer; see the [module docs](super) for the conventions.
 
-use super::engine::{
-    apply, expand, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term,
-};
+use super::engine::{apply, float_text, relation, select_chain, small_int_exponent, Exp, Mode, Out, Prec, Style, Term};
 use super::spelling::{Spelling, WGSL as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1};
 use crate::num::Num;
@@ -27,41 +25,38 @@ impl Style for Wgsl {
         Prec::Atom
     }
 
-    fn power(&mut self, ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
+    fn general_power(&mut self, _ctx: &Context, base: ExprId, exp: Exp, mode: Mode, out: &mut Out) -> Prec {
         let f = &SPELLING.builtin;
-        match exp {
-            Exp::Num(e) if e.to_f64() == 1.0 => expand(self, ctx, Term::Node(base), mode, out),
-            Exp::Num(e) if e.to_f64() == 0.5 => apply(&SPELLING, f.sqrt, &[Term::Node(base)], out),
-            Exp::Num(e) => {
-                let v = e.to_f64();
-                if v == v.trunc() && v.is_finite() {
-                    // WGSL's pow(x, y) is undefined for x < 0: integer powers avoid it.
-                    if let Some(n) = small_int_exponent(e).filter(|n| (2..=4).contains(n)) {
-                        for i in 0..n {
-                            if i > 0 {
-                                out.s(SPELLING.times.text());
-                            }
-                            out.node(base, Prec::Power, mode.num());
-                        }
-                        return Prec::Product;
-                    }
-                    // `sign(x) * pow(abs(x), n)` for odd `n`, `pow(abs(x), n)` for even ones.
-                    let odd = v % 2.0 != 0.0;
-                    if odd {
-                        apply(&SPELLING, f.fn1(Fn1::Sign), &[Term::Node(base)], out);
-                        out.s(SPELLING.times.text());
-                    }
-                    out.s(f.pow.text());
-                    out.s("(");
-                    apply(&SPELLING, f.fn1(Fn1::Abs), &[Term::Node(base)], out);
-                    out.s(", ");
-                    out.e(Term::Num(e), Prec::Lowest, Mode::ARG);
-                    out.s(")");
-                    return if odd { Prec::Product } else { Prec::Atom };
+        let integer = exp.num().filter(|e| e.to_f64() == e.to_f64().trunc() && e.to_f64().is_finite());
+        let Some(e) = integer else {
+            return apply(&SPELLING, f.pow, &[Term::Node(base), exp.term()], out);
+        };
+        // WGSL's pow(x, y) is undefined for x < 0: integer powers avoid it.
+        if let Some(n) = small_int_exponent(e).filter(|n| (2..=4).contains(n)) {
+            for i in 0..n {
+                if i > 0 {
+                    out.s(SPELLING.times.text());
                 }
-                apply(&SPELLING, f.pow, &[Term::Node(base), Term::Num(e)], out)
+                out.node(base, Prec::Power, mode.num());
             }
-            Exp::Node(e) => apply(&SPELLING, f.pow, &[Term::Node(base), Term::Node(e)], out),
+            return Prec::Product;
+        }
+        // `sign(x) * pow(abs(x), n)` for odd `n`, `pow(abs(x), n)` for even ones.
+        let odd = e.to_f64() % 2.0 != 0.0;
+        if odd {
+            apply(&SPELLING, f.fn1(Fn1::Sign), &[Term::Node(base)], out);
+            out.s(SPELLING.times.text());
+        }
+        out.s(f.pow.text());
+        out.s("(");
+        apply(&SPELLING, f.fn1(Fn1::Abs), &[Term::Node(base)], out);
+        out.s(", ");
+        out.e(Term::Num(e), Prec::Lowest, Mode::ARG);
+        out.s(")");
+        if odd {
+            Prec::Product
+        } else {
+            Prec::Atom
         }
     }
 
