@@ -16,6 +16,7 @@ pub mod qp_assembly;
 pub mod rollout;
 pub mod rust;
 pub mod split;
+mod template;
 pub mod wgsl;
 
 pub use builder::{Builder, Built};

@@ -8,16 +8,23 @@ pub fn wgsl_array_len(len: usize) -> usize {
     len.max(1)
 }
 
+/// The groups with the offset of each one's first scalar in the concatenation of all.
+pub(super) fn with_offsets(groups: &[Arg]) -> impl Iterator<Item = (&Arg, usize)> {
+    groups.iter().scan(0, |off, a| {
+        let at = *off;
+        *off += a.len;
+        Some((a, at))
+    })
+}
+
+/// The group holding scalar `i` of the concatenation of `groups`, and its index in the group.
+fn locate(groups: &[Arg], i: usize) -> Option<(&Arg, usize)> {
+    with_offsets(groups).find(|(a, off)| i < off + a.len).map(|(a, off)| (a, i - off))
+}
+
 /// Where a register's value is read from in the current function.
 pub(super) fn input_ref(inputs: &[Arg], r: usize) -> Option<String> {
-    let mut off = 0usize;
-    for a in inputs {
-        if r < off + a.len {
-            return Some(format!("{}[{}]", a.name, r - off));
-        }
-        off += a.len;
-    }
-    None
+    locate(inputs, r).map(|(a, k)| format!("{}[{k}]", a.name))
 }
 
 /// The parameter list of a function with these argument groups (the calling convention).
@@ -32,13 +39,6 @@ pub(super) fn params(inputs: &[Arg], outputs: &[Arg]) -> String {
 
 /// Output slot `j` as a WGSL place.
 pub(super) fn output_place(outputs: &[Arg], j: usize) -> String {
-    let mut off = 0usize;
-    for a in outputs {
-        if j < off + a.len {
-            return format!("(*{})[{}]", a.name, j - off);
-        }
-        off += a.len;
-    }
     // Unreachable after the shape check.
-    String::from("(*ocp_invalid)")
+    locate(outputs, j).map_or_else(|| String::from("(*ocp_invalid)"), |(a, k)| format!("(*{})[{k}]", a.name))
 }

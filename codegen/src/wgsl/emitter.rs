@@ -7,10 +7,15 @@ use super::helpers::{helpers_of, Helper, Helpers};
 use super::interpreter;
 use super::{f32_constant, WgslError, WgslFunction, WgslOptions};
 use crate::split::SplitPlan;
+use crate::template::fill;
 use ocp_cas::print::spelling::WGSL;
 use ocp_cas::{Op, Reg, Tape};
 use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
 use std::fmt::Write as _;
+
+/// The assembled `xdot` of a mechanical model, and its actuator-state rates.
+const XDOT: &str = include_str!("templates/xdot.wgsl");
+const XDOT_RATES: &str = include_str!("templates/xdot_rates.wgsl");
 
 /// Whose code is being emitted, for error messages.
 pub(super) enum Who<'a> {
@@ -285,64 +290,29 @@ impl Emitter<'_> {
         self.helpers.set(Helper::Bits);
         let pre = &self.options.prefix;
         let name = format!("{pre}xdot");
-        let (wx, wu, wp) = (wgsl_array_len(nx), wgsl_array_len(nu), wgsl_array_len(np));
-        let b = &mut self.body;
-        let _ = writeln!(
-            b,
-            "// x' = [qd, qdd, rates] with M qdd = b solved by Cholesky (NaN where M is not positive definite).\n\
-             fn {name}(x: array<f32, {wx}>, u: array<f32, {wu}>, p: array<f32, {wp}>, xd: ptr<function, array<f32, {wx}>>) {{"
-        );
-        let _ = writeln!(b, "    var m: array<f32, {lm}>;\n    var b: array<f32, {lb}>;");
-        let _ = writeln!(b, "    var rates: array<f32, {}>;", wgsl_array_len(na));
-        let _ = writeln!(b, "    {pre}dynamics_terms(x, u, p, &m, &b, &rates);");
-        let _ = writeln!(
-            b,
-            "    for (var j = 0u; j < {n}u; j = j + 1u) {{
-        var d = m[j * {n}u + j];
-        for (var k = 0u; k < j; k = k + 1u) {{
-            d = d - m[j * {n}u + k] * m[j * {n}u + k];
-        }}
-        if (!(d > 0.0f) || !(d <= 3.4028235e38f)) {{
-            d = ocp_f32_bits(0x7fc00000u);
-        }}
-        d = sqrt(d);
-        m[j * {n}u + j] = d;
-        for (var i = j + 1u; i < {n}u; i = i + 1u) {{
-            var s = m[i * {n}u + j];
-            for (var k = 0u; k < j; k = k + 1u) {{
-                s = s - m[i * {n}u + k] * m[j * {n}u + k];
-            }}
-            m[i * {n}u + j] = s / d;
-        }}
-    }}
-    for (var i = 0u; i < {n}u; i = i + 1u) {{
-        var s = b[i];
-        for (var k = 0u; k < i; k = k + 1u) {{
-            s = s - m[i * {n}u + k] * b[k];
-        }}
-        b[i] = s / m[i * {n}u + i];
-    }}
-    for (var ii = 0u; ii < {n}u; ii = ii + 1u) {{
-        let i = {n}u - 1u - ii;
-        var s = b[i];
-        for (var k = i + 1u; k < {n}u; k = k + 1u) {{
-            s = s - m[k * {n}u + i] * b[k];
-        }}
-        b[i] = s / m[i * {n}u + i];
-    }}
-    for (var i = 0u; i < {n}u; i = i + 1u) {{
-        (*xd)[i] = x[{n}u + i];
-        (*xd)[{n}u + i] = b[i];
-    }}"
-        );
-        if na > 0 {
-            let _ = writeln!(
-                b,
-                "    for (var i = 0u; i < {na}u; i = i + 1u) {{\n        (*xd)[{}u + i] = rates[i];\n    }}",
-                2 * n
-            );
-        }
-        b.push_str("}\n\n");
+        let n_str = n.to_string();
+        let rates = if na > 0 {
+            fill(XDOT_RATES, &[("na", &na.to_string()), ("offset", &(2 * n).to_string())])
+        } else {
+            String::new()
+        };
+        let w = |len: usize| wgsl_array_len(len).to_string();
+        self.body.push_str(&fill(
+            XDOT,
+            &[
+                ("name", &name),
+                ("pre", pre),
+                ("n", &n_str),
+                ("wx", &w(nx)),
+                ("wu", &w(nu)),
+                ("wp", &w(np)),
+                ("wr", &w(na)),
+                ("lm", &lm.to_string()),
+                ("lb", &lb.to_string()),
+                ("rates", &rates),
+            ],
+        ));
+        self.body.push('\n');
         self.functions.push(WgslFunction {
             kind: KernelKind::Xdot,
             name,

@@ -48,7 +48,7 @@
 //! inlines as a product and the interpreter computes by binary powering (x⁴ = (x²)² instead of
 //! ((x·x)·x)·x): the two differ by an `f32` rounding at most.
 
-use super::convention::params;
+use super::convention::{params, with_offsets};
 use super::helpers::{self, Helper};
 use ocp_cas::print::spelling::WGSL;
 use ocp_cas::{CmpOp, Fn1, Fn2, Op, Reg, Tape};
@@ -402,17 +402,13 @@ pub fn function(name: &str, inputs: &[Arg], outputs: &[Arg], enc: &EncodedTape) 
     );
     let _ = writeln!(s, "fn {name}({}) {{", params(inputs, outputs));
     s.push_str("    let ocp_ir = ocp_ireg;\n    let ocp_is = ocp_istride;\n");
-    let mut off = 0usize;
-    for a in inputs {
-        if a.len > 0 {
-            let _ = writeln!(
-                s,
-                "    var ocp_in_{n} = {n};\n    for (var k = 0u; k < {l}u; k = k + 1u) {{\n        ocp_regs[ocp_is * ({off}u + k) + ocp_ir] = ocp_in_{n}[k];\n    }}",
-                n = a.name,
-                l = a.len
-            );
-        }
-        off += a.len;
+    for (a, off) in with_offsets(inputs).filter(|(a, _)| a.len > 0) {
+        let _ = writeln!(
+            s,
+            "    var ocp_in_{n} = {n};\n    for (var k = 0u; k < {l}u; k = k + 1u) {{\n        ocp_regs[ocp_is * ({off}u + k) + ocp_ir] = ocp_in_{n}[k];\n    }}",
+            n = a.name,
+            l = a.len
+        );
     }
     if enc.n_constants > 0 {
         let _ = writeln!(
@@ -443,18 +439,14 @@ pub fn function(name: &str, inputs: &[Arg], outputs: &[Arg], enc: &EncodedTape) 
         );
     }
     s.push_str("    }\n");
-    let mut off = 0usize;
-    for a in outputs {
-        if a.len > 0 {
-            let _ = writeln!(
-                s,
-                "    for (var k = 0u; k < {l}u; k = k + 1u) {{\n        (*{n})[k] = ocp_regs[ocp_is * ocp_prog[{o}u + k] + ocp_ir];\n    }}",
-                n = a.name,
-                l = a.len,
-                o = enc.outputs + off
-            );
-        }
-        off += a.len;
+    for (a, off) in with_offsets(outputs).filter(|(a, _)| a.len > 0) {
+        let _ = writeln!(
+            s,
+            "    for (var k = 0u; k < {l}u; k = k + 1u) {{\n        (*{n})[k] = ocp_regs[ocp_is * ocp_prog[{o}u + k] + ocp_ir];\n    }}",
+            n = a.name,
+            l = a.len,
+            o = enc.outputs + off
+        );
     }
     s.push_str("}\n\n");
     s

@@ -90,6 +90,8 @@ pub mod interpreter;
 
 pub use convention::wgsl_array_len;
 
+use convention::with_offsets;
+
 use emitter::{Emitter, Who};
 use helpers::Helpers;
 use ocp_cas::Tape;
@@ -384,8 +386,7 @@ pub fn emit_wgsl_test_shader(
     s.push_str("@compute @workgroup_size(64)\nfn main(@builtin(global_invocation_id) gid: vec3<u32>) {\n");
     s.push_str("    let i = gid.x;\n");
     let _ = writeln!(s, "    if (i >= arrayLength(&ocp_out) / {}u) {{\n        return;\n    }}", no.max(1));
-    let mut off = 0usize;
-    for a in &f.inputs {
+    for (a, off) in with_offsets(&f.inputs) {
         let _ = writeln!(s, "    var in_{}: array<f32, {}>;", a.name, wgsl_array_len(a.len));
         if a.len > 0 {
             let _ = writeln!(
@@ -394,7 +395,6 @@ pub fn emit_wgsl_test_shader(
                 a.len, a.name, ni, off
             );
         }
-        off += a.len;
     }
     for a in &f.outputs {
         let _ = writeln!(s, "    var out_{}: array<f32, {}>;", a.name, wgsl_array_len(a.len));
@@ -406,16 +406,12 @@ pub fn emit_wgsl_test_shader(
         .chain(f.outputs.iter().map(|a| format!("&out_{}", a.name)))
         .collect();
     let _ = writeln!(s, "    {}({});", f.name, args.join(", "));
-    let mut off = 0usize;
-    for a in &f.outputs {
-        if a.len > 0 {
-            let _ = writeln!(
-                s,
-                "    for (var k = 0u; k < {}u; k = k + 1u) {{\n        ocp_out[i * {}u + {}u + k] = out_{}[k];\n    }}",
-                a.len, no, off, a.name
-            );
-        }
-        off += a.len;
+    for (a, off) in with_offsets(&f.outputs).filter(|(a, _)| a.len > 0) {
+        let _ = writeln!(
+            s,
+            "    for (var k = 0u; k < {}u; k = k + 1u) {{\n        ocp_out[i * {}u + {}u + k] = out_{}[k];\n    }}",
+            a.len, no, off, a.name
+        );
     }
     s.push_str("}\n");
     Ok((s, ni, no))

@@ -1,0 +1,3 @@
+var lt: array<f32, 1>;
+${terminal}(x, p, r, &lt);
+j = j + lt[0];
