@@ -13,7 +13,7 @@
 //! Each model becomes `OUT_DIR/<module>.rs` and `OUT_DIR/ocp_models.rs` declares one
 //! `pub mod <module>` per model around an `include!` of it. The helper prints
 //! `cargo:rerun-if-changed` for every file, keeps unchanged models (same cache key, see
-//! [`crate::generate`]) without re-deriving or rewriting them, and reports `.ocp` errors as
+//! [`crate::generate`](mod@crate::generate)) without re-deriving or rewriting them, and reports `.ocp` errors as
 //! rendered diagnostics with file, line and column.
 
 use crate::generate::{generate_cached, GenerateError, GeneratedModel, Request};
