@@ -5,6 +5,7 @@ use super::spelling::{Spelling, C as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1};
 use crate::num::Num;
 
+/// The C printer.
 pub(super) struct C;
 
 impl Style for C {

@@ -83,6 +83,7 @@ pub(super) struct Mode {
 }
 
 impl Mode {
+    /// The whole expression.
     pub(super) const TOP: Mode = Mode { want: Want::Top, typed: false };
     /// A function argument: a number whose type the callee fixes.
     pub(super) const ARG: Mode = Mode { want: Want::Number, typed: false };
@@ -431,6 +432,7 @@ fn number<S: Style>(s: &mut S, ctx: &Context, n: Num, mode: Mode, out: &mut Out)
     s.literal(n, mode, out)
 }
 
+/// The integer `n` as a number.
 pub(super) fn int(n: i128) -> Num {
     Num::Rat(Rational::int(n))
 }

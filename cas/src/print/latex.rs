@@ -5,6 +5,7 @@ use super::spelling::{Spelling, LATEX as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1, Node};
 use crate::num::Num;
 
+/// The LaTeX printer.
 pub(super) struct Latex;
 
 /// Greek letter names and their LaTeX commands (capitals without a command of their own are

@@ -5,6 +5,7 @@ use super::spelling::{Spelling, RUST as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1, Node};
 use crate::num::Num;
 
+/// The Rust printer.
 pub(super) struct Rust;
 
 /// True when the printed text of `t` has type `f64` without help from its context: symbols

@@ -7,6 +7,7 @@ use super::spelling::{Spelling, SYMPY as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId};
 use crate::num::Num;
 
+/// The SymPy printer.
 pub(super) struct Sympy;
 
 /// A symbol named `name`: bare when SymPy reads it as a fresh symbol, else `Symbol('name')`.

@@ -5,6 +5,7 @@ use super::spelling::{Spelling, WGSL as SPELLING};
 use crate::expr::{CmpOp, Context, ExprId, Fn1};
 use crate::num::Num;
 
+/// The WGSL printer.
 pub(super) struct Wgsl;
 
 impl Style for Wgsl {
