@@ -4,7 +4,7 @@
 //! (`looped_entry.wgsl`) and the multi-pass model step (`pass_entry.wgsl`). Pieces that two of
 //! them share are in `templates/parts/`.
 
-use super::DataLayout;
+use super::layout::DataLayout;
 use crate::template::fill;
 
 const COMMON: &str = include_str!("templates/common.wgsl");

@@ -2,10 +2,10 @@
 //! [`WgslOptions::max_ops_per_function`]) or as a call of the Tape interpreter, and the
 //! assembled `xdot` of a mechanical model.
 
-use super::convention::{input_ref, output_place, params, wgsl_array_len};
+use super::convention::{f32_constant, input_ref, output_place, params, wgsl_array_len};
 use super::helpers::{helpers_of, Helper, Helpers};
 use super::interpreter;
-use super::{f32_constant, WgslError, WgslFunction, WgslOptions};
+use super::options::{WgslError, WgslFunction, WgslOptions};
 use crate::split::SplitPlan;
 use crate::template::fill;
 use ocp_cas::print::spelling::WGSL;
