@@ -20,8 +20,7 @@
 //! piecewise-linear parameterizations (full, linear knots, hold) are emitted: their knot bounds
 //! are the input bounds, so the sparse QP has no general rows.
 
-use crate::rust::f64_expr;
-use crate::rust::indented;
+use crate::rust::{array_lines, f64_expr, indented};
 use ocp_cas::Tape;
 use ocp_dsl::ir::{Problem, Program};
 use ocp_dsl::kernels::{KernelKind, ModelKernels};
@@ -359,23 +358,7 @@ fn const_array(s: &mut String, indent: &str, doc: &str, head: &str, items: &[Str
         return;
     }
     let _ = writeln!(s, "{indent}{head}[");
-    if items.iter().all(|i| i.len() <= 10) {
-        let mut line = format!("{indent}   ");
-        for item in items {
-            if line.len() + 1 + item.len() + 1 > 99 {
-                let _ = writeln!(s, "{line}");
-                line = format!("{indent}   ");
-            }
-            line.push(' ');
-            line.push_str(item);
-            line.push(',');
-        }
-        let _ = writeln!(s, "{line}");
-    } else {
-        for item in items {
-            let _ = writeln!(s, "{indent}    {item},");
-        }
-    }
+    array_lines(s, indent, items, 99);
     let _ = writeln!(s, "{indent}];");
 }
 

@@ -68,12 +68,20 @@ pub(super) fn array_item(s: &mut String, doc: &str, head: &str, items: &[String]
         return;
     }
     let _ = writeln!(s, "{head}[");
+    array_lines(s, "", items, WIDTH);
+    let _ = writeln!(s, "];");
+}
+
+/// The items of an array literal broken over lines at `indent` as rustfmt breaks them: short
+/// items (at most 10 bytes) several to a line of at most `width` bytes ("mixed" layout), longer
+/// ones one a line.
+pub(crate) fn array_lines(s: &mut String, indent: &str, items: &[String], width: usize) {
     if items.iter().all(|i| i.len() <= 10) {
-        let mut line = String::from("   ");
+        let mut line = format!("{indent}   ");
         for item in items {
-            if line.len() + 1 + item.len() + 1 > WIDTH {
+            if line.len() + 1 + item.len() + 1 > width {
                 let _ = writeln!(s, "{line}");
-                line = String::from("   ");
+                line = format!("{indent}   ");
             }
             line.push(' ');
             line.push_str(item);
@@ -82,10 +90,9 @@ pub(super) fn array_item(s: &mut String, doc: &str, head: &str, items: &[String]
         let _ = writeln!(s, "{line}");
     } else {
         for item in items {
-            let _ = writeln!(s, "    {item},");
+            let _ = writeln!(s, "{indent}    {item},");
         }
     }
-    let _ = writeln!(s, "];");
 }
 
 /// A Rust string literal.

@@ -25,7 +25,7 @@ mod kernel;
 mod layout;
 
 pub(crate) use kernel::{function, Parts};
-pub(crate) use layout::{f64_expr, indented};
+pub(crate) use layout::{array_lines, f64_expr, indented};
 
 use crate::split::SplitPlan;
 use items::{assembled_xdot, constants, kernels_impl, PART_CRATES_ITEM};
