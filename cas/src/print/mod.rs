@@ -264,6 +264,28 @@ mod tests {
     }
 
     #[test]
+    fn symbols_never_take_the_name_of_a_function_the_printer_writes() {
+        use crate::expr::{CmpOp, Fn1, Fn2};
+        const CMP: [CmpOp; 6] = [CmpOp::Lt, CmpOp::Le, CmpOp::Gt, CmpOp::Ge, CmpOp::Eq, CmpOp::Ne];
+        for (sp, reserved) in
+            [(&spelling::C, names::C), (&spelling::WGSL, names::WGSL), (&spelling::SYMPY, names::SYMPY)]
+        {
+            let f = &sp.builtin;
+            let forms = Fn1::ALL
+                .iter()
+                .map(|&g| f.fn1(g))
+                .chain([Fn2::Atan2, Fn2::Min, Fn2::Max].map(|g| f.fn2(g)))
+                .chain(CMP.map(|op| f.comparison(op)))
+                .chain([f.sqrt, f.powi, f.pow, f.stumpff]);
+            for form in forms {
+                if let Form::Call(name) = form {
+                    assert!(reserved.binary_search(&name).is_ok(), "{:?} does not reserve `{name}`", sp.lang);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn float_debug_format_always_marks_a_float() {
         for x in [1.0, 0.1, 1e15, 1e16, 1e17, 1e-7, 123456789.0, 1e300, 5e-324, f64::MAX, 2.5e-5] {
             let s = format!("{x:?}");
