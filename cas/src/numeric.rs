@@ -2,7 +2,7 @@
 //! folding) and by generated code: `f64` entry points to the runtime's functions
 //! (`ocp_runtime::rt`, the one definition), so that all of them round identically.
 
-use crate::expr::{CmpOp, Fn1, Fn2};
+use crate::functions::{CmpOp, Fn1, Fn2};
 use ocp_runtime::rt::{self, Real};
 
 /// `b^e` as the CAS means it: integer exponents up to 64 by [`powi`], `1/2` as `sqrt`, `-1/2` as

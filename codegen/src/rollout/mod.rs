@@ -72,10 +72,16 @@
 //! Everything is `f32`; each invocation accumulates its own rollout's cost, and the host reads
 //! back the `n` costs (selection of parents stays on the CPU).
 
+mod layout;
+mod shader;
+
+pub use layout::{data_layout, DataLayout};
+
 use crate::wgsl::{emit_wgsl_with, wgsl_array_len, WgslError, WgslOptions, WgslTapeFunction};
 use ocp_dsl::cost::CostKernels;
 use ocp_dsl::kernels::{Arg, KernelKind, ModelKernels};
-use std::fmt::{self, Write as _};
+use shader::{Callees, Widths};
+use std::fmt;
 
 /// What to emit and how.
 #[derive(Clone, Debug)]
@@ -166,51 +172,6 @@ pub struct RolloutShaderSource {
     pub registers: usize,
 }
 
-/// Offsets into the data buffer (binding 3), in `f32` elements.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct DataLayout {
-    /// x_0.
-    pub x0: usize,
-    /// u_{−1}.
-    pub u_prev: usize,
-    /// Parameters.
-    pub params: usize,
-    /// References.
-    pub references: usize,
-    /// Lower input bounds.
-    pub u_lo: usize,
-    /// Upper input bounds.
-    pub u_hi: usize,
-    /// Lower state bounds.
-    pub x_lo: usize,
-    /// Upper state bounds.
-    pub x_hi: usize,
-    /// A (row-major `nx × nx`).
-    pub a: usize,
-    /// B (row-major `nx × nu`).
-    pub b: usize,
-    /// w.
-    pub w: usize,
-    /// Total length of the fixed part (feedback rollouts append x̄ and K from here).
-    pub len: usize,
-}
-
-/// The data buffer's layout for the given sizes (see the [module docs](self)).
-pub fn data_layout(nx: usize, nu: usize, np: usize, nr: usize) -> DataLayout {
-    let x0 = 0;
-    let u_prev = x0 + nx;
-    let params = u_prev + nu;
-    let references = params + np;
-    let u_lo = references + nr;
-    let u_hi = u_lo + nu;
-    let x_lo = u_hi + nu;
-    let x_hi = x_lo + nx;
-    let a = x_hi + nx;
-    let b = a + nx * nx;
-    let w = b + nx * nu;
-    DataLayout { x0, u_prev, params, references, u_lo, u_hi, x_lo, x_hi, a, b, w, len: w + nx }
-}
-
 /// The bits of the cost an invocation writes when the driver stopped one of its loops early
 /// (llvmpipe's 65 535-iteration cap per invocation): a NaN no arithmetic produces, so the host
 /// can tell it from a diverging rollout and report an error.
@@ -272,296 +233,22 @@ pub fn emit_rollout_shader(
     let set_registers = if interpreted { "\n    ocp_ireg = i;\n    ocp_istride = ocp_cfg.n;" } else { "" };
 
     let lay = data_layout(nx, nu, np, nr);
-    let (wx, wu, wp, wr) = (wgsl_array_len(nx), wgsl_array_len(nu), wgsl_array_len(np), wgsl_array_len(nr));
+    let w = Widths { x: wgsl_array_len(nx), u: wgsl_array_len(nu), p: wgsl_array_len(np), r: wgsl_array_len(nr) };
+    let callees = Callees { xdot: &xdot_name, stage: &stage_name, terminal: &terminal_name };
     let mut s = module.source;
-    let _ = write!(
-        s,
-        "\
-// ---- rollouts (ocp-codegen rollout.rs): one invocation per individual ----
-
-const OCP_NX: u32 = {nx}u;
-const OCP_NU: u32 = {nu}u;
-const OCP_NP: u32 = {np}u;
-const OCP_NR: u32 = {nr}u;
-const OCP_DOF: u32 = {dof}u;
-const OCP_OFF_X0: u32 = {x0}u;
-const OCP_OFF_UPREV: u32 = {uprev}u;
-const OCP_OFF_P: u32 = {op}u;
-const OCP_OFF_R: u32 = {or}u;
-const OCP_OFF_ULO: u32 = {ulo}u;
-const OCP_OFF_UHI: u32 = {uhi}u;
-const OCP_OFF_XLO: u32 = {xlo}u;
-const OCP_OFF_XHI: u32 = {xhi}u;
-const OCP_OFF_A: u32 = {oa}u;
-const OCP_OFF_B: u32 = {ob}u;
-const OCP_OFF_W: u32 = {ow}u;
-const OCP_OFF_FB: u32 = {ofb}u;
-
-struct OcpRolloutConfig {{
-    n: u32,
-    horizon: u32,
-    knots: u32,
-    substeps: u32,
-    scheme: u32,
-    h: f32,
-    penalty: f32,
-    state_bounds: u32,
-    feedback: u32,
-    pad0: u32,
-    pad1: u32,
-    pad2: u32,
-}}
-
-@group(0) @binding(0) var<uniform> ocp_cfg: OcpRolloutConfig;
-@group(0) @binding(1) var<storage, read> ocp_pop: array<f32>;
-@group(0) @binding(2) var<storage, read> ocp_phi: array<f32>;
-@group(0) @binding(3) var<storage, read> ocp_data: array<f32>;
-@group(0) @binding(4) var<storage, read_write> ocp_cost: array<f32>;
-
-// The cost written when the driver cut a loop short (OCP_LOOPS_CUT_BITS, a NaN).
-const OCP_LOOPS_CUT: u32 = {cut:#010x}u;
-
-// Whether every loop of this invocation ran to its end: llvmpipe stops all loops of an
-// invocation, without an error, once they have iterated 65 535 times in all; this loop, whose
-// trip count (two, as horizon >= 1) comes from the uniform, then stops after one iteration.
-fn ocp_rollout_loops_intact() -> bool {{
-    let n = 1u + min(ocp_cfg.horizon, 1u);
-    var k = 0u;
-    for (; k < n; k = k + 1u) {{
-    }}
-    return k == n;
-}}
-
-// Finite (neither NaN nor ±inf), tested on the bits so that no compiler assumption on floats applies.
-fn ocp_rollout_finite(v: f32) -> bool {{
-    return (bitcast<u32>(v) & 0x7f800000u) != 0x7f800000u;
-}}
-
-// v clamped into the bounds of input l; NaN becomes the midpoint of finite bounds, else 0 clamped.
-fn ocp_rollout_clamp(l: u32, value: f32) -> f32 {{
-    let lo = ocp_data[OCP_OFF_ULO + l];
-    let hi = ocp_data[OCP_OFF_UHI + l];
-    var v = value;
-    if (!ocp_rollout_finite(v) && (bitcast<u32>(v) & 0x007fffffu) != 0u) {{
-        if (ocp_rollout_finite(lo) && ocp_rollout_finite(hi)) {{
-            v = 0.5f * (lo + hi);
-        }} else {{
-            v = 0.0f;
-        }}
-    }}
-    if (v < lo) {{
-        v = lo;
-    }}
-    if (v > hi) {{
-        v = hi;
-    }}
-    return v;
-}}
-
-// u_k of individual i: sum_j phi[k, j] U_j (zero coefficients skipped, as on the CPU), clamped
-// into the input bounds.
-fn ocp_rollout_input(i: u32, k: u32) -> array<f32, {wu}> {{
-    var u: array<f32, {wu}>;
-    let p = ocp_cfg.knots;
-    let base = i * p * OCP_NU;
-    for (var j = 0u; j < p; j = j + 1u) {{
-        let c = ocp_phi[k * p + j];
-        if (c != 0.0f) {{
-            for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-                u[l] = u[l] + c * ocp_pop[base + j * OCP_NU + l];
-            }}
-        }}
-    }}
-    for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-        u[l] = ocp_rollout_clamp(l, u[l]);
-    }}
-    return u;
-}}
-
-// Feedback rollouts: clamp(u + K_k (x - xbar_k)), xbar (T x nx) and K (T x nu x nx, row-major)
-// following the fixed part of the data buffer.
-fn ocp_rollout_feedback(k: u32, x: array<f32, {wx}>, u: array<f32, {wu}>) -> array<f32, {wu}> {{
-    var xv = x;
-    var uv = u;
-    let xb = OCP_OFF_FB + k * OCP_NX;
-    let kb = OCP_OFF_FB + ocp_cfg.horizon * OCP_NX + k * OCP_NU * OCP_NX;
-    for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-        var v = uv[l];
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            v = v + ocp_data[kb + l * OCP_NX + q] * (xv[q] - ocp_data[xb + q]);
-        }}
-        uv[l] = ocp_rollout_clamp(l, v);
-    }}
-    return uv;
-}}
-
-// rho * sum of the squared distances of x outside the state bounds.
-fn ocp_rollout_violation(x: array<f32, {wx}>) -> f32 {{
-    var xv = x;
-    var s = 0.0f;
-    for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-        let v = xv[q];
-        let lo = ocp_data[OCP_OFF_XLO + q];
-        let hi = ocp_data[OCP_OFF_XHI + q];
-        var d = 0.0f;
-        if (v < lo) {{
-            d = lo - v;
-        }} else if (v > hi) {{
-            d = v - hi;
-        }}
-        s = s + d * d;
-    }}
-    return ocp_cfg.penalty * s;
-}}
-
-// One discrete step of the model: `substeps` steps of h with u held; scheme 0 Euler,
-// 1 semi-implicit Euler, 2 RK4 (its stages loop around one call of xdot).
-fn ocp_rollout_model_step(x: ptr<function, array<f32, {wx}>>, u: array<f32, {wu}>, p: array<f32, {wp}>) {{
-    let h = ocp_cfg.h;
-    let rk4 = ocp_cfg.scheme == 2u;
-    let stages = select(1u, 4u, rk4);
-    for (var s = 0u; s < ocp_cfg.substeps; s = s + 1u) {{
-        var x0 = *x;
-        var y = x0;
-        var kk: array<f32, {wx}>;
-        var acc: array<f32, {wx}>;
-        for (var st = 0u; st < stages; st = st + 1u) {{
-            if (st > 0u) {{
-                let c = select(0.5f, 1.0f, st == 3u) * h;
-                for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-                    y[q] = x0[q] + c * kk[q];
-                }}
-            }}
-            {xdot_name}(y, u, p, &kk);
-            let w = select(1.0f, 2.0f, st == 1u || st == 2u);
-            for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-                acc[q] = acc[q] + w * kk[q];
-            }}
-        }}
-        let scale = select(h, h / 6.0f, rk4);
-        var xn: array<f32, {wx}>;
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            xn[q] = x0[q] + scale * acc[q];
-        }}
-        if (ocp_cfg.scheme == 1u) {{
-            for (var q = 0u; q < OCP_DOF; q = q + 1u) {{
-                xn[q] = x0[q] + h * xn[OCP_DOF + q];
-            }}
-        }}
-        *x = xn;
-    }}
-}}
-
-// x+ = A x + B u + w (A, B, w from the data buffer).
-fn ocp_rollout_affine_step(x: ptr<function, array<f32, {wx}>>, u: array<f32, {wu}>) {{
-    var xv = *x;
-    var uv = u;
-    var xn: array<f32, {wx}>;
-    for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-        var s = ocp_data[OCP_OFF_W + q];
-        for (var c = 0u; c < OCP_NX; c = c + 1u) {{
-            s = s + ocp_data[OCP_OFF_A + q * OCP_NX + c] * xv[c];
-        }}
-        for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-            s = s + ocp_data[OCP_OFF_B + q * OCP_NU + l] * uv[l];
-        }}
-        xn[q] = s;
-    }}
-    *x = xn;
-}}
-",
-        x0 = lay.x0,
-        uprev = lay.u_prev,
-        op = lay.params,
-        or = lay.references,
-        ulo = lay.u_lo,
-        uhi = lay.u_hi,
-        xlo = lay.x_lo,
-        xhi = lay.x_hi,
-        oa = lay.a,
-        ob = lay.b,
-        ow = lay.w,
-        ofb = lay.len,
-        cut = LOOPS_CUT_BITS,
-    );
+    s.push_str(&shader::common((nx, nu, np, nr, dof), &lay, w, &xdot_name, LOOPS_CUT_BITS));
     let model_entry = if model_passes { "rollout_model_pass" } else { "rollout_model" }.to_string();
     let affine_entry = "rollout_affine".to_string();
     let mut looped = vec![(&affine_entry, "ocp_rollout_affine_step(&x, u);")];
     if !model_passes {
         looped.insert(0, (&model_entry, "ocp_rollout_model_step(&x, u, p);"));
     } else {
-        write_pass_entry(
-            &mut s,
-            [&model_entry, &xdot_name, &stage_name, &terminal_name],
-            options.workgroup_size,
-            (wx, wu, wp, wr),
-            set_registers,
-        );
+        s.push('\n');
+        s.push_str(&shader::pass_entry(&model_entry, callees, options.workgroup_size, w, set_registers));
     }
     for (entry, step) in looped {
-        let _ = write!(
-            s,
-            "
-// The cost of individual i's rollout (+inf when not finite).
-fn ocp_{entry}_cost(i: u32) -> f32 {{
-    var x: array<f32, {wx}>;
-    var up: array<f32, {wu}>;
-    var p: array<f32, {wp}>;
-    var r: array<f32, {wr}>;
-    for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-        x[q] = ocp_data[OCP_OFF_X0 + q];
-    }}
-    for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-        up[l] = ocp_data[OCP_OFF_UPREV + l];
-    }}
-    for (var q = 0u; q < OCP_NP; q = q + 1u) {{
-        p[q] = ocp_data[OCP_OFF_P + q];
-    }}
-    for (var q = 0u; q < OCP_NR; q = q + 1u) {{
-        r[q] = ocp_data[OCP_OFF_R + q];
-    }}
-    let inf = bitcast<f32>(0x7f800000u);
-    var j = 0.0f;
-    for (var k = 0u; k < ocp_cfg.horizon; k = k + 1u) {{
-        var u = ocp_rollout_input(i, k);
-        if (ocp_cfg.feedback != 0u) {{
-            u = ocp_rollout_feedback(k, x, u);
-        }}
-        var l: array<f32, 1>;
-        {stage_name}(x, u, up, p, r, &l);
-        j = j + l[0];
-        {step}
-        if (ocp_cfg.state_bounds != 0u) {{
-            j = j + ocp_rollout_violation(x);
-        }}
-        up = u;
-        if (!ocp_rollout_finite(j)) {{
-            return inf;
-        }}
-    }}
-    var lt: array<f32, 1>;
-    {terminal_name}(x, p, r, &lt);
-    j = j + lt[0];
-    if (!ocp_rollout_loops_intact()) {{
-        return bitcast<f32>(OCP_LOOPS_CUT);
-    }}
-    if (!ocp_rollout_finite(j)) {{
-        return inf;
-    }}
-    return j;
-}}
-
-@compute @workgroup_size({wg})
-fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
-    let i = gid.x;
-    if (i >= ocp_cfg.n) {{
-        return;
-    }}{set_registers}
-    ocp_cost[i] = ocp_{entry}_cost(i);
-}}
-",
-            wg = options.workgroup_size,
-        );
+        s.push('\n');
+        s.push_str(&shader::looped_entry(entry, step, callees, options.workgroup_size, w, set_registers));
     }
     Ok(RolloutShaderSource {
         source: s,
@@ -577,164 +264,6 @@ fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
         program: module.program,
         registers: module.registers,
     })
-}
-
-/// The multi-pass model step: one dispatch per `xdot` evaluation, state kept per individual in
-/// `ocp_state` (binding 5), the pass in `ocp_phase` (binding 6, a uniform at a dynamic offset).
-/// `names` are the entry point's and the called functions' names (`xdot`, stage and terminal
-/// cost); `set_registers` the statements that place the interpreter's registers.
-fn write_pass_entry(
-    s: &mut String,
-    [entry, xdot, stage, terminal]: [&str; 4],
-    wg: u32,
-    (wx, wu, wp, wr): (usize, usize, usize, usize),
-    set_registers: &str,
-) {
-    let _ = write!(
-        s,
-        "
-// ---- multi-pass model step: one xdot evaluation per dispatch (large models) ----
-// Per individual, ocp_state holds [x0 (substep start), x, acc, kk, u, up, j].
-const OCP_SLEN: u32 = 4u * OCP_NX + 2u * OCP_NU + 1u;
-
-struct OcpRolloutPhase {{
-    k: u32,
-    substep: u32,
-    stage: u32,
-    pad: u32,
-}}
-
-@group(0) @binding(5) var<storage, read_write> ocp_state: array<f32>;
-@group(0) @binding(6) var<uniform> ocp_phase: OcpRolloutPhase;
-
-@compute @workgroup_size({wg})
-fn {entry}(@builtin(global_invocation_id) gid: vec3<u32>) {{
-    let i = gid.x;
-    if (i >= ocp_cfg.n) {{
-        return;
-    }}{set_registers}
-    let base = i * OCP_SLEN;
-    let k = ocp_phase.k;
-    let sub = ocp_phase.substep;
-    let st = ocp_phase.stage;
-    let rk4 = ocp_cfg.scheme == 2u;
-    let stages = select(1u, 4u, rk4);
-    let h = ocp_cfg.h;
-    let inf = bitcast<f32>(0x7f800000u);
-    var p: array<f32, {wp}>;
-    var r: array<f32, {wr}>;
-    for (var q = 0u; q < OCP_NP; q = q + 1u) {{
-        p[q] = ocp_data[OCP_OFF_P + q];
-    }}
-    for (var q = 0u; q < OCP_NR; q = q + 1u) {{
-        r[q] = ocp_data[OCP_OFF_R + q];
-    }}
-    var x0: array<f32, {wx}>;
-    var x: array<f32, {wx}>;
-    var acc: array<f32, {wx}>;
-    var kk: array<f32, {wx}>;
-    var u: array<f32, {wu}>;
-    var up: array<f32, {wu}>;
-    var j = 0.0f;
-    if (k == 0u && sub == 0u && st == 0u) {{
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            x[q] = ocp_data[OCP_OFF_X0 + q];
-        }}
-        for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-            up[l] = ocp_data[OCP_OFF_UPREV + l];
-        }}
-    }} else {{
-        j = ocp_state[base + 4u * OCP_NX + 2u * OCP_NU];
-        if (!ocp_rollout_finite(j)) {{
-            return;
-        }}
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            x0[q] = ocp_state[base + q];
-            x[q] = ocp_state[base + OCP_NX + q];
-            acc[q] = ocp_state[base + 2u * OCP_NX + q];
-            kk[q] = ocp_state[base + 3u * OCP_NX + q];
-        }}
-        for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-            u[l] = ocp_state[base + 4u * OCP_NX + l];
-            up[l] = ocp_state[base + 4u * OCP_NX + OCP_NU + l];
-        }}
-    }}
-    if (sub == 0u && st == 0u) {{
-        u = ocp_rollout_input(i, k);
-        if (ocp_cfg.feedback != 0u) {{
-            u = ocp_rollout_feedback(k, x, u);
-        }}
-        var l: array<f32, 1>;
-        {stage}(x, u, up, p, r, &l);
-        j = j + l[0];
-    }}
-    var y: array<f32, {wx}>;
-    if (st == 0u) {{
-        x0 = x;
-        y = x;
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            acc[q] = 0.0f;
-        }}
-    }} else {{
-        let c = select(0.5f, 1.0f, st == 3u) * h;
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            y[q] = x0[q] + c * kk[q];
-        }}
-    }}
-    {xdot}(y, u, p, &kk);
-    let w = select(1.0f, 2.0f, st == 1u || st == 2u);
-    for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-        acc[q] = acc[q] + w * kk[q];
-    }}
-    if (st + 1u == stages) {{
-        let scale = select(h, h / 6.0f, rk4);
-        for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-            x[q] = x0[q] + scale * acc[q];
-        }}
-        if (ocp_cfg.scheme == 1u) {{
-            for (var q = 0u; q < OCP_DOF; q = q + 1u) {{
-                x[q] = x0[q] + h * x[OCP_DOF + q];
-            }}
-        }}
-        if (sub + 1u == ocp_cfg.substeps) {{
-            if (ocp_cfg.state_bounds != 0u) {{
-                j = j + ocp_rollout_violation(x);
-            }}
-            up = u;
-            if (!ocp_rollout_finite(j)) {{
-                ocp_state[base + 4u * OCP_NX + 2u * OCP_NU] = inf;
-                ocp_cost[i] = inf;
-                return;
-            }}
-            if (k + 1u == ocp_cfg.horizon) {{
-                var lt: array<f32, 1>;
-                {terminal}(x, p, r, &lt);
-                j = j + lt[0];
-                if (!ocp_rollout_finite(j)) {{
-                    j = inf;
-                }}
-                ocp_cost[i] = j;
-            }}
-        }}
-    }}
-    for (var q = 0u; q < OCP_NX; q = q + 1u) {{
-        ocp_state[base + q] = x0[q];
-        ocp_state[base + OCP_NX + q] = x[q];
-        ocp_state[base + 2u * OCP_NX + q] = acc[q];
-        ocp_state[base + 3u * OCP_NX + q] = kk[q];
-    }}
-    for (var l = 0u; l < OCP_NU; l = l + 1u) {{
-        ocp_state[base + 4u * OCP_NX + l] = u[l];
-        ocp_state[base + 4u * OCP_NX + OCP_NU + l] = up[l];
-    }}
-    ocp_state[base + 4u * OCP_NX + 2u * OCP_NU] = j;
-    if (!ocp_rollout_loops_intact()) {{
-        ocp_state[base + 4u * OCP_NX + 2u * OCP_NU] = inf;
-        ocp_cost[i] = bitcast<f32>(OCP_LOOPS_CUT);
-    }}
-}}
-"
-    );
 }
 
 #[cfg(test)]
