@@ -1,17 +1,21 @@
-//! Runtime: model traits implemented by generated code and by the Tape interpreter,
-//! discretization, QP formulations and solvers, sampling MPC on CPU and GPU, iLQR/DDP, adaptive
-//! control, closed-loop simulation and metrics.
+//! `ocp-backends`: the controllers and the closed-loop simulation, on any model that implements
+//! the traits of `ocp-runtime` ([`Kernels`], [`Model`], [`CompiledModel`], re-exported here):
+//! generated Rust or the Tape interpreter.
 //!
-//! Owns: everything that runs in the control loop. Must not: parse `.ocp` text or manipulate
-//! symbolic expressions beyond evaluating compiled Tapes.
+//! Owns: everything that runs in the control loop, and building a problem's controller from a
+//! checked `.ocp` program. Must not: parse `.ocp` text or manipulate symbolic expressions itself
+//! (a program's kernels and costs come from `ocp-dsl`; from then on it evaluates compiled Tapes
+//! or generated kernels), or depend on `ocp-codegen` (the GPU shader comes in as text).
 //!
-//! Now: [`model`] (the traits [`Kernels`] and [`Model`], and [`CompiledModel`] which turns the one
-//! into the other), [`interpreter`] (Tape-interpreted kernels), [`runtime`] (the scalar functions
-//! generated Rust calls), [`linalg`] (Cholesky for `M q̈ = b`), [`discretize`] (integrators,
-//! zero-order hold), [`parameterize`] (knot/block interpolation matrices), [`qp`] (QP storage and
-//! the solvers behind one trait: Clarabel and a dense box-QP solver) and [`lmpc`] (linear MPC:
+//! Modules: [`interpreter`] (Tape-interpreted kernels), [`discretize`] (integrators, zero-order
+//! hold), [`parameterize`] (knot/block interpolation matrices), [`qp`] (QP storage and the
+//! solvers behind one trait: Clarabel and a dense box-QP solver), [`lmpc`] (linear MPC:
 //! linearization, the sparse, condensed and partially condensed formulations, the
-//! receding-horizon controller). Sampling MPC, DDP and simulation arrive with #7–#8.
+//! receding-horizon controller), [`control`] (what the nonlinear controllers share),
+//! [`sampling`] (EMPC, NEMPC and MPPI on all CPU cores, or on a GPU with the `gpu` feature),
+//! [`ddp`] (iLQR/DDP MPC), [`dp`] (the grid DP baseline), [`sim`] (closed-loop simulation and
+//! metrics) and [`setup`] (a problem's controller and closed-loop run, built in one place for
+//! the CLI and for the crates `ocp build` writes).
 
 pub mod control;
 pub mod ddp;

@@ -189,7 +189,7 @@ fn emit_file(out: &Path, models_dir: &Path, stem: &str) {
         // Rust: whole, and small parts in part crates.
         let rust = RustOptions { origin: format!("`{file_name}`"), ..Default::default() };
         let emitted = emit_model_with_parts(&mk, &rust);
-        let qp = emit_problem_modules(&prog, index, &mk, &QpOptions::default(), &rust.runtime);
+        let qp = emit_problem_modules(&prog, index, &mk, &QpOptions::default(), &rust.controllers);
         let costs = emit_cost_modules(&prog, index, &rust);
         write(&dir, "model.rs", &format!("{}{qp}{costs}", emitted.model));
         let split = RustOptions {

@@ -1,10 +1,12 @@
 //! Code generation from the kernels of a model (`ocp_dsl::kernels`): Rust (for build.rs, the
-//! proc-macro and generated controller crates), WGSL (f32 functions for the GPU rollouts), C (a
-//! header and a source file), and symbolic exports (LaTeX, SymPy, JSON).
+//! proc-macro and generated controller crates, with the problems' compiled costs and QP
+//! assembly), WGSL (f32 functions and the GPU rollout shader), C (a header and a source file),
+//! and symbolic exports (LaTeX, SymPy, JSON).
 //!
 //! Owns: turning Tapes into source text for other compilers, and caching that text by a hash of
 //! the model. Must not: parse `.ocp` text itself beyond calling `ocp_dsl::check_source`, or run
-//! controllers (generated Rust calls into `ocp-backends` at run time; this crate does not).
+//! controllers (generated Rust calls into `ocp-runtime`, and into `ocp-backends` for a problem's
+//! cost and QP assembly, at run time; this crate never runs what it writes).
 
 pub mod builder;
 pub mod c;

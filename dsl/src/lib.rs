@@ -1,8 +1,10 @@
 //! The `.ocp` language: grammar (pest), AST with spans, diagnostics, and elaboration into an IR of
-//! CAS expressions; the `mechanics` module (issue #4) will derive equations of motion.
+//! CAS expressions; the equations of motion of mechanical models ([`mechanics`]); and what the
+//! back ends compile from a program: a model's kernels ([`kernels`]) and a problem's cost, as
+//! Tapes ([`cost`]) and as an exact quadratic form ([`quadratic`]).
 //!
-//! Owns: everything between `.ocp` text and CAS expressions. Must not: generate code, solve
-//! anything numerically at run time, or depend on `ocp-codegen`/`ocp-backends`.
+//! Owns: everything between `.ocp` text and CAS expressions and their Tapes. Must not: generate
+//! code, solve anything numerically at run time, or depend on `ocp-codegen`/`ocp-backends`.
 //!
 //! Pipeline: [`parse::parse_file`] → [`ast::File`] (+ syntax diagnostics) →
 //! [`elaborate::elaborate`] → [`ir::Program`] (+ semantic diagnostics). [`check_source`] runs
