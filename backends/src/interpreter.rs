@@ -42,7 +42,7 @@ impl TapeKernels {
             .iter()
             .enumerate()
             .find(|(_, k)| k.kind == kind)
-            .ok_or(ModelError::Unsupported { model: self.model.name.clone(), what: kind.name() })
+            .ok_or(ModelError::Unsupported { model: self.model.info.name.clone(), what: kind.name() })
     }
 }
 
@@ -59,18 +59,9 @@ impl Kernels for TapeKernels {
     type Workspace = TapeKernelsWorkspace;
 
     fn info(&self) -> ModelInfo {
+        // The kinds of the kernels held (a caller may have changed the list after building it).
         let m = &self.model;
-        ModelInfo {
-            name: m.name.clone(),
-            states: m.states.clone(),
-            inputs: m.inputs.clone(),
-            params: m.params.clone(),
-            param_defaults: m.param_defaults.clone(),
-            input_bounds: m.input_bounds.clone(),
-            dof: m.dof,
-            regressor_columns: m.regressor_columns.clone(),
-            kernels: m.kernels.iter().map(|k| k.kind).collect(),
-        }
+        ModelInfo { kernels: m.kernels.iter().map(|k| k.kind).collect(), ..m.info.clone() }
     }
 
     fn workspace(&self) -> TapeKernelsWorkspace {

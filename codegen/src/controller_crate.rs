@@ -551,7 +551,7 @@ fn step_example_rs(package: &str) -> String {
     format!(
         r#"//! One control step of the problem's controller from the state given as the first argument
 //! (comma-separated; default: zeros), the last input 0: the input, the status, the objective and
-//! the time (the same step as `ocp plan FILE --x0 …`).
+//! the time (the same step as `ocp plan FILE --x0 …`), then the median time of 50 later steps.
 
 use {krate}::model;
 
@@ -570,12 +570,22 @@ fn main() {{
     c.set_last_input(&vec![0.0; model::NU]);
     let t = std::time::Instant::now();
     let step = c.control(&x0);
-    let wall = t.elapsed().as_secs_f64();
+    let first = t.elapsed().as_secs_f64();
     let u: Vec<String> = step.u.iter().map(|v| format!("{{v:e}}")).collect();
     println!("u = [{{}}]", u.join(", "));
     println!("status = {{}}", step.status);
     println!("objective = {{:e}}", step.objective);
-    println!("step time = {{:.3}} ms", wall * 1e3);
+    println!("first step = {{:.3}} ms", first * 1e3);
+    // Later steps from the same state (warm-started, as in a control loop).
+    let mut times: Vec<f64> = (0..50)
+        .map(|_| {{
+            let t = std::time::Instant::now();
+            let _ = c.control(&x0);
+            t.elapsed().as_secs_f64()
+        }})
+        .collect();
+    times.sort_by(f64::total_cmp);
+    println!("median of 50 later steps = {{:.3}} ms", times[times.len() / 2] * 1e3);
 }}
 "#
     )

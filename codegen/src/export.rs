@@ -48,7 +48,7 @@ use ocp_cas::print::{identifier, latex_symbol, latex_with, sympy_with, Lang};
 use ocp_cas::tape::Op;
 use ocp_cas::{Context, ExprId, Node, SymId, Tape, TapeError};
 use ocp_dsl::ir::{Dynamics, Model, Program};
-use ocp_dsl::kernels::{Arg, Kernel, KernelKind, ModelKernels};
+use ocp_dsl::kernels::{model_info, Arg, Kernel, KernelKind, ModelInfo, ModelKernels};
 use ocp_dsl::mechanics::continuum::DiscIntegration;
 use ocp_dsl::mechanics::model_dynamics;
 use ocp_dsl::mechanics::regressor::{regressor, RegressorError};
@@ -268,18 +268,12 @@ pub fn export_with(
     match format {
         Format::Rust | Format::C => {
             let kernel = q.kernel(ctx)?;
-            let mk = ModelKernels {
-                name: model.name.clone(),
-                states: model.states.vars.iter().map(|v| v.name.clone()).collect(),
-                inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
-                params: model.params.iter().map(|p| p.var.name.clone()).collect(),
-                param_defaults: model.param_defaults(),
-                input_bounds: model.input_bounds.clone(),
-                dof: q.dof,
-                regressor_columns: q.columns.clone(),
+            let mut mk = ModelKernels {
+                info: ModelInfo { dof: q.dof, regressor_columns: q.columns.clone(), ..model_info(model) },
                 kernels: vec![kernel],
                 omitted: Vec::new(),
             };
+            mk.sync_kinds();
             let mut out = String::new();
             if format == Format::Rust {
                 if let Some(note) = &q.note {

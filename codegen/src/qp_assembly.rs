@@ -73,7 +73,7 @@ pub fn continuous_patterns(model: &ModelKernels) -> (Vec<bool>, Vec<bool>) {
     let (nx, nu) = (model.nx(), model.nu());
     let mut a = vec![true; nx * nx];
     let mut b = vec![true; nx * nu];
-    match model.dof {
+    match model.info.dof {
         None => {
             if let Some(k) = model.kernel(KernelKind::Jacobians) {
                 for (i, v) in a.iter_mut().enumerate() {

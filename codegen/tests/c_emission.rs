@@ -94,7 +94,7 @@ fn compile_and_run(
     let dir = scratch_dir(tag);
     std::fs::write(dir.join(&src.header_name), &src.header).unwrap();
     std::fs::write(dir.join("model.c"), &src.source).unwrap();
-    let prefix = identifier(&mk.name, Lang::C);
+    let prefix = identifier(&mk.info.name, Lang::C);
     let mut d = String::new();
     let _ = writeln!(d, "#include <math.h>\n#include <stdio.h>\n#include \"{}\"\n\nint main(void) {{", src.header_name);
     for (ki, k) in mk.kernels.iter().enumerate() {
@@ -167,7 +167,7 @@ fn check(tag: &str, mk: &ModelKernels, chunk_ops: Option<usize>) {
     let points: Vec<Vec<Vec<f64>>> = mk
         .kernels
         .iter()
-        .map(|k| (0..POINTS).map(|_| random_inputs(k, &mk.param_defaults, &mut rng)).collect())
+        .map(|k| (0..POINTS).map(|_| random_inputs(k, &mk.info.param_defaults, &mut rng)).collect())
         .collect();
     let got = compile_and_run(tag, mk, &src, &split, &points);
     let mut compared = 0;
@@ -235,10 +235,10 @@ fn nlink_planar_default_and_override() {
     let mk = kernels_of("nlink_planar.ocp", &[]);
     check("nlink_planar_default", &mk, None);
     let mk3 = kernels_of("nlink_planar.ocp", &[("n".into(), 3.0)]);
-    assert_eq!(mk3.dof, Some(3));
+    assert_eq!(mk3.info.dof, Some(3));
     check("nlink_planar_3", &mk3, None);
     let mk7 = kernels_of("nlink_planar.ocp", &[("n".into(), 7.0)]);
-    assert_eq!(mk7.dof, Some(7));
+    assert_eq!(mk7.info.dof, Some(7));
     check("nlink_planar_7", &mk7, None);
     // Gravity in the plane: a non-zero g kernel.
     let mk3 = kernels_of("nlink_planar_gplane.ocp", &[("n".into(), 3.0)]);
@@ -262,14 +262,17 @@ fn stumpff_helper_matches_the_cas() {
         tape,
     };
     let mk = ModelKernels {
-        name: "stumpff".into(),
-        states: vec!["s".into()],
-        inputs: vec![],
-        params: vec![],
-        param_defaults: vec![],
-        input_bounds: vec![],
-        dof: None,
-        regressor_columns: vec![],
+        info: ocp_dsl::kernels::ModelInfo {
+            name: "stumpff".into(),
+            states: vec!["s".into()],
+            inputs: vec![],
+            params: vec![],
+            param_defaults: vec![],
+            input_bounds: vec![],
+            dof: None,
+            regressor_columns: vec![],
+            kernels: vec![KernelKind::Xdot],
+        },
         kernels: vec![kernel],
         omitted: vec![],
     };

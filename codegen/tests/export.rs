@@ -106,7 +106,7 @@ fn check_sympy_against_kernel(
         let mut p = Vec::new();
         for a in &kernel.inputs {
             for i in 0..a.len {
-                p.push(if a.name == "p" { mk.param_defaults[i] } else { rng.next() });
+                p.push(if a.name == "p" { mk.info.param_defaults[i] } else { rng.next() });
             }
         }
         points.push(p);
@@ -156,10 +156,10 @@ fn orange_arm_regressor_sympy_round_trip() {
         What::Regressor,
         &options,
         |mk| {
-            let n = mk.dof.expect("mechanical");
+            let n = mk.info.dof.expect("mechanical");
             assert_eq!(n, 6);
-            assert!(!mk.regressor_columns.is_empty());
-            vec![("Y", n, mk.regressor_columns.len()), ("f0", n, 1)]
+            assert!(!mk.info.regressor_columns.is_empty());
+            vec![("Y", n, mk.info.regressor_columns.len()), ("f0", n, 1)]
         },
         1e-9,
         3,
@@ -264,7 +264,7 @@ fn json_shapes_and_tape() {
     let k = mk.kernel(KernelKind::Coriolis).unwrap();
     let mut rng = Rng(3);
     let mut x: Vec<f64> = (0..12).map(|_| rng.next()).collect();
-    x.extend(&mk.param_defaults);
+    x.extend(&mk.info.param_defaults);
     let want = k.tape.eval_vec(&x).unwrap();
     let got = eval_json_tape(&v["tape"], &x);
     for i in 0..6 {

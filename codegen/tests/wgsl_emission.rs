@@ -44,7 +44,7 @@ fn check_model(label: &str, mk: &ModelKernels, options: &WgslOptions) -> WgslMod
     if let Err(e) = validate(&module.source) {
         panic!("{label}: invalid WGSL: {e}");
     }
-    if mk.dof.is_some() && options.kinds.is_none() {
+    if mk.info.dof.is_some() && options.kinds.is_none() {
         assert!(module.function(KernelKind::Xdot).is_some(), "{label}: no assembled xdot");
     }
     // A test shader of the cheapest kernel (the rollout's xdot where it is small).
@@ -52,7 +52,7 @@ fn check_model(label: &str, mk: &ModelKernels, options: &WgslOptions) -> WgslMod
         .functions
         .iter()
         .min_by_key(|f| {
-            let k = if mk.dof.is_some() && f.kind == KernelKind::Xdot { KernelKind::DynamicsTerms } else { f.kind };
+            let k = if mk.info.dof.is_some() && f.kind == KernelKind::Xdot { KernelKind::DynamicsTerms } else { f.kind };
             mk.kernel(k).map_or(0, |k| k.tape.ops().len())
         })
         .map(|f| f.kind)
@@ -89,7 +89,7 @@ fn every_light_model_validates() {
         }
         for (label, consts) in variants {
             for mk in kernels_of(&src, &consts, &KernelOptions::default()) {
-                let label = format!("{label} / {}", mk.name);
+                let label = format!("{label} / {}", mk.info.name);
                 check_model(&label, &mk, &WgslOptions::default());
                 // Every kernel the model has, Jacobian terms and regressor included.
                 let all: Vec<KernelKind> = mk.kernels.iter().map(|k| k.kind).collect();
@@ -114,7 +114,7 @@ fn heavy(file: &str) {
     let models = kernels_of(&src, &[], &opts);
     println!("{file}: kernels derived in {:.2?}", t.elapsed());
     for mk in models {
-        let label = format!("{file} / {}", mk.name);
+        let label = format!("{file} / {}", mk.info.name);
         for max_ops in [WgslOptions::default().max_ops_per_function, 2000] {
             let options = WgslOptions { max_ops_per_function: max_ops, ..Default::default() };
             let t = Instant::now();
@@ -185,14 +185,17 @@ fn tiny_model(
     let n = outs.len();
     let tape = Tape::compile(ctx, &outs, &syms).unwrap();
     ModelKernels {
-        name: "tiny".into(),
-        states: (0..n).map(|i| format!("s{i}")).collect(),
-        inputs: vec![],
-        params: vec![],
-        param_defaults: vec![],
-        input_bounds: vec![],
-        dof: None,
-        regressor_columns: vec![],
+        info: ocp_dsl::kernels::ModelInfo {
+            name: "tiny".into(),
+            states: (0..n).map(|i| format!("s{i}")).collect(),
+            inputs: vec![],
+            params: vec![],
+            param_defaults: vec![],
+            input_bounds: vec![],
+            dof: None,
+            regressor_columns: vec![],
+            kernels: vec![KernelKind::Xdot],
+        },
         kernels: vec![Kernel {
             kind: KernelKind::Xdot,
             inputs: vec![Arg { name: "x", len: 2 }, Arg { name: "u", len: 0 }, Arg { name: "p", len: 0 }],

@@ -21,7 +21,7 @@ use ocp_cas::{Context, ExprId, KnownDerivatives, SymId, Tape, TapeError};
 use std::fmt;
 
 /// Which function a [`Kernel`] computes (defined in the runtime, which generated code links).
-pub use ocp_runtime::KernelKind;
+pub use ocp_runtime::{KernelKind, ModelInfo};
 
 /// A named argument group of a kernel (inputs or outputs), `len` scalars.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -49,22 +49,10 @@ pub struct Kernel {
 /// Sizes, names and defaults of a model, and its kernels.
 #[derive(Clone, Debug)]
 pub struct ModelKernels {
-    /// Model name.
-    pub name: String,
-    /// State names in order.
-    pub states: Vec<String>,
-    /// Input names in order.
-    pub inputs: Vec<String>,
-    /// Parameter names in order.
-    pub params: Vec<String>,
-    /// Default parameter values.
-    pub param_defaults: Vec<f64>,
-    /// Input bounds (±∞ where none).
-    pub input_bounds: Vec<(f64, f64)>,
-    /// Joint coordinates, for mechanical models.
-    pub dof: Option<usize>,
-    /// Names of the regressor's columns (empty without a regressor).
-    pub regressor_columns: Vec<String>,
+    /// What the model is: name, states, inputs, parameters with defaults, input bounds, joint
+    /// coordinates, regressor columns, and the kinds of [`ModelKernels::kernels`] (the same
+    /// [`ModelInfo`] generated code and the interpreter report).
+    pub info: ModelInfo,
     /// The kernels.
     pub kernels: Vec<Kernel>,
     /// Kernels that were left out, with the reason (e.g. over the size budget).
@@ -79,17 +67,38 @@ impl ModelKernels {
 
     /// Number of states.
     pub fn nx(&self) -> usize {
-        self.states.len()
+        self.info.nx()
     }
 
     /// Number of inputs.
     pub fn nu(&self) -> usize {
-        self.inputs.len()
+        self.info.nu()
     }
 
     /// Number of parameters.
     pub fn np(&self) -> usize {
-        self.params.len()
+        self.info.np()
+    }
+
+    /// Lists the kinds of [`ModelKernels::kernels`] in `info.kernels` (call after changing
+    /// `kernels`).
+    pub fn sync_kinds(&mut self) {
+        self.info.kernels = self.kernels.iter().map(|k| k.kind).collect();
+    }
+}
+
+/// The names, sizes and defaults of `model` (no joint count, regressor columns or kernels yet).
+pub fn model_info(model: &Model) -> ModelInfo {
+    ModelInfo {
+        name: model.name.clone(),
+        states: model.states.vars.iter().map(|v| v.name.clone()).collect(),
+        inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
+        params: model.params.iter().map(|p| p.var.name.clone()).collect(),
+        param_defaults: model.param_defaults(),
+        input_bounds: model.input_bounds.clone(),
+        dof: None,
+        regressor_columns: Vec::new(),
+        kernels: Vec::new(),
     }
 }
 
@@ -186,14 +195,7 @@ fn jacobian_within_budget(
 /// ([`Context::set_node_limit`]; [`crate::check_source`] sets [`crate::DEFAULT_NODE_LIMIT`]).
 pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) -> Result<ModelKernels, KernelError> {
     let mut out = ModelKernels {
-        name: model.name.clone(),
-        states: model.states.vars.iter().map(|v| v.name.clone()).collect(),
-        inputs: model.inputs.vars.iter().map(|v| v.name.clone()).collect(),
-        params: model.params.iter().map(|p| p.var.name.clone()).collect(),
-        param_defaults: model.param_defaults(),
-        input_bounds: model.input_bounds.clone(),
-        dof: None,
-        regressor_columns: Vec::new(),
+        info: model_info(model),
         kernels: Vec::new(),
         omitted: Vec::new(),
     };
@@ -239,7 +241,7 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             if d.actuator_rates.len() != na || d.mass_matrix.len() != n || d.coriolis.len() != n {
                 return Err(KernelError::Internal(format!("equations of motion of {} have wrong sizes", model.name)));
             }
-            out.dof = Some(n);
+            out.info.dof = Some(n);
             let (q, qd) = (&xs[..n], &xs[n..2 * n]);
             let m: Vec<ExprId> = d.mass_matrix.iter().flatten().copied().collect();
             let qp = cat(&[q, &ps]);
@@ -351,7 +353,7 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
                             vec![aq, aqd, arg("qd_ref", n), arg("qdd_ref", n), ap],
                             vec![arg("y", n * k), arg("known", n)],
                         )?);
-                        out.regressor_columns = reg.columns;
+                        out.info.regressor_columns = reg.columns;
                     }
                     Err(e @ RegressorError::NotPolynomial { .. }) => {
                         out.omitted.push((KernelKind::Regressor, e.to_string()))
@@ -361,6 +363,7 @@ pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) 
             }
         }
     }
+    out.sync_kinds();
     Ok(out)
 }
 

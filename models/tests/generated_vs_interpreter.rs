@@ -141,7 +141,7 @@ fn generated_kernels_match_the_interpreter() {
         let info = (case.info)();
         let kinds: Vec<KernelKind> = reference.kernels.iter().map(|k| k.kind).collect();
         assert_eq!(info.kernels, kinds, "{}: kernel lists differ", case.module);
-        assert_eq!(info.param_defaults, reference.param_defaults, "{}", case.module);
+        assert_eq!(info.param_defaults, reference.info.param_defaults, "{}", case.module);
         let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
         let mut w64 = vec![0.0f64; case.workspace_len];
         let mut w32 = vec![0.0f32; case.workspace_len];
@@ -149,7 +149,7 @@ fn generated_kernels_match_the_interpreter() {
             let mut ws = k.tape.workspace();
             let (mut worst64, mut worst32) = (0.0f64, 0.0f64);
             for _ in 0..20 {
-                let ins = random_inputs(k, &reference.param_defaults, &mut rng);
+                let ins = random_inputs(k, &reference.info.param_defaults, &mut rng);
                 let flat: Vec<f64> = ins.iter().flatten().copied().collect();
                 let mut want = vec![0.0; k.tape.n_outputs()];
                 k.tape.eval(&flat, &mut want, &mut ws).unwrap();

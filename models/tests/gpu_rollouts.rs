@@ -139,8 +139,8 @@ fn problem_of(cost: &CostKernels, pb: &Problem, mk: &ModelKernels, horizon: usiz
         Arc::new(cost.clone()),
         horizon,
         pb.step,
-        mk.param_defaults.clone(),
-        mk.input_bounds.clone(),
+        mk.info.param_defaults.clone(),
+        mk.info.input_bounds.clone(),
     );
     for (b, &(lo, hi)) in p.input_bounds.iter_mut().zip(&pb.input_bounds) {
         *b = (b.0.max(lo), b.1.min(hi));

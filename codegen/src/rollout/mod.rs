@@ -188,7 +188,7 @@ pub fn emit_rollout_shader(
 ) -> Result<RolloutShaderSource, RolloutError> {
     let (nx, nu, np, nr) = (cost.nx, cost.nu, cost.np, cost.nr);
     let sizes =
-        [("states", model.nx(), nx), ("inputs", model.inputs.len(), nu), ("parameters", model.params.len(), np)];
+        [("states", model.nx(), nx), ("inputs", model.info.inputs.len(), nu), ("parameters", model.info.params.len(), np)];
     for (what, m, c) in sizes {
         if m != c {
             return Err(RolloutError::Mismatch(format!("the model has {m} {what}, the cost {c}")));
@@ -203,7 +203,7 @@ pub fn emit_rollout_shader(
     if !(1..=1024).contains(&options.workgroup_size) {
         return Err(RolloutError::Mismatch(format!("workgroup size {} is not in 1..=1024", options.workgroup_size)));
     }
-    let dof = model.dof.unwrap_or(0);
+    let dof = model.info.dof.unwrap_or(0);
     let prefix = &options.wgsl.prefix;
     let stage_name = format!("{prefix}rollout_stage");
     let terminal_name = format!("{prefix}rollout_terminal");
@@ -225,7 +225,7 @@ pub fn emit_rollout_shader(
     let xdot = module.function(KernelKind::Xdot).ok_or(WgslError::MissingKernel(KernelKind::Xdot))?;
     let xdot_name = xdot.name.clone();
     let rhs_ops = model
-        .kernel(if model.dof.is_some() { KernelKind::DynamicsTerms } else { KernelKind::Xdot })
+        .kernel(if model.info.dof.is_some() { KernelKind::DynamicsTerms } else { KernelKind::Xdot })
         .map_or(0, |k| k.tape.ops().len());
     let model_passes = rhs_ops > options.passes_above_ops;
     let interpreted = !module.program.is_empty();

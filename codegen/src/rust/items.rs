@@ -51,11 +51,11 @@ pub(super) fn constants(s: &mut String, model: &ModelKernels, workspace_len: usi
         let _ = writeln!(s, "/// {doc}");
         let _ = writeln!(s, "{head} = {value};");
     };
-    item(s, "Model name.", "pub const NAME: &str", &string_lit(&model.name));
+    item(s, "Model name.", "pub const NAME: &str", &string_lit(&model.info.name));
     item(s, "Number of states.", "pub const NX: usize", &model.nx().to_string());
     item(s, "Number of inputs.", "pub const NU: usize", &model.nu().to_string());
     item(s, "Number of parameters.", "pub const NP: usize", &model.np().to_string());
-    if let Some(n) = model.dof {
+    if let Some(n) = model.info.dof {
         item(
             s,
             "Joint coordinates (the states are q, then q̇, then actuator states).",
@@ -70,19 +70,19 @@ pub(super) fn constants(s: &mut String, model: &ModelKernels, workspace_len: usi
         &workspace_len.to_string(),
     );
     let strs = |v: &[String]| v.iter().map(|x| string_lit(x)).collect::<Vec<_>>();
-    array_item(s, "State names in order.", "pub const STATES: &[&str] = &", &strs(&model.states));
-    array_item(s, "Input names in order.", "pub const INPUTS: &[&str] = &", &strs(&model.inputs));
-    array_item(s, "Parameter names in order.", "pub const PARAMS: &[&str] = &", &strs(&model.params));
-    let defaults: Vec<String> = model.param_defaults.iter().map(|&x| f64_expr(x)).collect();
+    array_item(s, "State names in order.", "pub const STATES: &[&str] = &", &strs(&model.info.states));
+    array_item(s, "Input names in order.", "pub const INPUTS: &[&str] = &", &strs(&model.info.inputs));
+    array_item(s, "Parameter names in order.", "pub const PARAMS: &[&str] = &", &strs(&model.info.params));
+    let defaults: Vec<String> = model.info.param_defaults.iter().map(|&x| f64_expr(x)).collect();
     array_item(s, "Default parameter values (SI units).", "pub const PARAM_DEFAULTS: [f64; NP] = ", &defaults);
     let bounds: Vec<String> =
-        model.input_bounds.iter().map(|&(lo, hi)| format!("({}, {})", f64_expr(lo), f64_expr(hi))).collect();
+        model.info.input_bounds.iter().map(|&(lo, hi)| format!("({}, {})", f64_expr(lo), f64_expr(hi))).collect();
     array_item(s, "Bounds of each input (±∞ where none).", "pub const INPUT_BOUNDS: [(f64, f64); NU] = ", &bounds);
     array_item(
         s,
         "Names of the regressor's columns (empty without a regressor).",
         "pub const REGRESSOR_COLUMNS: &[&str] = &",
-        &strs(&model.regressor_columns),
+        &strs(&model.info.regressor_columns),
     );
     let kinds: Vec<String> = model.kernels.iter().map(|k| format!("KernelKind::{:?}", k.kind)).collect();
     array_item(s, "The kernels this model provides.", "pub const KERNELS: &[KernelKind] = &", &kinds);
@@ -99,7 +99,7 @@ pub(super) fn constants(s: &mut String, model: &ModelKernels, workspace_len: usi
 /// `info()`, `model()`, the `Kernels` implementation and `run()` (with `xdot_lanes` when
 /// `lanes`).
 pub(super) fn kernels_impl(s: &mut String, model: &ModelKernels, rt: &str, assembled: bool, lanes: bool) {
-    let dof = if model.dof.is_some() { "Some(DOF)" } else { "None" };
+    let dof = if model.info.dof.is_some() { "Some(DOF)" } else { "None" };
     let mut fast = String::new();
     if assembled {
         fast.push_str(

@@ -277,7 +277,7 @@ impl Emitter<'_> {
     /// The assembled `xdot` of a mechanical model (after its `dynamics_terms`).
     pub(super) fn mechanical_xdot(&mut self, model: &ModelKernels) -> Result<(), WgslError> {
         let dt = model.kernel(KernelKind::DynamicsTerms).ok_or(WgslError::MissingKernel(KernelKind::DynamicsTerms))?;
-        let n = model.dof.unwrap_or(0);
+        let n = model.info.dof.unwrap_or(0);
         let len = |name: &str, v: &[Arg]| v.iter().find(|a| a.name == name).map(|a| a.len);
         let (nx, nu, np) = (len("x", &dt.inputs), len("u", &dt.inputs), len("p", &dt.inputs));
         let (lm, lb, lr) = (len("m", &dt.outputs), len("b", &dt.outputs), len("rates", &dt.outputs));

@@ -565,7 +565,7 @@ mod tests {
                 0..6 => 0.05 * (i as f64 - 2.5),
                 6..12 => 0.1,
                 _ if i < 24 + 12 => 2e5 + 1e3 * i as f64,
-                _ => mk.param_defaults.get(i - 36).copied().unwrap_or(1.0),
+                _ => mk.info.param_defaults.get(i - 36).copied().unwrap_or(1.0),
             })
             .collect();
         let expected = tape.eval_vec(&inputs).unwrap();
