@@ -1,18 +1,23 @@
-//! What every nonlinear receding-horizon controller shares: the [`Controller`] interface (one
-//! control step from a measured state), the [`NonlinearProblem`] (a model's discrete step, a
+//! What every receding-horizon controller shares: the [`Controller`] interface (one control step
+//! from a measured state) with what a step returns ([`ControlStep`], [`MpcStatus`]) and the
+//! controllers' error ([`MpcError`]); the [`NonlinearProblem`] (a model's discrete step, a
 //! compiled cost, bounds, horizon) and [`CostEvaluator`] (the problem's cost Tapes with their
 //! scratch memory).
 //!
 //! EMPC/NEMPC and MPPI (`sampling`), iLQR/DDP (`ddp`) and the grid DP baseline (`dp`) all take a
-//! [`NonlinearProblem`], so they optimize exactly the same thing.
+//! [`NonlinearProblem`], so they optimize exactly the same thing. The linear MPC (`lmpc`)
+//! implements [`Controller`] too. This module depends on no controller: of the crate it uses only
+//! `qp` (the QP types a linear-MPC step reports) and `discretize`.
 
 mod compiled_cost;
+mod error;
 mod problem;
+mod step;
 
-pub use crate::lmpc::controller::{ControlStep, MpcStatus};
-pub use crate::lmpc::MpcError;
 pub use compiled_cost::CompiledCost;
+pub use error::{GpuError, MpcError};
 pub use problem::{CostEvaluator, NonlinearProblem, Trajectory};
+pub use step::{ControlStep, MpcSolution, MpcStatus};
 
 /// A receding-horizon controller: called once per control period with the measured state.
 pub trait Controller {

@@ -14,7 +14,8 @@
 //! (worst), so a diverging rollout is never selected. Every rollout engine (CPU, GPU, linear)
 //! implements exactly this; [`NonlinearProblem::rollout`] is its `f64` reference.
 
-use super::{CompiledCost, MpcError};
+use super::compiled_cost::CompiledCost;
+use super::error::MpcError;
 use crate::discretize::{Integrator, Scheme};
 use ocp_runtime::model::Model;
 use ocp_cas::TapeWorkspace;

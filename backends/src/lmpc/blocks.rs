@@ -10,7 +10,8 @@
 //! same order and only scatters values into the kept CSC arrays — the solver sees the same
 //! pattern and can update values in place.
 
-use super::problem::{MpcError, MpcProblem};
+use super::problem::MpcProblem;
+use crate::control::MpcError;
 use crate::qp::{Csc, RowLabel, SparseQp};
 
 /// Triplets emitted in a fixed order, turned into CSC once and replayed afterwards.

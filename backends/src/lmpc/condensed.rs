@@ -10,7 +10,8 @@
 //! reused when only x_0, u_{−1}, the references or w change — then an update costs two
 //! matrix-vector products (`v` and `Sᵀ c`).
 
-use super::problem::{MpcError, MpcProblem};
+use super::problem::MpcProblem;
+use crate::control::MpcError;
 use crate::qp::{DenseQp, RowLabel};
 use faer::linalg::matmul::matmul;
 use faer::{Accum, MatMut, MatRef, Par};

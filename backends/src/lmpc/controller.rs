@@ -16,12 +16,12 @@
 
 use super::cost::CostSource;
 use super::linearize::{linearize, Discretization};
-use super::problem::{MpcError, MpcProblem};
-use super::{solve, Formulation, Formulator, MpcSolution};
+use super::problem::MpcProblem;
+use super::{solve, Formulation, Formulator};
+use crate::control::{ControlStep, MpcError, MpcSolution, MpcStatus};
 use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
 use crate::qp::{solver_with, QpSolver, QpStatus, RowLabel, SolverOptions};
-use std::fmt;
 use std::time::Instant;
 
 /// Integral action on chosen goal components.
@@ -62,115 +62,6 @@ pub struct LinearMpcSettings {
     pub integral: Option<IntegralAction>,
     /// Re-linearize every this many steps (1: every step; the QP matrices are reused between).
     pub relinearize_every: usize,
-}
-
-/// How a control step ended.
-#[derive(Clone, Debug, PartialEq)]
-pub enum MpcStatus {
-    /// Solved; the plan's first input is applied.
-    Solved,
-    /// The QP was infeasible: the constraint that cannot be met; a safe input is applied.
-    Infeasible {
-        /// The constraints named by the infeasibility certificate (earliest stage first).
-        constraints: Vec<RowLabel>,
-    },
-    /// The solver stopped short of its tolerance (an iteration cap, a regularization limit,
-    /// reduced accuracy, most rollouts diverged): why. Its plan's first input is applied.
-    NotConverged(String),
-    /// Solved after a part failed and its fallback took over (the GPU rollout engine failed and
-    /// the CPU engine finished the step and runs the later ones): what happened. Its plan's first
-    /// input is applied.
-    Recovered(String),
-    /// The solver failed or the data were bad; a safe input is applied.
-    Failed(String),
-}
-
-impl MpcStatus {
-    /// A short word for JSON.
-    pub fn word(&self) -> &'static str {
-        match self {
-            MpcStatus::Solved => "solved",
-            MpcStatus::NotConverged(_) => "not_converged",
-            MpcStatus::Recovered(_) => "recovered",
-            MpcStatus::Infeasible { .. } => "infeasible",
-            MpcStatus::Failed(_) => "failed",
-        }
-    }
-
-    /// Whether the input applied is the solver's plan (solved, or not converged), not a safe
-    /// fallback.
-    pub fn plan_applied(&self) -> bool {
-        matches!(self, MpcStatus::Solved | MpcStatus::NotConverged(_) | MpcStatus::Recovered(_))
-    }
-}
-
-impl fmt::Display for MpcStatus {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MpcStatus::Solved => f.write_str("solved"),
-            MpcStatus::Infeasible { constraints } => {
-                write!(f, "infeasible")?;
-                if let Some(first) = constraints.first() {
-                    write!(f, ": the {first} cannot be met")?;
-                    if constraints.len() > 1 {
-                        write!(f, " (with ")?;
-                        for (i, c) in constraints[1..].iter().enumerate() {
-                            if i > 0 {
-                                write!(f, ", ")?;
-                            }
-                            write!(f, "{c}")?;
-                        }
-                        write!(f, ")")?;
-                    }
-                }
-                Ok(())
-            }
-            MpcStatus::NotConverged(why) => write!(f, "not converged: {why}"),
-            MpcStatus::Recovered(why) => write!(f, "recovered: {why}"),
-            MpcStatus::Failed(why) => write!(f, "failed: {why}"),
-        }
-    }
-}
-
-/// What one control step returns.
-#[derive(Clone, Debug)]
-pub struct ControlStep {
-    /// The input to apply (always finite and within bounds).
-    pub u: Vec<f64>,
-    /// How the step ended.
-    pub status: MpcStatus,
-    /// The planned inputs u_0..u_{T−1} (empty on failure).
-    pub plan: Vec<f64>,
-    /// J of the plan (NaN on failure).
-    pub objective: f64,
-    /// Seconds to linearize and discretize.
-    pub linearize_time_s: f64,
-    /// Seconds to build the QP.
-    pub assembly_time_s: f64,
-    /// Seconds in the solver.
-    pub solve_time_s: f64,
-    /// Solver iterations.
-    pub iterations: usize,
-    /// The full solution, when a QP was solved.
-    pub solution: Option<MpcSolution>,
-}
-
-impl ControlStep {
-    /// A failed step: the safe input `u` (the caller has made it finite and clamped), the reason,
-    /// no plan, a NaN objective and the time spent.
-    pub fn failed(u: Vec<f64>, why: String, solve_time_s: f64) -> ControlStep {
-        ControlStep {
-            u,
-            status: MpcStatus::Failed(why),
-            plan: Vec::new(),
-            objective: f64::NAN,
-            linearize_time_s: 0.0,
-            assembly_time_s: 0.0,
-            solve_time_s,
-            iterations: 0,
-            solution: None,
-        }
-    }
 }
 
 /// The controller.

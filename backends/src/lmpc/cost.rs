@@ -2,7 +2,8 @@
 //! term of eq. 4.19), or a `.ocp` problem's own cost compiled to its quadratic form by
 //! `ocp_dsl::quadratic` (stage and terminal Tapes of the parameters and references).
 
-use super::problem::{MpcError, QuadraticCost, TrackingWeights};
+use super::problem::{QuadraticCost, TrackingWeights};
+use crate::control::MpcError;
 use ocp_cas::Tape;
 
 /// A cost whose matrices are fixed and whose linear terms follow a goal.

@@ -11,7 +11,8 @@
 //! pressures by the first-order model of eq. 4.14, velocities from the map (eq. 4.11), positions
 //! by the trapezoidal rule of eq. 4.13.
 
-use super::problem::{AffineDynamics, MpcError};
+use super::problem::AffineDynamics;
+use crate::control::MpcError;
 use crate::discretize::zero_order_hold;
 use ocp_runtime::model::Model;
 

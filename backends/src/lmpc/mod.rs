@@ -20,10 +20,11 @@ pub mod linearize;
 pub mod problem;
 pub mod scaling;
 
-pub use controller::{ControlStep, LinearMpc, LinearMpcController, LinearMpcSettings, MpcStatus};
-pub use problem::{diagonal, AffineDynamics, MpcError, MpcProblem, QuadraticCost, TrackingWeights};
+pub use crate::control::{ControlStep, MpcError, MpcSolution, MpcStatus};
+pub use controller::{LinearMpc, LinearMpcController, LinearMpcSettings};
+pub use problem::{diagonal, AffineDynamics, MpcProblem, QuadraticCost, TrackingWeights};
 
-use crate::qp::{DenseQp, QpRef, QpSolution, QpSolver, QpStatus, SparseQp};
+use crate::qp::{DenseQp, QpRef, QpSolver, SparseQp};
 use std::fmt;
 use std::str::FromStr;
 use std::time::Instant;
@@ -162,31 +163,6 @@ fn check_convexity(pr: &MpcProblem) -> Result<(), MpcError> {
         }
     }
     Ok(())
-}
-
-/// The answer of one MPC solve.
-#[derive(Clone, Debug)]
-pub struct MpcSolution {
-    /// How the QP solve ended.
-    pub status: QpStatus,
-    /// Knot values (`p × nu`, knot-major).
-    pub knots: Vec<f64>,
-    /// Inputs u_0..u_{T−1} (`T × nu`).
-    pub plan: Vec<f64>,
-    /// Predicted states x_0..x_T (`(T+1) × nx`).
-    pub states: Vec<f64>,
-    /// J of eq. 5.3 (the full cost, constants included) of the plan.
-    pub objective: f64,
-    /// Seconds to build the QP.
-    pub assembly_time_s: f64,
-    /// Seconds in the solver.
-    pub solve_time_s: f64,
-    /// Solver iterations.
-    pub iterations: usize,
-    /// The KKT residual of the returned primal-dual pair.
-    pub kkt_residual: f64,
-    /// The raw solver answer.
-    pub qp: QpSolution,
 }
 
 /// Formulates and solves one problem.

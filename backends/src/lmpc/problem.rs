@@ -2,11 +2,8 @@
 //! references, an input-rate term and a terminal term, state and input bounds, and the input
 //! parameterization.
 
+use crate::control::MpcError;
 use crate::parameterize::{interpolation_matrix, InputParameterization};
-use crate::sampling::GpuError;
-use ocp_cas::TapeError;
-use ocp_runtime::ModelError;
-use std::fmt;
 
 /// `x_{k+1} = A x_k + B u_k + w` (row-major `A` `nx × nx`, `B` `nx × nu`).
 #[derive(Clone, Debug, PartialEq)]
@@ -225,96 +222,6 @@ pub struct MpcProblem {
     pub input_bounds: Vec<(f64, f64)>,
     /// How the input trajectory is parameterized.
     pub parameterization: InputParameterization,
-}
-
-/// Why a problem cannot be formulated.
-#[derive(Clone, Debug, PartialEq)]
-pub enum MpcError {
-    /// A vector or matrix has the wrong size.
-    Dimension {
-        /// Which.
-        what: &'static str,
-        /// Expected length.
-        expected: usize,
-        /// Found length.
-        found: usize,
-    },
-    /// NaN or infinite data.
-    NotFinite(&'static str),
-    /// A bound with lo > hi.
-    EmptyBound {
-        /// State or input.
-        what: &'static str,
-        /// Component.
-        index: usize,
-    },
-    /// The parameterization does not fit the horizon.
-    Parameterization(String),
-    /// The cost is not convex (a negative curvature direction).
-    NotConvex(String),
-    /// A setting is out of range.
-    Setting(String),
-    /// The model failed to evaluate.
-    Model(ModelError),
-    /// A cost Tape failed to evaluate.
-    Tape(TapeError),
-    /// The GPU rollout engine failed.
-    Gpu(GpuError),
-    /// Every candidate the search tried diverged (what: every MPPI rollout, every DP grid node).
-    Diverged(&'static str),
-    /// A worker thread panicked while it stepped the model.
-    WorkerPanicked,
-}
-
-impl From<ModelError> for MpcError {
-    fn from(e: ModelError) -> MpcError {
-        MpcError::Model(e)
-    }
-}
-
-impl From<TapeError> for MpcError {
-    fn from(e: TapeError) -> MpcError {
-        MpcError::Tape(e)
-    }
-}
-
-impl From<GpuError> for MpcError {
-    fn from(e: GpuError) -> MpcError {
-        MpcError::Gpu(e)
-    }
-}
-
-impl fmt::Display for MpcError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            MpcError::Dimension { what, expected, found } => {
-                write!(f, "{what} has {found} entries, expected {expected}")
-            }
-            MpcError::NotFinite(what) => write!(f, "{what} contains NaN or infinite values"),
-            MpcError::EmptyBound { what, index } => {
-                write!(f, "the bounds of {what} {index} are empty or NaN (need lo ≤ hi)")
-            }
-            MpcError::Parameterization(s) => write!(f, "input parameterization: {s}"),
-            MpcError::NotConvex(s) => write!(f, "the cost is not convex: {s}"),
-            MpcError::Setting(s) => f.write_str(s),
-            MpcError::Model(e) => write!(f, "model: {e}"),
-            MpcError::Tape(e) => write!(f, "cost: {e}"),
-            MpcError::Gpu(e) => write!(f, "{e}"),
-            MpcError::Diverged(what) => write!(f, "{what} diverged"),
-            MpcError::WorkerPanicked => f.write_str("a worker thread panicked while stepping the model"),
-        }
-    }
-}
-
-impl std::error::Error for MpcError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            MpcError::Model(e) => Some(e),
-            MpcError::Tape(e) => Some(e),
-            MpcError::Gpu(e) => Some(e),
-            _ => None,
-        }
-    }
 }
 
 fn check(what: &'static str, v: &[f64], n: usize) -> Result<(), MpcError> {

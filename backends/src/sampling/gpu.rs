@@ -56,8 +56,7 @@
 //! back to [`super::CpuEngine`] with a one-line notice.
 
 use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
-use super::GpuError;
-use crate::control::MpcError;
+use crate::control::{GpuError, MpcError};
 use crate::discretize::Scheme;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

@@ -6,7 +6,6 @@
 mod affine;
 mod affine_kernels;
 mod batched;
-mod gpu_error;
 pub mod engine;
 pub mod evolution;
 #[cfg(feature = "gpu")]
@@ -18,7 +17,7 @@ pub use engine::{BatchDynamics, CpuEngine, FallbackEngine, RolloutBatch, Rollout
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuAdapter, GpuEngine, GpuOptions, GpuShader, LOOPS_CUT_BITS};
-pub use gpu_error::GpuError;
+pub use crate::control::GpuError;
 pub use mppi::{Mppi, MppiSettings};
 
 /// The status of a sampling step from the costs of its last batch of rollouts: solved unless
