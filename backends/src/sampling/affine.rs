@@ -8,7 +8,7 @@
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
 use super::affine_kernels::{rollout_block, Block, Isa, Plan, Quad};
-use super::engine::RolloutBatch;
+use super::batch::RolloutBatch;
 use crate::control::{CostEvaluator, MpcError, NonlinearProblem};
 use crate::lmpc::AffineDynamics;
 use ocp_cas::{Tape, TapeWorkspace};
@@ -220,7 +220,7 @@ fn quad_form(q: &mut Quad, form: &[f64], nw: usize, map: impl Fn(usize) -> usize
 mod tests {
     use super::*;
     use crate::parameterize::{interpolation_matrix, InputParameterization};
-    use crate::sampling::engine::BatchDynamics;
+    use crate::sampling::batch::BatchDynamics;
     use crate::sampling::rng::Stream;
     use std::sync::Arc;
 

@@ -21,7 +21,7 @@
 
 #![allow(clippy::needless_range_loop)] // the lane and row loops are const-bounded and fully unrolled
 
-use super::engine::RolloutBatch;
+use super::batch::RolloutBatch;
 use crate::control::CostEvaluator;
 
 /// How the kernels are compiled.

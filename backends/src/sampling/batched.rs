@@ -6,7 +6,7 @@
 //! ulp of the platform's). A group in which some lane's step fails (a mass matrix that is not
 //! positive definite, typically after a lane diverged) is redone one by one by the caller.
 
-use super::engine::RolloutBatch;
+use super::batch::{phi_bands, RolloutBatch};
 use crate::discretize::advance;
 use ocp_runtime::lanes::{Lanes, LANES};
 use ocp_runtime::{Model, ModelError};
@@ -57,7 +57,7 @@ impl LaneScratch {
             model_ws: Vec::new(),
             inputs: vec![Lanes::ZERO; t * nu],
             knots: vec![Lanes::ZERO; b.knots * nu],
-            bands: super::engine::phi_bands(b.phi, b.knots),
+            bands: phi_bands(b.phi, b.knots),
             lane_x: vec![0.0; nx],
             params: splat(&pb.params),
             u_prev: splat(b.u_prev),

@@ -39,7 +39,8 @@
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
 use super::batched::{closed_loop_inputs_lanes, LaneScratch};
-use super::engine::{interpolate, BatchDynamics, RolloutBatch, RolloutEngine, RolloutFeedback};
+use super::batch::{interpolate, BatchDynamics, RolloutBatch, RolloutFeedback};
+use super::engine::RolloutEngine;
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
@@ -766,7 +767,7 @@ impl<M: Model> Controller for Evolution<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: super::step_status(&self.costs, self.engine.take_notice()),
+            status: super::status::step_status(&self.costs, self.engine.take_notice()),
             plan: self.plan.clone(),
             objective: self.parent_costs[0],
             linearize_time_s,

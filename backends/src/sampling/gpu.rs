@@ -55,7 +55,8 @@
 //! Without an adapter [`GpuEngine::new`] returns [`GpuError::NoAdapter`], so callers can fall
 //! back to [`super::CpuEngine`] with a one-line notice.
 
-use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
+use super::batch::{BatchDynamics, RolloutBatch};
+use super::engine::RolloutEngine;
 use crate::control::{GpuError, MpcError};
 use crate::discretize::Scheme;
 use std::sync::{Arc, Mutex};

@@ -9,7 +9,8 @@
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
-use super::engine::{BatchDynamics, RolloutBatch, RolloutEngine};
+use super::batch::{BatchDynamics, RolloutBatch};
+use super::engine::RolloutEngine;
 use super::rng::Stream;
 use crate::control::{ControlStep, Controller, MpcError, NonlinearProblem};
 use ocp_runtime::model::Model;
@@ -242,7 +243,7 @@ impl<M: Model> Controller for Mppi<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: super::step_status(&self.costs, self.engine.take_notice()),
+            status: super::status::step_status(&self.costs, self.engine.take_notice()),
             plan,
             objective,
             linearize_time_s: 0.0,
