@@ -1,205 +1,26 @@
-//! Evolutionary MPC: EMPC (Algorithm 1 of chapter 5, the model linearized at the current state)
-//! and NEMPC (Algorithm 2 of chapter 6, the model's own nonlinear discrete step).
-//!
-//! Each individual is a knot-parameterized input trajectory `U` (`knots × nu`), the inputs over
-//! the horizon are `u_k = clamp(Σ_j Φ_kj U_j)`. One generation:
-//!
-//! * **cold start** (no parents yet): every knot uniform within the input bounds (Algorithm 2,
-//!   line 3; N(0, σ) where a bound is infinite);
-//! * **warm start**: the parents of the last generation, shifted by one control step when a new
-//!   state arrives (each knot takes the old plan's input one step later), are kept unchanged
-//!   (elitism, optional); every other child mates two parents drawn uniformly —
-//!   [`Crossover::Uniform`] takes each input's knots from either parent with probability ½
-//!   (section 6.2.3), [`Crossover::PerDof`] takes for each input the knots of the parent whose
-//!   cost is lowest among `parents_per_child` consecutive parents (App. A.2.2, with the total cost
-//!   standing in for the per-DoF costs) — and is mutated by Gaussian noise of standard deviation
-//!   `σ_l = (sigma · ‖x − x_goal‖ + sigma_min) · r_l` on each knot with probability
-//!   `mutation_rate` (r_l: half the range of input l, or 1 when unbounded; the norm is
-//!   configurable, section 5.5);
-//! * App. A's **step-to-goal** individual: all knots at a given goal input (e.g. the commanded
-//!   positions of an impedance-controlled arm), in warm and cold starts;
-//! * every child is clamped into the input bounds, evaluated by the [`RolloutEngine`], and the
-//!   `parents` lowest costs survive. The best individual's first input is applied.
-//!
-//! **Feedback rollouts** (NEMPC, [`EvolutionSettings::feedback`], either engine): open-loop plans
-//! cannot hold an unstable equilibrium under sampling — near the upright 3-link arm almost every
-//! perturbed plan falls within the horizon, so the population's costs say little and NEMPC lets
-//! the arm fall (3.9× the DDP anchor's closed-loop cost). With feedback, each step first runs one
-//! iLQR backward pass (the DDP baseline's, box-constrained) along the best parent's trajectory x̄
-//! and every individual is rolled out as `u_k = clamp(ū_k + K_k (x_k − x̄_k))`; after selection
-//! the parents keep the closed-loop inputs they were scored with (projected onto the knots by
-//! least squares, exact with one knot per step), so the plan that is applied and shifted is the
-//! one that was scored. [`EvolutionSettings::ilqr_steps`] adds the best parent moved along the
-//! same pass's step `α Φ⁺ k` (iLQR's line-search trials) as individuals, and
-//! [`EvolutionSettings::cold_generations`] gives the first step (no parents) more generations.
-//!
-//! All random numbers come from [`Stream`] keyed by (seed, generation, individual), so a run is
-//! reproducible and independent of threads and devices.
+//! The EMPC/NEMPC controller [`Evolution`]: generations bred, evaluated by the rollout engine and
+//! selected; the parents shifted between control steps; the optional iLQR feedback pass and the
+//! closed-loop inputs the parents keep (see the [module docs](super)).
 
 #![allow(clippy::needless_range_loop)] // index loops over states, inputs and steps read like the equations
 
-use super::batched::{closed_loop_inputs_lanes, LaneScratch};
-use super::batch::{interpolate, BatchDynamics, RolloutBatch, RolloutFeedback};
-use super::engine::RolloutEngine;
-use super::rng::Stream;
+use super::breed::{breed_child, project, pseudo_inverse};
+use super::settings::{EvolutionDynamics, EvolutionSettings, Norm};
 use crate::control::{ControlStep, Controller, CostEvaluator, MpcError, NonlinearProblem};
 use crate::ddp::{DdpCore, DdpSettings};
 use crate::discretize::Integrator;
+use crate::lmpc::linearize::linearize;
+use crate::parameterize::{free_inputs, interpolation_matrix};
+use crate::sampling::batch::{interpolate, BatchDynamics, RolloutBatch, RolloutFeedback};
+use crate::sampling::batched::{closed_loop_inputs_lanes, LaneScratch};
+use crate::sampling::engine::RolloutEngine;
+use crate::sampling::rng::Stream;
+use crate::sampling::status::step_status;
 use ocp_runtime::lanes::LANES;
-use crate::lmpc::linearize::{linearize, Discretization};
 use ocp_runtime::model::Model;
-use crate::parameterize::{free_inputs, interpolation_matrix, InputParameterization};
 use rayon::prelude::*;
 use std::sync::Arc;
 use std::time::Instant;
-
-/// How two (or more) parents make a child.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Crossover {
-    /// Each input's knots from either of two parents with probability ½.
-    #[default]
-    Uniform,
-    /// App. A: each input's knots from the best of `parents_per_child` consecutive parents.
-    PerDof,
-}
-
-/// The norm of the distance to the goal that scales the mutation noise.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum Norm {
-    /// Σ |e_i|.
-    L1,
-    /// (Σ e_i²)^½ (the dissertation's choice).
-    #[default]
-    L2,
-    /// max |e_i|.
-    Inf,
-}
-
-/// Which dynamics the rollouts use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum EvolutionDynamics {
-    /// NEMPC: the model's nonlinear discrete step.
-    Nonlinear,
-    /// EMPC: the model linearized at the current state and last input, discretized so.
-    Linearized(Discretization),
-}
-
-/// Settings of [`Evolution`].
-#[derive(Clone, Debug, PartialEq)]
-pub struct EvolutionSettings {
-    /// Individuals per generation.
-    pub population: usize,
-    /// Survivors per generation (the parents of the next).
-    pub parents: usize,
-    /// Generations per control step.
-    pub generations: usize,
-    /// Generations of a cold-started step (no parents yet: the first step and after a reset),
-    /// where the whole plan is found from scratch (DDP's `cold_iterations`); at least
-    /// `generations` are run.
-    pub cold_generations: usize,
-    /// Mutation scale per unit distance to the goal (relative to each input's half range).
-    pub sigma: f64,
-    /// Mutation scale added at the goal (relative to each input's half range).
-    pub sigma_min: f64,
-    /// Norm of the distance to the goal.
-    pub norm: Norm,
-    /// Probability that a knot is mutated.
-    pub mutation_rate: f64,
-    /// Crossover.
-    pub crossover: Crossover,
-    /// Parents per child for [`Crossover::PerDof`].
-    pub parents_per_child: usize,
-    /// Keep the parents unchanged in the next generation.
-    pub elitism: bool,
-    /// Shift the parents by one step when a new state arrives.
-    pub shift: bool,
-    /// A cold start also tries the last applied input held over the horizon (the "do nothing
-    /// new" individual, as MPPI and DDP start from a held input), besides the uniform draws.
-    pub hold_individual: bool,
-    /// Seed of the random streams.
-    pub seed: u64,
-    /// The input parameterization (knots).
-    pub parameterization: InputParameterization,
-    /// NEMPC or EMPC.
-    pub dynamics: EvolutionDynamics,
-    /// NEMPC only: roll every individual out under time-varying feedback around the best
-    /// parent, `u_k = clamp(ū_k + K_k (x_k − x̄_k))`, K from one iLQR backward pass along the
-    /// best parent's trajectory (box-constrained, so no feedback on inputs at a bound). The
-    /// best parent itself rolls out unchanged; perturbed children are held near its
-    /// trajectory, which keeps their costs telling on unstable systems. Both engines (the GPU
-    /// shader applies the gains in `f32`).
-    pub feedback: bool,
-    /// With `feedback`: this many individuals are the best parent moved along the iLQR step of
-    /// the same backward pass, `U + α Φ⁺ k` for α = 1, ½, ¼, … (k projected onto the knots by
-    /// least squares, clamped; under the feedback each is a trial of iLQR's line search). 0: none.
-    pub ilqr_steps: usize,
-}
-
-impl Default for EvolutionSettings {
-    fn default() -> Self {
-        EvolutionSettings {
-            population: 512,
-            parents: 16,
-            generations: 1,
-            cold_generations: 1,
-            sigma: 0.1,
-            sigma_min: 0.02,
-            norm: Norm::L2,
-            mutation_rate: 1.0,
-            crossover: Crossover::Uniform,
-            parents_per_child: 3,
-            elitism: true,
-            shift: true,
-            hold_individual: true,
-            seed: 0,
-            parameterization: InputParameterization::LinearKnots(3),
-            dynamics: EvolutionDynamics::Nonlinear,
-            feedback: false,
-            ilqr_steps: 0,
-        }
-    }
-}
-
-impl EvolutionSettings {
-    /// Checks the values.
-    pub fn validate(&self) -> Result<(), MpcError> {
-        let bad = |m: String| Err(MpcError::Setting(m));
-        if self.population < 2 {
-            return bad(format!("the population must be at least 2, not {}", self.population));
-        }
-        if self.parents == 0 || self.parents >= self.population {
-            return bad(format!(
-                "parents must be at least 1 and fewer than the population ({}), not {}",
-                self.population, self.parents
-            ));
-        }
-        if self.generations == 0 {
-            return bad("generations must be at least 1".into());
-        }
-        for (name, v) in [("sigma", self.sigma), ("sigma_min", self.sigma_min)] {
-            if !(v >= 0.0) || !v.is_finite() {
-                return bad(format!("{name} must be finite and ≥ 0, not {v}"));
-            }
-        }
-        if !(0.0..=1.0).contains(&self.mutation_rate) {
-            return bad(format!("the mutation rate must be in [0, 1], not {}", self.mutation_rate));
-        }
-        if self.feedback && self.dynamics != EvolutionDynamics::Nonlinear {
-            return bad("feedback rollouts are for NEMPC (nonlinear dynamics), not EMPC".into());
-        }
-        if self.ilqr_steps > 0 && !self.feedback {
-            return bad("iLQR-step individuals need the feedback pass (set feedback)".into());
-        }
-        if self.crossover == Crossover::PerDof && (self.parents_per_child == 0 || self.parents_per_child > self.parents)
-        {
-            return bad(format!(
-                "parents per child must be between 1 and the number of parents ({}), not {}",
-                self.parents, self.parents_per_child
-            ));
-        }
-        Ok(())
-    }
-}
 
 /// The EMPC/NEMPC controller.
 pub struct Evolution<M: Model> {
@@ -238,116 +59,6 @@ struct FeedbackGains {
     phi_pinv: Option<Vec<f64>>,
     /// Φ⁺ k of this control step (`knots × nu`).
     step: Vec<f64>,
-}
-
-/// One child of a generation (cold: uniform in the bounds; warm: crossover of two parents, then
-/// Gaussian mutation), from its own stream `rs`, into `child` (`p × nu`); `normals` is scratch
-/// of `p × nu`.
-#[allow(clippy::too_many_arguments)]
-fn breed_child(
-    s: &EvolutionSettings,
-    rs: &Stream,
-    parents: &[f64],
-    p: usize,
-    nu: usize,
-    bounds: &[(f64, f64)],
-    sigma: &[f64],
-    child: &mut [f64],
-    normals: &mut [f64],
-) {
-    let per = p * nu;
-    let np = parents.len() / per.max(1);
-    if np == 0 {
-        for j in 0..p {
-            for l in 0..nu {
-                let (lo, hi) = bounds[l];
-                let slot = (j * nu + l) as u64;
-                child[j * nu + l] = if lo.is_finite() && hi.is_finite() {
-                    lo + (hi - lo) * rs.uniform(slot)
-                } else {
-                    (sigma[l] * rs.normal(slot)).clamp(lo, hi)
-                };
-            }
-        }
-        return;
-    }
-    // crossover
-    let base = per as u64;
-    match s.crossover {
-        Crossover::Uniform => {
-            let (a, b) = (rs.below(base, np), rs.below(base + 1, np));
-            for l in 0..nu {
-                let from = if rs.uniform(base + 2 + l as u64) < 0.5 { a } else { b };
-                for j in 0..p {
-                    child[j * nu + l] = parents[from * per + j * nu + l];
-                }
-            }
-        }
-        Crossover::PerDof => {
-            let k = s.parents_per_child;
-            let start = rs.below(base, np + 1 - k);
-            for l in 0..nu {
-                // parents are sorted by cost; the best of the window for every input
-                // (total cost stands in for the per-DoF cost), with a coin flip to the
-                // next one so children differ
-                let pick = if k > 1 && rs.uniform(base + 2 + l as u64) < 0.5 {
-                    start + rs.below(base + 2 + (nu + l) as u64, k)
-                } else {
-                    start
-                };
-                for j in 0..p {
-                    child[j * nu + l] = parents[pick * per + j * nu + l];
-                }
-            }
-        }
-    }
-    // mutation
-    let mbase = base + 2 + 2 * nu as u64;
-    let every = s.mutation_rate >= 1.0;
-    if every {
-        rs.normals(0, normals);
-    }
-    for j in 0..p {
-        for l in 0..nu {
-            let g = (j * nu + l) as u64;
-            if every {
-                child[j * nu + l] += sigma[l] * normals[g as usize];
-            } else if rs.uniform(mbase + g) < s.mutation_rate {
-                child[j * nu + l] += sigma[l] * rs.normal(g);
-            }
-            child[j * nu + l] = child[j * nu + l].clamp(bounds[l].0, bounds[l].1);
-        }
-    }
-}
-
-/// `out = Φ⁺ traj`: a `T × nu` input sequence projected onto `p` knots (`p × nu`) by least squares.
-fn project(pinv: &[f64], t: usize, p: usize, nu: usize, traj: &[f64], out: &mut [f64]) {
-    for j in 0..p {
-        for l in 0..nu {
-            out[j * nu + l] = (0..t).map(|k| pinv[j * t + k] * traj[k * nu + l]).sum();
-        }
-    }
-}
-
-/// (ΦᵀΦ)⁻¹Φᵀ of a `t × p` Φ, or `None` when ΦᵀΦ is singular.
-fn pseudo_inverse(phi: &[f64], t: usize, p: usize) -> Option<Vec<f64>> {
-    let mut m = vec![0.0; p * p];
-    for a in 0..p {
-        for b in 0..p {
-            m[a * p + b] = (0..t).map(|k| phi[k * p + a] * phi[k * p + b]).sum();
-        }
-    }
-    ocp_runtime::linalg::cholesky_in_place(&mut m, p).ok()?;
-    let mut out = vec![0.0; p * t];
-    let mut col = vec![0.0; p];
-    for k in 0..t {
-        col.copy_from_slice(&phi[k * p..(k + 1) * p]);
-        ocp_runtime::linalg::cholesky_solve(&m, p, &mut col);
-        for a in 0..p {
-            out[a * t + k] = col[a];
-        }
-    }
-    Some(out)
 }
 
 impl<M: Model> Evolution<M> {
@@ -767,7 +478,7 @@ impl<M: Model> Controller for Evolution<M> {
         self.last_u.copy_from_slice(&u);
         ControlStep {
             u,
-            status: super::status::step_status(&self.costs, self.engine.take_notice()),
+            status: step_status(&self.costs, self.engine.take_notice()),
             plan: self.plan.clone(),
             objective: self.parent_costs[0],
             linearize_time_s,
