@@ -3,7 +3,7 @@
 
 use super::boxqp::BoxQp;
 use super::jacobian::{discrete_jacobians, StepJacobianScratch};
-use super::{DdpConstraint, DdpSettings};
+use super::settings::{DdpConstraint, DdpSettings};
 use crate::control::{CostEvaluator, NonlinearProblem};
 use crate::discretize::Integrator;
 use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};

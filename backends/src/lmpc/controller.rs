@@ -17,7 +17,7 @@
 use super::cost::CostSource;
 use super::linearize::{linearize, Discretization};
 use super::problem::MpcProblem;
-use super::{solve, Formulation, Formulator};
+use super::formulation::{solve, Formulation, Formulator};
 use crate::control::{ControlStep, MpcError, MpcSolution, MpcStatus};
 use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
@@ -77,7 +77,7 @@ pub struct LinearMpc<M: Model> {
     /// The last solved plan and how many steps ago it was made.
     last_plan: Option<(Vec<f64>, usize)>,
     last_knots: Option<Vec<f64>>,
-    dynamics: Option<super::AffineDynamics>,
+    dynamics: Option<super::problem::AffineDynamics>,
     steps_since_linearization: usize,
     integral: Vec<f64>,
 }

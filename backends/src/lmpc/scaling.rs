@@ -6,7 +6,7 @@
 
 use super::linearize::{linearize, Discretization};
 use super::problem::{diagonal, MpcProblem, QuadraticCost, TrackingWeights};
-use super::{solve, Formulation, Formulator};
+use super::formulation::{solve, Formulation, Formulator};
 use crate::interpreter::interpret;
 use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
@@ -140,7 +140,7 @@ pub fn time_cold(pr: &MpcProblem, formulation: Formulation, solver: &str, repeat
 fn timing(
     mut asm: Vec<f64>,
     mut sol_t: Vec<f64>,
-    last: Option<super::MpcSolution>,
+    last: Option<crate::control::MpcSolution>,
     nu: usize,
 ) -> Result<Timing, String> {
     let sol = last.ok_or("no solve")?;

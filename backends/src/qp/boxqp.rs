@@ -13,7 +13,8 @@
 //! active set of the last solve is the next solve's starting guess (in MPC the active set changes
 //! little from one step to the next).
 
-use super::{QpRef, QpSolution, QpSolver, QpStatus, RowLabel};
+use super::solver::{QpSolution, QpSolver, QpStatus};
+use super::storage::{QpRef, RowLabel};
 use faer::{Mat, Side};
 use std::time::Instant;
 

@@ -6,7 +6,9 @@
 //! time, only values are written (`update_P/q/A/b`, which need presolve off), so the symbolic
 //! factorization is reused. Clarabel has no user warm start; `warm` is ignored.
 
-use super::{Csc, QpRef, QpSolution, QpSolver, QpStatus, RowLabel};
+use super::csc::Csc;
+use super::solver::{QpSolution, QpSolver, QpStatus};
+use super::storage::{QpRef, RowLabel};
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SolverStatus, SupportedConeT};
 use std::time::Instant;

@@ -14,8 +14,10 @@
 //! ([`SimResult::actual_cost`]).
 
 pub mod metrics;
+mod error;
 mod plant;
 mod run;
 
 pub use plant::{Disturbance, Plant};
-pub use run::{simulate, Progress, Scenario, ScheduleEntry, SimError, SimResult};
+pub use error::SimError;
+pub use run::{simulate, Progress, Scenario, ScheduleEntry, SimResult};

@@ -2,7 +2,7 @@
 //! optional input disturbances and — for mechanical models — generalized-force disturbances on
 //! the joints (an unmodeled offset torque, or a spring whose equilibrium is offset: section 7.4.1).
 
-use super::SimError;
+use super::error::SimError;
 use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
 use ocp_runtime::model::Model;
 

@@ -1,42 +1,17 @@
 //! The closed loop: a scenario, the simulation loop and its recorded result.
 
+use super::error::SimError;
 use super::plant::Plant;
 use crate::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
 use ocp_runtime::model::Model;
 use crate::sampling::rng::Stream;
 use ocp_dsl::cost::CostKernels;
-use std::fmt;
 use std::sync::Arc;
 use std::time::Instant;
 
 /// The most memory a run's recorded trajectory may take (states, measurements, inputs,
 /// references, solve times and statuses of every control step).
 pub const MAX_RECORD_BYTES: usize = 4_000_000_000;
-
-/// Why a simulation could not run (or stopped).
-#[derive(Clone, Debug, PartialEq)]
-pub enum SimError {
-    /// A setting or a size is wrong.
-    Setup(String),
-    /// The plant's integration failed at time `t`.
-    Plant {
-        /// Simulated time in seconds.
-        t: f64,
-        /// What went wrong.
-        why: String,
-    },
-}
-
-impl fmt::Display for SimError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            SimError::Setup(m) => write!(f, "{m}"),
-            SimError::Plant { t, why } => write!(f, "the plant failed at t = {t:.4} s: {why}"),
-        }
-    }
-}
-
-impl std::error::Error for SimError {}
 
 /// From time `time` on, the controller's references are `references` (and, where given, its goal
 /// state, which scales EMPC/NEMPC's mutation noise; NaN entries mean "no goal for that state").
