@@ -9,8 +9,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use ocp_backends::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
-use ocp_backends::ddp::{discrete_jacobians, BoxQp, DdpConstraint, DdpMpc, DdpSettings, StepJacobianScratch};
+use ocp_backends::ddp::{discrete_jacobians, DdpConstraint, DdpMpc, DdpSettings, StepJacobianScratch};
 use ocp_backends::discretize::{Integrator, Scheme};
+use ocp_backends::qp::{BoxQp, ProjectedNewton};
 use ocp_backends::{interpret, Model, ModelError, ModelInfo};
 use ocp_dsl::kernels::KernelOptions;
 use std::f64::consts::PI;
@@ -371,7 +372,7 @@ impl Lcg {
 #[test]
 fn box_qp_matches_enumeration_of_active_sets() {
     let mut rng = Lcg(7);
-    let mut qp = BoxQp::new();
+    let mut qp = ProjectedNewton::new();
     for case in 0..200 {
         let n = 1 + case % 4;
         // H = L Lᵀ + 0.1 I.
@@ -421,7 +422,7 @@ fn box_qp_matches_enumeration_of_active_sets() {
             }
         }
         let mut x = vec![0.0; n];
-        qp.solve(&h, &g, &lo, &hi, &mut x).expect("positive definite");
+        qp.solve_box(&h, &g, &lo, &hi, &mut x).expect("positive definite");
         assert!((0..n).all(|i| x[i] >= lo[i] && x[i] <= hi[i]));
         let v = value(&x);
         assert!((v - best).abs() <= 1e-10 * (1.0 + best.abs()), "case {case}: {v} vs enumeration {best}");

@@ -18,8 +18,9 @@
 //!    predicted one.
 //!
 //! Input bounds are handled in one of two ways ([`DdpConstraint`]): `BoxQp` solves the small
-//! box-constrained QP of each stage in the backward pass (projected Newton, feedback only on the
-//! free inputs — control-limited DDP), `Clamp` is the chapter's clamping method (unconstrained
+//! box-constrained QP of each stage in the backward pass (projected Newton,
+//! [`ProjectedNewton`](crate::qp::ProjectedNewton), feedback only on the free inputs —
+//! control-limited DDP), `Clamp` is the chapter's clamping method (unconstrained
 //! backward pass, inputs saturated in the forward rollout).
 //!
 //! The rate terms of the cost: the stage Tapes take u⁻ (= `prev(u)`, the previous step's input)
@@ -32,12 +33,10 @@
 //! (last input repeated); the first solve (and the first after [`Controller::reset`] or a failed
 //! step without plan) starts cold from zero inputs clamped into the bounds.
 
-mod boxqp;
 mod jacobian;
 mod settings;
 mod solver;
 
-pub use boxqp::{BoxQp, NotPositiveDefinite};
 pub use jacobian::{discrete_jacobians, StepJacobianScratch};
 pub use settings::{DdpConstraint, DdpSettings};
 

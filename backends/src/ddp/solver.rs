@@ -1,11 +1,11 @@
 //! The iLQR iteration on a [`NonlinearProblem`]: derivatives along the nominal trajectory, the
 //! backward pass (unconstrained or box-constrained) and the line-searched forward rollout.
 
-use super::boxqp::BoxQp;
 use super::jacobian::{discrete_jacobians, StepJacobianScratch};
 use super::settings::{DdpConstraint, DdpSettings};
 use crate::control::{CostEvaluator, NonlinearProblem};
 use crate::discretize::Integrator;
+use crate::qp::{BoxQp, ProjectedNewton};
 use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
 use ocp_runtime::model::Model;
 
@@ -62,7 +62,7 @@ pub(crate) struct DdpCore {
     derivs: Vec<f64>,
     z: Vec<f64>,
     xn: Vec<f64>,
-    box_qp: BoxQp,
+    box_qp: ProjectedNewton,
     jac: StepJacobianScratch,
     integrator: Integrator,
 }
@@ -230,7 +230,7 @@ impl DdpCore {
             derivs: vec![0.0; 1 + nz + nz * nz],
             z: vec![0.0; nz],
             xn: vec![0.0; nx],
-            box_qp: BoxQp::new(),
+            box_qp: ProjectedNewton::new(),
             jac: StepJacobianScratch::new(nx, nu),
             integrator: Integrator::new(pb.scheme, nx),
         }
@@ -483,15 +483,16 @@ impl DdpCore {
                         self.hi[a] = hi - ua;
                     }
                     // Warm start: the last solution at this step (kff still holds it).
-                    self.box_qp.solve(&self.quu_reg, &self.qu, &self.lo, &self.hi, kff).ok()?;
+                    self.box_qp.solve_box(&self.quu_reg, &self.qu, &self.lo, &self.hi, kff).ok()?;
                     kfb.fill(0.0);
-                    let nf = self.box_qp.free_index.len();
+                    let free = self.box_qp.free_indices();
+                    let nf = free.len();
                     for j in 0..nx {
-                        for (f, &a) in self.box_qp.free_index.iter().enumerate() {
+                        for (f, &a) in free.iter().enumerate() {
                             self.col[f] = -self.qux[a * nx + j];
                         }
-                        cholesky_solve(&self.box_qp.factor, nf, &mut self.col[..nf]);
-                        for (f, &a) in self.box_qp.free_index.iter().enumerate() {
+                        self.box_qp.solve_free(&mut self.col[..nf]);
+                        for (f, &a) in free.iter().enumerate() {
                             kfb[a * nx + j] = self.col[f];
                         }
                     }

@@ -1,7 +1,7 @@
 //! Solvers chosen by name ([`solver_by_name`], [`solver_with`], [`SOLVER_NAMES`]) and the
 //! [`AutoSolver`] (the box-QP solver where it applies and finishes, Clarabel otherwise).
 
-use super::boxqp::BoxQpSolver;
+use super::active_set::BoxQpSolver;
 use super::clarabel::ClarabelSolver;
 use super::solver::{QpSolution, QpSolver, QpStatus, SolverOptions};
 use super::storage::QpRef;

@@ -1,4 +1,5 @@
-//! The small box-constrained QP of the control-limited backward pass,
+//! [`ProjectedNewton`]: the [`BoxQp`] solver of the control-limited DDP backward pass (see
+//! [`BoxQp`] for when it is the right one), for the small QP
 //!
 //! ```text
 //! min ½ δuᵀ H δu + gᵀ δu   subject to   lo ≤ δu ≤ hi
@@ -10,6 +11,7 @@
 //! It stops when the free gradient vanishes, when all inputs are clamped or when a step no longer
 //! improves. `H` need only be positive definite on the free subspace.
 
+use super::boxqp::{BoxQp, BoxQpError, BoxQpInfo};
 use ocp_runtime::linalg::{cholesky_in_place, cholesky_solve};
 
 /// Most projected-Newton iterations.
@@ -19,9 +21,9 @@ const MAX_HALVINGS: usize = 40;
 /// Armijo fraction of the projected line search.
 const ARMIJO: f64 = 0.1;
 
-/// The projected-Newton box-QP solver: its scratch memory and the free set of the last solution.
+/// The projected-Newton [`BoxQp`] solver: its scratch memory and the free set of the last solution.
 #[derive(Clone, Debug, Default)]
-pub struct BoxQp {
+pub struct ProjectedNewton {
     /// Whether each variable is free (not held at a bound) at the solution.
     pub free: Vec<bool>,
     /// Lower Cholesky factor of `H_ff` (reciprocal diagonal, as [`cholesky_in_place`]), `nf × nf`
@@ -37,10 +39,6 @@ pub struct BoxQp {
     rhs: Vec<f64>,
 }
 
-/// `H` restricted to the free variables was not positive definite.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct NotPositiveDefinite;
-
 fn value(h: &[f64], g: &[f64], x: &[f64]) -> f64 {
     let n = x.len();
     let mut v = 0.0;
@@ -54,14 +52,14 @@ fn value(h: &[f64], g: &[f64], x: &[f64]) -> f64 {
     v
 }
 
-impl BoxQp {
+impl ProjectedNewton {
     /// Empty scratch.
-    pub fn new() -> BoxQp {
-        BoxQp::default()
+    pub fn new() -> ProjectedNewton {
+        ProjectedNewton::default()
     }
 
     /// Marks the free set from the gradient at `x` and factors `H_ff`.
-    fn factor_free(&mut self, h: &[f64], x: &[f64], lo: &[f64], hi: &[f64]) -> Result<(), NotPositiveDefinite> {
+    fn factor_free(&mut self, h: &[f64], x: &[f64], lo: &[f64], hi: &[f64]) -> Result<(), BoxQpError> {
         let n = x.len();
         self.free_index.clear();
         for i in 0..n {
@@ -80,7 +78,7 @@ impl BoxQp {
                 self.factor[a * nf + b] = h[i * n + j];
             }
         }
-        cholesky_in_place(&mut self.factor, nf).map_err(|_| NotPositiveDefinite)
+        cholesky_in_place(&mut self.factor, nf).map_err(|_| BoxQpError::NotPositiveDefinite)
     }
 
     fn gradient(&mut self, h: &[f64], g: &[f64], x: &[f64]) {
@@ -93,19 +91,20 @@ impl BoxQp {
             self.grad[i] = s;
         }
     }
+}
 
-    /// Solves the QP for the symmetric `n × n` row-major `h`, `g`, bounds `lo ≤ hi` (±∞
-    /// allowed), from the warm start in `x` (clamped into the box first); `x` becomes the
-    /// solution, and [`BoxQp::free`], [`BoxQp::free_index`] and [`BoxQp::factor`] describe the
-    /// free set there (for the feedback gains).
-    pub fn solve(
+impl BoxQp for ProjectedNewton {
+    /// [`BoxQp::solve_box`]; afterwards [`ProjectedNewton::free`], [`ProjectedNewton::free_index`]
+    /// and [`ProjectedNewton::factor`] describe the free set at the solution (for the feedback
+    /// gains). `lo ≥ hi` holds a variable at `hi`; nothing is checked for NaN.
+    fn solve_box(
         &mut self,
         h: &[f64],
         g: &[f64],
         lo: &[f64],
         hi: &[f64],
         x: &mut [f64],
-    ) -> Result<(), NotPositiveDefinite> {
+    ) -> Result<BoxQpInfo, BoxQpError> {
         let n = x.len();
         self.grad.resize(n, 0.0);
         self.dir.resize(n, 0.0);
@@ -120,16 +119,20 @@ impl BoxQp {
         }
         self.iterations = 0;
         let mut f = value(h, g, x);
+        // Whether the loop stopped at one of its tests rather than after MAX_ITERATIONS.
+        let mut converged = false;
         for _ in 0..MAX_ITERATIONS {
             self.gradient(h, g, x);
             self.factor_free(h, x, lo, hi)?;
             let nf = self.free_index.len();
             if nf == 0 {
+                converged = true;
                 break;
             }
             let gnorm: f64 = self.free_index.iter().map(|&i| self.grad[i] * self.grad[i]).sum::<f64>().sqrt();
             let scale = g.iter().map(|v| v.abs()).fold(0.0, f64::max).max(1e-300);
             if gnorm <= 1e-13 * scale {
+                converged = true;
                 break;
             }
             self.iterations += 1;
@@ -159,6 +162,7 @@ impl BoxQp {
                 step *= 0.5;
             }
             if !accepted {
+                converged = true;
                 break;
             }
             let change = f - value(h, g, &self.trial);
@@ -166,11 +170,21 @@ impl BoxQp {
             f -= change;
             if change <= 1e-14 * f.abs().max(1e-300) && step == 1.0 {
                 // A full Newton step that no longer improves: converged.
+                converged = true;
                 break;
             }
         }
         // The free set and factor at the solution.
         self.gradient(h, g, x);
-        self.factor_free(h, x, lo, hi)
+        self.factor_free(h, x, lo, hi)?;
+        Ok(BoxQpInfo { iterations: self.iterations, converged })
+    }
+
+    fn free_indices(&self) -> &[usize] {
+        &self.free_index
+    }
+
+    fn solve_free(&self, rhs: &mut [f64]) {
+        cholesky_solve(&self.factor, self.free_index.len(), rhs);
     }
 }
