@@ -102,7 +102,7 @@ fn generated_crates_build_and_pass_their_tests() {
                 .find_map(|l| l.strip_prefix("u = [")?.strip_suffix(']')?.parse().ok())
                 .unwrap_or_else(|| panic!("no u in {text}"));
             assert!(text.contains("status = solved"), "{text}");
-            let plan = ocp(&["plan", file, "--x0", "3.0,0", "--json"]);
+            let plan = ocp(&["plan", file, "--problem", "swingup", "--x0", "3.0,0", "--json"]);
             assert!(plan.status.success(), "{}", stderr(&plan));
             let v: serde_json::Value = serde_json::from_str(&stdout(&plan)).expect("plan JSON");
             let want = v["u0"][0].as_f64().expect("u0");
