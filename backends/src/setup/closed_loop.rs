@@ -5,7 +5,8 @@
 //! actual cost of eq. 5.4, solve times). `ocp simulate`, `ocp demo` and the example of a crate
 //! `ocp build` writes all run here; files and plots are the caller's.
 
-use super::{nonlinear, qp, steps_notice, Built, EngineChoice, Overrides, QpOverrides, SetupError, NONLINEAR_SOLVERS};
+use super::build::{nonlinear, qp, steps_notice, Built, EngineChoice, Overrides, QpOverrides, NONLINEAR_SOLVERS};
+use super::error::SetupError;
 use crate::control::NonlinearProblem;
 use crate::sim::metrics::{self, ChannelSummary, SolveTimeStats, StepMetrics, StepRules};
 use crate::sim::{simulate, Disturbance, Plant, Progress, Scenario, ScheduleEntry, SimResult};
