@@ -1,10 +1,10 @@
 //! The interpreted path: [`Kernels`] evaluated by the `ocp_cas::Tape` interpreter. This is the
 //! reference every generated model is tested against, and the CLI's engine (no compile step).
 
-use ocp_runtime::{check_len, CompiledModel, KernelKind, Kernels, ModelError, ModelInfo};
 use ocp_cas::{Tape, TapeWorkspace};
 use ocp_dsl::ir::{Model, Program};
 use ocp_dsl::kernels::{model_kernels, Kernel, KernelError, KernelOptions, ModelKernels};
+use ocp_runtime::{check_len, CompiledModel, KernelKind, Kernels, ModelError, ModelInfo};
 
 /// The kernels of one model, interpreted.
 #[derive(Clone, Debug)]

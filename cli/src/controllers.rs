@@ -7,7 +7,7 @@
 use crate::Failure;
 use ocp_backends::control::{Controller, NonlinearProblem};
 use ocp_backends::lmpc::LinearMpcSettings;
-use ocp_backends::sampling::{CpuEngine, FallbackEngine, GpuEngine, GpuOptions, GpuShader, RolloutEngine};
+use ocp_backends::sampling::{CpuEngine, FallbackEngine, GpuEngine, GpuOptions, RolloutEngine};
 use ocp_backends::setup::{self, EngineChoice, SetupError};
 pub use ocp_backends::setup::{qp_settings, Built, Overrides, QpOverrides, NONLINEAR_SOLVERS};
 use ocp_backends::{CompiledModel, Model, TapeKernels};
@@ -136,21 +136,8 @@ pub fn engine<M: Model + 'static>(
     };
     let src = ocp_codegen::rollout::emit_rollout_shader(&kernels, &problem.cost, &rollout_options)
         .map_err(|e| SetupError::invalid("device", format!("the rollout shader could not be generated: {e}")))?;
-    let shader = GpuShader {
-        source: src.source,
-        nx: src.nx,
-        nu: src.nu,
-        np: src.np,
-        nr: src.nr,
-        model_entry: src.model_entry,
-        model_passes: src.model_passes,
-        affine_entry: src.affine_entry,
-        workgroup_size: src.workgroup_size,
-        program: src.program,
-        registers: src.registers,
-    };
     let options = GpuOptions { hardware_only: auto, ..GpuOptions::default() };
-    match GpuEngine::with_options(shader, &options) {
+    match GpuEngine::with_options(src, &options) {
         Ok(g) => {
             let d = g.describe();
             // A GPU that fails mid-run hands over to the CPU (the step's status says so).
@@ -164,4 +151,3 @@ pub fn engine<M: Model + 'static>(
         }
     }
 }
-

@@ -112,7 +112,7 @@ pub fn run(args: &DemoArgs) -> Result<(), Failure> {
             overrides: Overrides { device: Some(args.device.clone()), ..Overrides::default() },
             time_scale: scale,
             plant_rate: Some(args.plant_rate),
-                ..RunOptions::default()
+            ..RunOptions::default()
         };
         let model = std::sync::Arc::new(ocp_models::orange_arm::model());
         let outcome = closed_loop::run_with(&mut program, pi, Some(si), params.clone(), &o, model)?;

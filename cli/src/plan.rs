@@ -10,12 +10,12 @@
 
 use crate::controllers::{self, qp_settings, QpOverrides, SamplingFlags, NONLINEAR_SOLVERS};
 use crate::eval::{load_with_consts, parameter_values, parse_values};
-use ocp_backends::setup::tracked_group;
 use crate::source;
 use crate::Failure;
 use ocp_backends::lmpc::cost::{CompiledCost, CostSource};
 use ocp_backends::lmpc::{LinearMpc, LinearMpcSettings, MpcStatus};
 use ocp_backends::parameterize::InputParameterization;
+use ocp_backends::setup::tracked_group;
 use ocp_backends::{interpret, Model};
 use ocp_dsl::ir;
 use ocp_dsl::kernels::KernelOptions;

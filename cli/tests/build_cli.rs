@@ -106,7 +106,10 @@ fn generated_crates_build_and_pass_their_tests() {
             assert!(plan.status.success(), "{}", stderr(&plan));
             let v: serde_json::Value = serde_json::from_str(&stdout(&plan)).expect("plan JSON");
             let want = v["u0"][0].as_f64().expect("u0");
-            assert!((u - want).abs() <= 1e-9 * (1.0 + want.abs()), "generated controller u = {u}, ocp plan u0 = {want}");
+            assert!(
+                (u - want).abs() <= 1e-9 * (1.0 + want.abs()),
+                "generated controller u = {u}, ocp plan u0 = {want}"
+            );
             assert!(want.abs() < 1.9, "a saturated input would be a weak comparison: {want}");
         }
         // The generated sources are rustfmt-clean (when rustfmt is installed).
@@ -158,7 +161,11 @@ fn a_model_without_a_problem_builds_alone_and_no_std() {
         .output()
         .expect("run cargo tree");
     let tree_s = String::from_utf8_lossy(&tree.stdout);
-    assert!(tree.status.success() && tree_s.contains("ocp-runtime"), "{tree_s}{}", String::from_utf8_lossy(&tree.stderr));
+    assert!(
+        tree.status.success() && tree_s.contains("ocp-runtime"),
+        "{tree_s}{}",
+        String::from_utf8_lossy(&tree.stderr)
+    );
     for heavy in ["faer", "clarabel", "wgpu", "ocp-backends", "ocp-dsl", "ocp-cas"] {
         assert!(!tree_s.lines().any(|l| l.starts_with(&format!("{heavy} "))), "{heavy} in the tree:\n{tree_s}");
     }

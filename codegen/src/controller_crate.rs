@@ -76,8 +76,7 @@ pub const STANDALONE_LANES_MAX_OPS: usize = 5_000;
 /// Writes the crate described by `spec`.
 pub fn write_controller_crate(spec: &CrateSpec) -> Result<CrateReport, GenerateError> {
     let shown = spec.file.display().to_string();
-    let source = std::fs::read_to_string(&spec.file)
-        .map_err(|e| GenerateError::io(shown.clone(), e))?;
+    let source = std::fs::read_to_string(&spec.file).map_err(|e| GenerateError::io(shown.clone(), e))?;
     let checked = ocp_dsl::check_source_with(&source, &spec.consts);
     let Some(program) = checked.program else {
         return Err(GenerateError::Diagnostics { path: shown, source, diagnostics: checked.diagnostics });
@@ -454,6 +453,9 @@ pub const SOURCE: &str = include_str!("../model.ocp");
 /// The `const` overrides the crate was generated with.
 pub const CONSTS: &[(&str, f64)] = {consts};
 
+/// The problem's cost, compiled (what the sampling solvers evaluate).
+pub type Cost = model::cost_{name}::Cost;
+
 pub use ocp_backends::control::{{ControlStep, Controller, MpcStatus}};
 pub use ocp_backends::setup::{{Outcome, Overrides, QpOverrides, RunOptions, SetupError}};
 
@@ -482,7 +484,9 @@ pub fn controller_with(o: &Overrides, qp: &QpOverrides) -> Result<Box<dyn Contro
         ocp_backends::setup::qp(&mut program, pi, params, references, qp, model)?
     }} else {{
         let mut o = o.clone();
-        o.compiled_cost = o.compiled_cost.or_else(|| Some(std::sync::Arc::new(model::cost_{name}::Cost)));
+        if o.compiled_cost.is_none() {{
+            o.compiled_cost = Some(std::sync::Arc::new(Cost));
+        }}
         ocp_backends::setup::nonlinear(
             &mut program,
             pi,
@@ -506,7 +510,7 @@ pub fn simulate(scenario: Option<&str>) -> Result<Outcome, SetupError> {{
     let si = ocp_backends::setup::pick_scenario(&program, pi, scenario)?;
     let mut o = RunOptions::default();
     if problem::SOLVER != "qp" {{
-        o.overrides.compiled_cost = Some(std::sync::Arc::new(model::cost_{name}::Cost));
+        o.overrides.compiled_cost = Some(std::sync::Arc::new(Cost));
     }}
     let wall = std::time::Instant::now();
     let mut out = ocp_backends::setup::run_with(
@@ -557,7 +561,10 @@ use {krate}::model;
 
 fn main() {{
     let x0: Vec<f64> = match std::env::args().nth(1) {{
-        Some(a) => a.split(',').map(|v| v.trim().parse().unwrap_or(f64::NAN)).collect(),
+        Some(a) => a
+            .split(',')
+            .map(|v| v.trim().parse().unwrap_or(f64::NAN))
+            .collect(),
         None => vec![0.0; model::NX],
     }};
     let mut c = match {krate}::controller() {{
@@ -585,7 +592,8 @@ fn main() {{
         }})
         .collect();
     times.sort_by(f64::total_cmp);
-    println!("median of 50 later steps = {{:.3}} ms", times[times.len() / 2] * 1e3);
+    let median = times[times.len() / 2];
+    println!("median of 50 later steps = {{:.3}} ms", median * 1e3);
 }}
 "#
     )
@@ -594,8 +602,7 @@ fn main() {{
 /// The `use` lines of the example and the test (`extra` besides the two they share), in
 /// rustfmt's order.
 fn uses(krate: &str, extra: &[&str]) -> String {
-    let mut lines =
-        vec!["use ocp_runtime::Model;".to_string(), format!("use {krate}::{{compiled, model, rk4_step}};")];
+    let mut lines = vec!["use ocp_runtime::Model;".to_string(), format!("use {krate}::{{compiled, model, rk4_step}};")];
     lines.extend(extra.iter().map(|l| l.to_string()));
     // rustfmt's order: path by path segment, a lowercase (module) segment before a capitalized one.
     lines.sort_by_key(|l| {
@@ -861,7 +868,10 @@ mod tests {
             assert!(main.contains(&format!("[profile.release.package.{p}]\ncodegen-units = 1\n")), "{main}");
         }
         let model_only = cargo_toml("m-controller", runtime, None, &[]);
-        assert!(!model_only.contains("profile.release.package") && !model_only.contains("ocp-backends"), "{model_only}");
+        assert!(
+            !model_only.contains("profile.release.package") && !model_only.contains("ocp-backends"),
+            "{model_only}"
+        );
         let part = part_cargo_toml("m_parts0", "m", runtime);
         assert!(part.contains("\n[package]\nname = \"m_parts0\"\n") && !part.contains("[workspace]"), "{part}");
         assert!(part.contains("ocp-runtime = { path = \"/x/runtime\", default-features = false }\n"), "{part}");

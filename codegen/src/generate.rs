@@ -17,8 +17,8 @@ use ocp_dsl::diag::render;
 use ocp_dsl::kernels::{model_kernels, KernelError, KernelOptions};
 pub use ocp_dsl::Diagnostic;
 use std::fmt;
-use std::sync::Arc;
 use std::path::Path;
+use std::sync::Arc;
 
 /// Generated Rust for one model.
 #[derive(Clone, Debug, PartialEq)]
@@ -179,8 +179,11 @@ impl Request {
             h.write(&v.to_bits().to_le_bytes());
         }
         h.write(
-            format!("{:?}|{:?}|{:?}|{:?}|{:?}|{}", self.model, self.module, self.kernels, self.rust, self.qp, self.model_only)
-                .as_bytes(),
+            format!(
+                "{:?}|{:?}|{:?}|{:?}|{:?}|{}",
+                self.model, self.module, self.kernels, self.rust, self.qp, self.model_only
+            )
+            .as_bytes(),
         );
         h.finish()
     }
@@ -227,7 +230,10 @@ pub fn generate(path: &str, source: &str, request: &Request) -> Result<Vec<Gener
         let (qp, costs) = if request.model_only {
             (String::new(), String::new())
         } else {
-            (emit_problem_modules(&program, index, &kernels, &request.qp, &rust.controllers), emit_cost_modules(&program, index, &rust))
+            (
+                emit_problem_modules(&program, index, &kernels, &request.qp, &rust.controllers),
+                emit_cost_modules(&program, index, &rust),
+            )
         };
         let emitted = emit_model_with_parts(&kernels, &rust);
         let code = format!("{key}\n{}{qp}{costs}", emitted.model);
@@ -249,8 +255,7 @@ pub fn generate_cached(
     cache_dir: Option<&Path>,
 ) -> Result<Vec<(GeneratedModel, bool)>, GenerateError> {
     let shown = path.display().to_string();
-    let source =
-        std::fs::read_to_string(path).map_err(|e| GenerateError::io(shown.clone(), e))?;
+    let source = std::fs::read_to_string(path).map_err(|e| GenerateError::io(shown.clone(), e))?;
     let key = key_line(request.key(&source));
     if let (Some(dir), Some(names)) = (cache_dir, cached_modules(path, request, &source)) {
         let hits: Option<Vec<GeneratedModel>> = names

@@ -52,7 +52,8 @@ fn check_model(label: &str, mk: &ModelKernels, options: &WgslOptions) -> WgslMod
         .functions
         .iter()
         .min_by_key(|f| {
-            let k = if mk.info.dof.is_some() && f.kind == KernelKind::Xdot { KernelKind::DynamicsTerms } else { f.kind };
+            let k =
+                if mk.info.dof.is_some() && f.kind == KernelKind::Xdot { KernelKind::DynamicsTerms } else { f.kind };
             mk.kernel(k).map_or(0, |k| k.tape.ops().len())
         })
         .map(|f| f.kind)

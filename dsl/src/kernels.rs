@@ -194,11 +194,7 @@ fn jacobian_within_budget(
 /// Derivations stop with [`KernelError::Budget`] when `ctx` goes over its node limit
 /// ([`Context::set_node_limit`]; [`crate::check_source`] sets [`crate::DEFAULT_NODE_LIMIT`]).
 pub fn model_kernels(ctx: &mut Context, model: &Model, options: &KernelOptions) -> Result<ModelKernels, KernelError> {
-    let mut out = ModelKernels {
-        info: model_info(model),
-        kernels: Vec::new(),
-        omitted: Vec::new(),
-    };
+    let mut out = ModelKernels { info: model_info(model), kernels: Vec::new(), omitted: Vec::new() };
     let (nx, nu, np) = (out.nx(), out.nu(), out.np());
     let xs = model.states.syms();
     let us = model.inputs.syms();

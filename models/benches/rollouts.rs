@@ -15,7 +15,7 @@
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use ocp_backends::control::NonlinearProblem;
 use ocp_backends::parameterize::interpolation_matrix;
-use ocp_backends::sampling::{BatchDynamics, CpuEngine, GpuEngine, GpuShader, RolloutBatch, RolloutEngine};
+use ocp_backends::sampling::{BatchDynamics, CpuEngine, GpuEngine, RolloutBatch, RolloutEngine};
 use ocp_backends::{KernelKind, Model};
 use ocp_codegen::rollout::{emit_rollout_shader, RolloutOptions};
 use ocp_dsl::kernels::{model_kernels, KernelOptions};
@@ -119,20 +119,7 @@ fn case(
         RolloutOptions::default()
     };
     let src = emit_rollout_shader(&mk, &cost, &options).unwrap();
-    let shader = GpuShader {
-        source: src.source,
-        nx: src.nx,
-        nu: src.nu,
-        np: src.np,
-        nr: src.nr,
-        model_entry: src.model_entry,
-        model_passes: src.model_passes,
-        affine_entry: src.affine_entry,
-        workgroup_size: src.workgroup_size,
-        program: src.program,
-        registers: src.registers,
-    };
-    let gpu = match GpuEngine::new(shader) {
+    let gpu = match GpuEngine::new(src) {
         Ok(g) => {
             eprintln!("{label}: {} set up in {:.2?} (shader validation and driver compile)", g.describe(), t.elapsed());
             Some(g)

@@ -26,7 +26,7 @@ use ocp_backends::discretize::Scheme;
 use ocp_backends::lmpc::AffineDynamics;
 use ocp_backends::parameterize::interpolation_matrix;
 use ocp_backends::sampling::{
-    BatchDynamics, CpuEngine, GpuEngine, GpuError, GpuShader, RolloutBatch, RolloutEngine, RolloutFeedback,
+    BatchDynamics, CpuEngine, GpuEngine, GpuError, RolloutBatch, RolloutEngine, RolloutFeedback,
 };
 use ocp_backends::{KernelKind, Model};
 use ocp_codegen::rollout::{emit_rollout_shader, RolloutOptions};
@@ -98,19 +98,7 @@ fn gpu_with(label: &str, mk: &ModelKernels, cost: &CostKernels, options: &Rollou
     let t = Instant::now();
     let s = emit_rollout_shader(mk, cost, options).unwrap();
     let emitted = t.elapsed();
-    let shader = GpuShader {
-        source: s.source,
-        nx: s.nx,
-        nu: s.nu,
-        np: s.np,
-        nr: s.nr,
-        model_entry: s.model_entry,
-        model_passes: s.model_passes,
-        affine_entry: s.affine_entry,
-        workgroup_size: s.workgroup_size,
-        program: s.program,
-        registers: s.registers,
-    };
+    let shader = s;
     let bytes = shader.source.len();
     match GpuEngine::new(shader) {
         Ok(e) => {

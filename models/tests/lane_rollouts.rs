@@ -8,11 +8,11 @@
 
 use ocp_backends::control::{CompiledCost, CostEvaluator, NonlinearProblem};
 use ocp_backends::discretize::Scheme;
-use ocp_runtime::lanes::Lanes;
 use ocp_backends::parameterize::{interpolation_matrix, InputParameterization};
-use ocp_runtime::rt::Real;
 use ocp_backends::sampling::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
 use ocp_backends::Model;
+use ocp_runtime::lanes::Lanes;
+use ocp_runtime::rt::Real;
 use std::sync::Arc;
 
 /// xorshift, values in [0, 1).

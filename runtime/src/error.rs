@@ -60,7 +60,6 @@ impl fmt::Display for ModelError {
 
 impl core::error::Error for ModelError {}
 
-
 impl ModelError {
     /// A slice of the wrong length.
     pub fn dimension(what: &str, expected: usize, got: usize) -> ModelError {

@@ -95,4 +95,3 @@ impl ModelInfo {
         self.kernels.contains(&k)
     }
 }
-

@@ -123,4 +123,3 @@ pub fn advance<R: Real>(
     }
     Ok(())
 }
-

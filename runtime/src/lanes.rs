@@ -569,7 +569,11 @@ mod tests {
         let mut v: Vec<f64> = points().into_iter().map(f64::abs).filter(|v| v.is_normal()).collect();
         v.extend([1.0, 2.0, 0.5, f64::MIN_POSITIVE, f64::MAX, 1.0 - f64::EPSILON, 1.0 + f64::EPSILON]);
         v.extend((0..2000).map(|i| 2f64.powf(-53.0 + 53.0 * i as f64 / 2000.0)));
-        v.extend([core::f64::consts::SQRT_2, core::f64::consts::SQRT_2.next_up(), core::f64::consts::SQRT_2.next_down()]);
+        v.extend([
+            core::f64::consts::SQRT_2,
+            core::f64::consts::SQRT_2.next_up(),
+            core::f64::consts::SQRT_2.next_down(),
+        ]);
         for c in v.chunks(LANES) {
             let mut x = Lanes::splat(c[0]);
             x.0[..c.len()].copy_from_slice(c);

@@ -4,7 +4,8 @@
 //! ([`stumpff`]), the Cholesky factorization that solves `M q̈ = b` ([`linalg`]), the traits a
 //! compiled model implements and controllers call ([`Kernels`], [`Model`], [`CompiledModel`]),
 //! what a model is ([`ModelInfo`], [`KernelKind`]), why a model call fails ([`ModelError`]), and
-//! the fixed-step integrators of plants and rollouts ([`integrate`]).
+//! the fixed-step integrators of plants and rollouts ([`integrate`]), and the interface of GPU
+//! rollouts: the shader's description and its data layout ([`gpu`]).
 //!
 //! Must not: depend on any other crate of the workspace, allocate in a kernel call, or need
 //! `std`. Without the default feature `std` it is `#![no_std]` with `alloc` (names, workspaces)
@@ -16,6 +17,7 @@ extern crate alloc;
 
 mod error;
 pub mod float;
+pub mod gpu;
 mod info;
 pub mod integrate;
 pub mod lanes;

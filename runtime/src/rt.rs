@@ -2,9 +2,9 @@
 //! [`crate::real`] and the few helpers of a generated kernel's entry point (fixed-size views of
 //! argument slices, the errors for wrong lengths, the assembly of ẋ from `dynamics_terms`).
 
-pub use crate::real::*;
 use crate::error::ModelError;
 use crate::linalg::{cholesky_in_place, cholesky_solve};
+pub use crate::real::*;
 use alloc::string::{String, ToString};
 use alloc::vec::Vec;
 
@@ -55,4 +55,3 @@ pub fn array_mut<'a, R: Real, const N: usize>(what: &str, s: &'a mut [R]) -> Res
 pub fn arity(got: usize, expected: usize) -> ModelError {
     ModelError::Dimension { what: "argument groups".to_string(), expected, got }
 }
-

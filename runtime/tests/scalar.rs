@@ -2,7 +2,6 @@
 
 use ocp_runtime::real::*;
 
-
 /// `IS_F64` and the `f64` views agree: `Some` (the same array) for `f64` only.
 fn views_agree<R: Real>(x: &mut [R; 3]) -> bool {
     let shared = R::as_f64s(x).map(|v| v.as_ptr() as usize);
@@ -64,9 +63,15 @@ fn scalar_semantics_are_the_documented_ones() {
         assert_eq!(bits(pow(a.abs(), 65.0)), bits(a.abs().powf(65.0)));
     }
     assert!(pow(-8.0, 1.0 / 3.0).is_nan());
-    assert_eq!([lt(1.0, 2.0), le(2.0, 2.0), gt(1.0, 2.0), ge(1.0, 2.0), eq(2.0, 2.0), ne(2.0, 2.0)], [1.0, 1.0, 0.0, 0.0, 1.0, 0.0]);
+    assert_eq!(
+        [lt(1.0, 2.0), le(2.0, 2.0), gt(1.0, 2.0), ge(1.0, 2.0), eq(2.0, 2.0), ne(2.0, 2.0)],
+        [1.0, 1.0, 0.0, 0.0, 1.0, 0.0]
+    );
     assert_eq!([lt(nan, 1.0), gt(nan, 1.0), eq(nan, nan), ne(nan, nan)], [0.0, 0.0, 0.0, 1.0]);
-    assert_eq!([select(1.0, 2.0, 3.0), select(0.0, 2.0, 3.0), select(-0.0, 2.0, 3.0), select(nan, 2.0, 3.0)], [2.0, 3.0, 3.0, 2.0]);
+    assert_eq!(
+        [select(1.0, 2.0, 3.0), select(0.0, 2.0, 3.0), select(-0.0, 2.0, 3.0), select(nan, 2.0, 3.0)],
+        [2.0, 3.0, 3.0, 2.0]
+    );
 }
 
 #[test]

@@ -17,9 +17,9 @@
 use super::compiled_cost::CompiledCost;
 use super::error::MpcError;
 use crate::discretize::{Integrator, Scheme};
-use ocp_runtime::model::Model;
 use ocp_cas::TapeWorkspace;
 use ocp_dsl::cost::CostKernels;
+use ocp_runtime::model::Model;
 use std::sync::Arc;
 
 /// A nonlinear MPC problem: the model's discrete step, the cost, bounds and horizon.

@@ -15,13 +15,13 @@
 //! or, without one, the last input clamped.
 
 use super::cost::CostSource;
+use super::formulation::{solve, Formulation, Formulator};
 use super::linearize::{linearize, Discretization};
 use super::problem::MpcProblem;
-use super::formulation::{solve, Formulation, Formulator};
 use crate::control::{ControlStep, MpcError, MpcSolution, MpcStatus};
-use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
 use crate::qp::{solver_with, QpSolver, QpStatus, RowLabel, SolverOptions};
+use ocp_runtime::model::Model;
 use std::time::Instant;
 
 /// Integral action on chosen goal components.

@@ -4,14 +4,14 @@
 //! initial state at rest and discretized exactly (zero-order hold), towards a random goal at rest.
 //! Used by the criterion bench and by `ocp experiment qp-scaling`.
 
+use super::formulation::{solve, Formulation, Formulator};
 use super::linearize::{linearize, Discretization};
 use super::problem::{diagonal, MpcProblem, QuadraticCost, TrackingWeights};
-use super::formulation::{solve, Formulation, Formulator};
 use crate::interpreter::interpret;
-use ocp_runtime::model::Model;
 use crate::parameterize::InputParameterization;
 use crate::qp::solver_by_name;
 use ocp_dsl::kernels::KernelOptions;
+use ocp_runtime::model::Model;
 
 /// One random problem of the study.
 #[derive(Clone, Debug)]

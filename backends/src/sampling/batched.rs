@@ -8,10 +8,10 @@
 
 use super::batch::{phi_bands, RolloutBatch};
 use crate::discretize::advance;
-use ocp_runtime::lanes::{Lanes, LANES};
-use ocp_runtime::{Model, ModelError};
-use ocp_runtime::rt::Real;
 use ocp_cas::Registers;
+use ocp_runtime::lanes::{Lanes, LANES};
+use ocp_runtime::rt::Real;
+use ocp_runtime::{Model, ModelError};
 
 /// Per-thread scratch of the batched path, for one batch's problem.
 pub(crate) struct LaneScratch {

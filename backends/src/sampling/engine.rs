@@ -16,9 +16,9 @@ use super::batch::{phi_bands, BatchDynamics, RolloutBatch};
 use super::batched::{rollout_lanes, LaneScratch};
 use crate::control::{CostEvaluator, MpcError};
 use crate::discretize::Integrator;
+use ocp_dsl::quadratic::QuadraticCostKernels;
 use ocp_runtime::lanes::LANES;
 use ocp_runtime::model::Model;
-use ocp_dsl::quadratic::QuadraticCostKernels;
 use rayon::prelude::*;
 use std::sync::Arc;
 

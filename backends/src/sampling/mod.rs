@@ -15,10 +15,10 @@ pub mod mppi;
 pub mod rng;
 mod status;
 
+pub use crate::control::GpuError;
 pub use batch::{BatchDynamics, RolloutBatch, RolloutFeedback};
 pub use engine::{CpuEngine, FallbackEngine, RolloutEngine};
 pub use evolution::{Crossover, Evolution, EvolutionDynamics, EvolutionSettings, Norm};
 #[cfg(feature = "gpu")]
 pub use gpu::{GpuAdapter, GpuEngine, GpuOptions, GpuShader, LOOPS_CUT_BITS};
-pub use crate::control::GpuError;
 pub use mppi::{Mppi, MppiSettings};

@@ -90,7 +90,10 @@ pub fn checked(name: &str, source: &str, consts: &[(&str, f64)]) -> Result<ir::P
     let c = ocp_dsl::check_source_with(source, &consts);
     match c.program {
         Some(p) => Ok(p),
-        None => Err(SetupError::Source { rendered: ocp_dsl::diag::render(name, source, &c.diagnostics), diagnostics: c.diagnostics }),
+        None => Err(SetupError::Source {
+            rendered: ocp_dsl::diag::render(name, source, &c.diagnostics),
+            diagnostics: c.diagnostics,
+        }),
     }
 }
 
@@ -135,7 +138,8 @@ pub fn cpu_engine<M: Model + 'static>(
 ) -> Result<EngineChoice, SetupError> {
     let e: Box<dyn RolloutEngine> = Box::new(CpuEngine::new(model.clone()));
     let d = e.describe();
-    let notice = (device == "gpu").then(|| "notice: no GPU engine in this build; running the rollouts on the CPU".to_string());
+    let notice =
+        (device == "gpu").then(|| "notice: no GPU engine in this build; running the rollouts on the CPU".to_string());
     Ok((e, d, notice))
 }
 
@@ -276,9 +280,10 @@ where
                 parameterization: InputParameterization::Full,
             })
         }
-        other => {
-            Err(SetupError::invalid("solver", format!("unknown nonlinear solver `{other}` (use {})", NONLINEAR_SOLVERS.join(", "))))
-        }
+        other => Err(SetupError::invalid(
+            "solver",
+            format!("unknown nonlinear solver `{other}` (use {})", NONLINEAR_SOLVERS.join(", ")),
+        )),
     }
 }
 
@@ -393,10 +398,8 @@ pub fn qp_settings(problem: &ir::Problem, o: &QpOverrides) -> Result<LinearMpcSe
             format!("unknown QP solver `{solver}` (use {})", crate::qp::SOLVER_NAMES.join(", ")),
         ));
     }
-    let solver_options = crate::qp::SolverOptions {
-        tolerance: s.number("tolerance"),
-        max_iter: s.number("max_iter").map(|m| m as u32),
-    };
+    let solver_options =
+        crate::qp::SolverOptions { tolerance: s.number("tolerance"), max_iter: s.number("max_iter").map(|m| m as u32) };
     let discretization: Discretization = o
         .discretization
         .as_deref()

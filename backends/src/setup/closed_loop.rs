@@ -106,21 +106,27 @@ pub fn pick_scenario(program: &ir::Program, pi: usize, name: Option<&str>) -> Re
     match name {
         Some(n) => match program.scenarios.iter().position(|s| s.name == n) {
             Some(i) if program.scenarios[i].problem == pi => Ok(Some(i)),
-            Some(_) => Err(SetupError::invalid("scenario", format!(
-                "scenario {n} is for problem {}, not {}",
-                program.problems
-                    [program.scenarios[program.scenarios.iter().position(|s| s.name == n).unwrap_or(0)].problem]
-                    .name,
-                program.problems[pi].name
-            ))),
-            None => Err(SetupError::invalid("scenario", format!(
-                "no scenario `{n}`; scenarios: {}",
-                if program.scenarios.is_empty() {
-                    "none".to_string()
-                } else {
-                    program.scenarios.iter().map(|s| s.name.clone()).collect::<Vec<_>>().join(", ")
-                }
-            ))),
+            Some(_) => Err(SetupError::invalid(
+                "scenario",
+                format!(
+                    "scenario {n} is for problem {}, not {}",
+                    program.problems
+                        [program.scenarios[program.scenarios.iter().position(|s| s.name == n).unwrap_or(0)].problem]
+                        .name,
+                    program.problems[pi].name
+                ),
+            )),
+            None => Err(SetupError::invalid(
+                "scenario",
+                format!(
+                    "no scenario `{n}`; scenarios: {}",
+                    if program.scenarios.is_empty() {
+                        "none".to_string()
+                    } else {
+                        program.scenarios.iter().map(|s| s.name.clone()).collect::<Vec<_>>().join(", ")
+                    }
+                ),
+            )),
         },
         None => Ok(own.first().copied()),
     }
@@ -296,14 +302,13 @@ where
     } else if NONLINEAR_SOLVERS.contains(&kind.as_str()) {
         nonlinear(program, pi, &kind, params.clone(), references, &o.overrides, model.clone(), engine)?
     } else {
-        return Err(SetupError::invalid("controller", format!("unknown `{kind}` (use qp, {})", NONLINEAR_SOLVERS.join(", "))));
+        return Err(SetupError::invalid(
+            "controller",
+            format!("unknown `{kind}` (use qp, {})", NONLINEAR_SOLVERS.join(", ")),
+        ));
     };
     notices.extend(notice);
-    notices.extend(steps_notice(
-        "the plant",
-        duration * plant_rate,
-        "simulated seconds × plant rate, RK4 steps",
-    ));
+    notices.extend(steps_notice("the plant", duration * plant_rate, "simulated seconds × plant rate, RK4 steps"));
     let mut plant = Plant::new(model, plant_params, 1.0 / plant_rate).map_err(SetupError::Plant)?;
     if let Some(d) = dist {
         plant = plant.with_disturbance(d);

@@ -112,4 +112,3 @@ impl std::error::Error for SetupError {
         }
     }
 }
-

@@ -13,7 +13,9 @@ pub use build::{
     checked, cpu_engine, default_references, interpreted, kernels_of, linear_controller, nonlinear, problem_index, qp,
     qp_settings, steps_notice, Built, EngineChoice, Overrides, QpOverrides, LARGE_CALL_STEPS, NONLINEAR_SOLVERS,
 };
-pub use closed_loop::{goal_state, pick_scenario, run_with, tracked, tracked_group, Channel, Observer, Outcome, RunOptions};
+pub use closed_loop::{
+    goal_state, pick_scenario, run_with, tracked, tracked_group, Channel, Observer, Outcome, RunOptions,
+};
 pub use error::SetupError;
 /// A checked `.ocp` program (what [`checked`] returns).
 pub use ocp_dsl::ir::Program;

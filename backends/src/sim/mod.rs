@@ -13,11 +13,11 @@
 //! with the true states, the applied inputs and the references in force at each step
 //! ([`SimResult::actual_cost`]).
 
-pub mod metrics;
 mod error;
+pub mod metrics;
 mod plant;
 mod run;
 
-pub use plant::{Disturbance, Plant};
 pub use error::SimError;
+pub use plant::{Disturbance, Plant};
 pub use run::{simulate, Progress, Scenario, ScheduleEntry, SimResult};

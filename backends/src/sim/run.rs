@@ -3,9 +3,9 @@
 use super::error::SimError;
 use super::plant::Plant;
 use crate::control::{Controller, CostEvaluator, MpcStatus, NonlinearProblem};
-use ocp_runtime::model::Model;
 use crate::sampling::rng::Stream;
 use ocp_dsl::cost::CostKernels;
+use ocp_runtime::model::Model;
 use std::sync::Arc;
 use std::time::Instant;
 

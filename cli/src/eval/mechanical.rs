@@ -4,9 +4,7 @@
 //! With `--regressor`, also the regressor `f = M q̈_ref + C q̇_ref + g + D q̇ + K q = Y a + f₀` of
 //! [`ocp_dsl::mechanics::regressor`] at given q̇_ref, q̈_ref (extra Tape inputs after `p`).
 
-use super::{
-    assignments, dimension_error, matrix, names, names_of_params, parameter_values, parse_values, EvalArgs,
-};
+use super::{assignments, dimension_error, matrix, names, names_of_params, parameter_values, parse_values, EvalArgs};
 use crate::source::{self, count};
 use crate::Failure;
 use ocp_cas::{Context, ExprId, SymId, Tape};

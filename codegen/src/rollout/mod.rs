@@ -141,41 +141,7 @@ impl From<WgslError> for RolloutError {
     }
 }
 
-/// The emitted rollout shader and what a host needs to bind it.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct RolloutShaderSource {
-    /// The WGSL module.
-    pub source: String,
-    /// States.
-    pub nx: usize,
-    /// Inputs.
-    pub nu: usize,
-    /// Model parameters.
-    pub np: usize,
-    /// References of the cost.
-    pub nr: usize,
-    /// Joint coordinates of a mechanical model (used by semi-implicit Euler), 0 for free-form.
-    pub dof: usize,
-    /// Entry point of the model's nonlinear step.
-    pub model_entry: String,
-    /// Whether [`RolloutShaderSource::model_entry`] is the multi-pass entry point (one `xdot`
-    /// evaluation per dispatch, see the [module docs](self)) rather than the looped one.
-    pub model_passes: bool,
-    /// Entry point of the affine step `x⁺ = A x + B u + w`.
-    pub affine_entry: String,
-    /// Invocations per workgroup.
-    pub workgroup_size: u32,
-    /// The Tape interpreter's program for binding 7 (empty when nothing is interpreted).
-    pub program: Vec<u32>,
-    /// The interpreter's registers per individual: binding 8 holds `registers × n` floats
-    /// (0 when nothing is interpreted).
-    pub registers: usize,
-}
-
-/// The bits of the cost an invocation writes when the driver stopped one of its loops early
-/// (llvmpipe's 65 535-iteration cap per invocation): a NaN no arithmetic produces, so the host
-/// can tell it from a diverging rollout and report an error.
-pub const LOOPS_CUT_BITS: u32 = 0x7fc0_1c07;
+pub use ocp_runtime::gpu::{RolloutShader as RolloutShaderSource, LOOPS_CUT_BITS};
 
 const STAGE_ARGS: [&str; 5] = ["x", "u", "up", "p", "r"];
 const TERMINAL_ARGS: [&str; 3] = ["x", "p", "r"];
@@ -187,8 +153,11 @@ pub fn emit_rollout_shader(
     options: &RolloutOptions,
 ) -> Result<RolloutShaderSource, RolloutError> {
     let (nx, nu, np, nr) = (cost.nx, cost.nu, cost.np, cost.nr);
-    let sizes =
-        [("states", model.nx(), nx), ("inputs", model.info.inputs.len(), nu), ("parameters", model.info.params.len(), np)];
+    let sizes = [
+        ("states", model.nx(), nx),
+        ("inputs", model.info.inputs.len(), nu),
+        ("parameters", model.info.params.len(), np),
+    ];
     for (what, m, c) in sizes {
         if m != c {
             return Err(RolloutError::Mismatch(format!("the model has {m} {what}, the cost {c}")));

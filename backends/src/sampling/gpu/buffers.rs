@@ -36,7 +36,7 @@ pub(super) fn make_buffer(device: &wgpu::Device, label: &str, size: u64, usage: 
 /// The data buffer's length in `f32` for the given sizes (`[x0, u_prev, p, r, u_lo, u_hi, x_lo,
 /// x_hi, A, B, w]`).
 pub(super) fn data_len(nx: usize, nu: usize, np: usize, nr: usize) -> usize {
-    4 * nx + 3 * nu + np + nr + nx * nx + nx * nu
+    ocp_runtime::gpu::data_layout(nx, nu, np, nr).len
 }
 
 /// The bind group: the config uniform (0), the storage buffers 1–5, 7 and 8 in order, the pass

@@ -86,6 +86,8 @@ impl GpuEngine {
                 }
             }
         }
+        // The fixed part in the runtime's one layout (`ocp_runtime::gpu::data_layout`).
+        debug_assert_eq!(d.len(), ocp_runtime::gpu::data_layout(nx, nu, pb.params.len(), pb.references.len()).len);
         // feedback rollouts: x̄ and K after the fixed part (`OCP_OFF_FB` of the shader)
         if let Some(fb) = &b.feedback {
             d.extend(fb.states.iter().map(f));

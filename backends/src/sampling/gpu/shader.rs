@@ -4,36 +4,9 @@
 
 use std::time::Duration;
 
-/// A rollout shader and its interface, as written by `ocp_codegen::rollout::emit_rollout_shader`
-/// (its `RolloutShaderSource` has the same fields).
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct GpuShader {
-    /// WGSL source.
-    pub source: String,
-    /// States.
-    pub nx: usize,
-    /// Inputs.
-    pub nu: usize,
-    /// Model parameters.
-    pub np: usize,
-    /// References of the cost.
-    pub nr: usize,
-    /// Entry point of the model's own step ([`BatchDynamics::Model`](crate::sampling::BatchDynamics::Model)).
-    pub model_entry: String,
-    /// Whether `model_entry` is the multi-pass entry point (one dispatch per `xdot` evaluation,
-    /// state in binding 5, the pass in binding 6) rather than the horizon loop in one dispatch.
-    pub model_passes: bool,
-    /// Entry point of the affine step ([`BatchDynamics::Affine`](crate::sampling::BatchDynamics::Affine)).
-    pub affine_entry: String,
-    /// Invocations per workgroup, as declared by both entry points.
-    pub workgroup_size: u32,
-    /// The Tape interpreter's program (binding 7), for Tapes the emitter left to the
-    /// interpreter; empty when there are none.
-    pub program: Vec<u32>,
-    /// The interpreter's registers per individual (binding 8 holds `registers × n` floats);
-    /// 0 when nothing is interpreted.
-    pub registers: usize,
-}
+/// A rollout shader and its interface, as `ocp_codegen::rollout::emit_rollout_shader` writes it
+/// (one definition in the runtime, for the generator and the engine).
+pub use ocp_runtime::gpu::RolloutShader as GpuShader;
 
 /// What [`GpuEngine::probe`](super::GpuEngine::probe) found.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -67,7 +40,4 @@ impl Default for GpuOptions {
     }
 }
 
-/// The cost bits an invocation writes when the driver stopped its loops early (llvmpipe stops
-/// every loop of an invocation after 65 535 iterations in all, silently); the same value as
-/// `ocp_codegen::rollout::LOOPS_CUT_BITS` (checked by `models/tests/gpu_rollouts.rs`).
-pub const LOOPS_CUT_BITS: u32 = 0x7fc0_1c07;
+pub use ocp_runtime::gpu::LOOPS_CUT_BITS;
