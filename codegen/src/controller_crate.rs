@@ -454,7 +454,7 @@ pub const SOURCE: &str = include_str!("../model.ocp");
 pub const CONSTS: &[(&str, f64)] = {consts};
 
 /// The problem's cost, compiled (what the sampling solvers evaluate).
-pub type Cost = model::cost_{name}::Cost;
+pub use model::cost_{name}::Cost;
 
 pub use ocp_backends::control::{{ControlStep, Controller, MpcStatus}};
 pub use ocp_backends::setup::{{Outcome, Overrides, QpOverrides, RunOptions, SetupError}};
