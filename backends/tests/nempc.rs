@@ -249,7 +249,7 @@ fn feedback_rollouts_let_nempc_balance_the_three_link_arm() {
 /// the same of pytorch_mppi); NEMPC with feedback rollouts does, as the DDP baseline (tests/ddp.rs).
 /// The 3-link swing-up of Table 6.1 against the box-constrained DDP anchor 467.6
 /// (`shared/refs/ANCHORS.md`), interpreted (minutes: `--ignored`; the CLI's `ocp experiment
-/// swingup` runs the same study on generated code, and `cli/tests/studies_nonlinear.rs` asserts
+/// swingup` runs the same study on generated code, and `tests/tests/studies_nonlinear.rs` asserts
 /// its quick size in CI).
 ///
 /// What it asserts is what holds on this set-up: NEMPC with feedback rollouts swings up, balances

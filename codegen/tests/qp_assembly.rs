@@ -1,6 +1,6 @@
 //! The generated QP-assembly modules: emitted for `qp(...)` problems only (and not when
 //! disabled), with the structure the symbolic Jacobians give, and rustfmt-clean. Their values
-//! are checked against the runtime formulations in `models/tests/qp_assembly.rs`.
+//! are checked against the runtime formulations in `tests/tests/qp_assembly.rs`.
 
 mod common;
 use common::assert_rustfmt_clean;

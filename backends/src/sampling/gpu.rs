@@ -177,7 +177,7 @@ pub struct GpuEngine {
 
 /// The cost bits an invocation writes when the driver stopped its loops early (llvmpipe stops
 /// every loop of an invocation after 65 535 iterations in all, silently); the same value as
-/// `ocp_codegen::rollout::LOOPS_CUT_BITS` (checked by `models/tests/gpu_rollouts.rs`).
+/// `ocp_codegen::rollout::LOOPS_CUT_BITS` (checked by `tests/tests/gpu_rollouts.rs`).
 pub const LOOPS_CUT_BITS: u32 = 0x7fc0_1c07;
 
 const USAGE_IN: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_DST);

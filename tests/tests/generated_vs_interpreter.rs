@@ -86,7 +86,7 @@ fn all_cases() -> Vec<Case> {
 }
 
 fn interpreted(case: &Case) -> ModelKernels {
-    let path = format!("{}/{}", env!("CARGO_MANIFEST_DIR"), case.file);
+    let path = format!("{}/../models/{}", env!("CARGO_MANIFEST_DIR"), case.file);
     let src = std::fs::read_to_string(&path).unwrap();
     let consts: Vec<(String, f64)> = case.consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
     let mut program = ocp_dsl::check_source_with(&src, &consts).program.expect("valid model");
@@ -121,7 +121,7 @@ fn random_inputs(k: &ocp_dsl::kernels::Kernel, defaults: &[f64], rng: &mut Rng) 
 
 #[test]
 fn every_model_file_is_compiled_by_the_build_script() {
-    let dir = env!("CARGO_MANIFEST_DIR");
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../models");
     let build = std::fs::read_to_string(format!("{dir}/build.rs")).unwrap();
     let listed: Vec<&str> = all_cases().iter().map(|c| c.file).collect();
     for entry in std::fs::read_dir(dir).unwrap() {

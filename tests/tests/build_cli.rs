@@ -134,7 +134,11 @@ fn a_model_without_a_problem_builds_alone_and_no_std() {
         .output()
         .expect("run cargo tree");
     let tree_s = String::from_utf8_lossy(&tree.stdout);
-    assert!(tree.status.success() && tree_s.contains("ocp-runtime"), "{tree_s}{}", String::from_utf8_lossy(&tree.stderr));
+    assert!(
+        tree.status.success() && tree_s.contains("ocp-runtime"),
+        "{tree_s}{}",
+        String::from_utf8_lossy(&tree.stderr)
+    );
     for heavy in ["faer", "clarabel", "wgpu", "ocp-backends", "ocp-dsl", "ocp-cas"] {
         assert!(!tree_s.lines().any(|l| l.starts_with(&format!("{heavy} "))), "{heavy} in the tree:\n{tree_s}");
     }

@@ -8,11 +8,11 @@
 
 use ocp_backends::control::{CompiledCost, CostEvaluator, NonlinearProblem};
 use ocp_backends::discretize::Scheme;
-use ocp_runtime::lanes::Lanes;
 use ocp_backends::parameterize::{interpolation_matrix, InputParameterization};
-use ocp_runtime::rt::Real;
 use ocp_backends::sampling::{BatchDynamics, CpuEngine, RolloutBatch, RolloutEngine};
 use ocp_backends::Model;
+use ocp_runtime::lanes::Lanes;
+use ocp_runtime::rt::Real;
 use std::sync::Arc;
 
 /// xorshift, values in [0, 1).
@@ -94,7 +94,7 @@ fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
 #[test]
 fn lanes_agree_with_one_by_one_rollouts_on_the_three_link_swing_up() {
     let model = Arc::new(ocp_models::swingup3::model());
-    let pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     assert_eq!(pb.scheme, Scheme::Rk4);
     let knots = InputParameterization::LinearKnots(3);
     let mut rng = Rng(0x5eed);
@@ -120,7 +120,7 @@ fn lanes_agree_with_one_by_one_rollouts_on_the_three_link_swing_up() {
 fn lanes_agree_on_the_impedance_arm_with_substeps_and_state_penalties() {
     let model = Arc::new(ocp_models::arm7_impedance::model());
     let params = model.info().param_defaults.clone();
-    let mut pb = problem(include_str!("../arm7_impedance.ocp"), "step_response", params);
+    let mut pb = problem(include_str!("../../models/arm7_impedance.ocp"), "step_response", params);
     pb.scheme = Scheme::SemiImplicitEuler;
     pb.substeps = 3;
     pb.horizon = 40;
@@ -148,7 +148,7 @@ fn lanes_agree_on_the_impedance_arm_with_substeps_and_state_penalties() {
 #[test]
 fn a_diverging_lane_costs_infinity_and_its_group_is_redone_one_by_one() {
     let model = Arc::new(ocp_models::swingup3::model());
-    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let mut pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     pb.input_bounds = vec![(-1e12, 1e12); 3];
     pb.horizon = 60;
     let knots = InputParameterization::LinearKnots(2);
@@ -175,7 +175,7 @@ fn a_diverging_lane_costs_infinity_and_its_group_is_redone_one_by_one() {
 #[test]
 fn generated_costs_agree_with_the_interpreted_tapes_and_drive_the_same_rollouts() {
     let model = Arc::new(ocp_models::swingup3::model());
-    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let mut pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     let compiled = ocp_models::swingup3::cost_swingup::Cost;
     assert_eq!(compiled.problem(), "swingup");
     assert_eq!(compiled.input_lengths(), (pb.cost.stage_inputs(), pb.cost.terminal_inputs()));
@@ -217,7 +217,7 @@ fn generated_costs_agree_with_the_interpreted_tapes_and_drive_the_same_rollouts(
 #[test]
 fn a_compiled_cost_of_another_size_is_refused() {
     let model = ocp_models::swingup3::model();
-    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let mut pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     pb.validate(&model).unwrap();
     pb.compiled_cost = Some(Arc::new(ocp_models::pendulum::cost_swingup_limited::Cost));
     let e = pb.validate(&model).unwrap_err().to_string();
@@ -232,7 +232,7 @@ fn feedback_rollouts_agree_on_both_paths_and_with_a_written_out_loop() {
     use ocp_backends::discretize::Integrator;
     use ocp_backends::sampling::RolloutFeedback;
     let model = Arc::new(ocp_models::swingup3::model());
-    let pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     let (nx, nu, t) = (pb.nx(), pb.nu(), pb.horizon);
     let phi = interpolation_matrix(InputParameterization::LinearKnots(3), t).unwrap();
     let mut rng = Rng(0xfeed);
@@ -309,7 +309,7 @@ fn nempc_feedback_plans_replayed_on_lanes_give_their_objectives() {
     use ocp_backends::control::{Controller, MpcStatus};
     use ocp_backends::sampling::{Evolution, EvolutionSettings};
     let model = Arc::new(ocp_models::swingup3::model());
-    let mut pb = problem(include_str!("../swingup3.ocp"), "swingup", vec![]);
+    let mut pb = problem(include_str!("../../models/swingup3.ocp"), "swingup", vec![]);
     pb.compiled_cost = Some(Arc::new(ocp_models::swingup3::cost_swingup::Cost));
     let settings = EvolutionSettings {
         population: 64,

@@ -2,16 +2,13 @@
 //! 6.1: NEMPC, MPPI and DDP MPC swinging the 3-link arm up) and `scaling` (Figs. 5.12–5.14: EMPC,
 //! parameterized QP and traditional MPC on n-link planar arms).
 
+mod common;
+
 use serde_json::Value;
 use std::path::Path;
-use std::process::Command;
 
 fn run_study(name: &str, out: &Path) -> Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_ocp"))
-        .args(["experiment", name, "--json", "--out"])
-        .arg(out)
-        .output()
-        .expect("run ocp");
+    let o = common::ocp_command().args(["experiment", name, "--json", "--out"]).arg(out).output().expect("run ocp");
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(o.status.success(), "ocp experiment {name} failed:\n{stdout}\n{}", String::from_utf8_lossy(&o.stderr));
     serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("not JSON ({e}):\n{stdout}"))

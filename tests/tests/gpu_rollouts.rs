@@ -68,7 +68,7 @@ impl Rng {
 /// The model, its kernels for the shader (only what `xdot` needs), the named problem's cost and
 /// the problem itself, from a model file plus (optionally) extra problem text.
 fn load(file: &str, consts: &[(&str, f64)], extra: &str, problem: &str) -> (ModelKernels, CostKernels, Problem) {
-    let path = format!("{}/{file}", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../models/{file}", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap() + "\n" + extra;
     let consts: Vec<(String, f64)> = consts.iter().map(|(n, v)| (n.to_string(), *v)).collect();
     let checked = ocp_dsl::check_source_with(&text, &consts);

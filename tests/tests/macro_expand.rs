@@ -2,8 +2,8 @@
 //! rebuild this runtime): the generated pendulum against its closed form, and a const
 //! override producing a different chain.
 
-ocp_macros::model!("pendulum.ocp");
-ocp_macros::model!("nlink_planar.ocp", module = "planar5", n = 5);
+ocp_macros::model!("../models/pendulum.ocp");
+ocp_macros::model!("../models/nlink_planar.ocp", module = "planar5", n = 5);
 
 use ocp_backends::Model;
 

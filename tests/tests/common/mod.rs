@@ -1,5 +1,5 @@
-//! Helpers shared by the CLI integration tests: running the built `ocp` binary in the workspace
-//! root and reading the reference JSON files of `shared/refs` (or `$OCP_REFS_DIR`).
+//! Helpers shared by the CLI tests: running the `ocp` binary (this package's `ocp-e2e`) in the
+//! workspace root, and reading the reference JSON files of `shared/refs` (or `$OCP_REFS_DIR`).
 #![allow(dead_code)]
 
 use serde_json::Value;
@@ -9,6 +9,17 @@ use std::process::{Command, Output};
 /// The workspace root (every command runs there).
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf()
+}
+
+/// A command running the `ocp` binary under test: `ocp-e2e`, which this package compiles from
+/// the CLI's source (see `tests/Cargo.toml`), with `argv[0]` = "ocp" so that clap's messages read
+/// as the real binary's.
+pub fn ocp_command() -> Command {
+    #[allow(unused_mut)]
+    let mut command = Command::new(env!("CARGO_BIN_EXE_ocp-e2e"));
+    #[cfg(unix)]
+    std::os::unix::process::CommandExt::arg0(&mut command, "ocp");
+    command
 }
 
 /// The reference folder: `<workspace>/../shared/refs`, or `$OCP_REFS_DIR` when set.
@@ -32,7 +43,7 @@ pub fn reference(name: &str) -> Value {
 
 /// Runs `ocp ARGS` in the workspace root.
 pub fn ocp(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ocp")).args(args).current_dir(root()).output().expect("run ocp")
+    ocp_command().args(args).current_dir(root()).output().expect("run ocp")
 }
 
 /// Standard output as text.

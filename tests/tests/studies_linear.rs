@@ -1,20 +1,17 @@
 //! The closed-loop studies of dissertation section 5.3 (`ocp experiment knots|horizon|robustness`)
 //! at their quick size, run through the built binary, with the chapter's qualitative findings.
 
+mod common;
+
 use serde_json::Value;
 use std::path::PathBuf;
-use std::process::Command;
 
 /// Runs `ocp experiment <study> --json --out <tmp>` and parses its stdout; also checks that the
 /// summary, the CSV and the plots were written.
 fn run_study(study: &str, files: &[&str]) -> Value {
     let out: PathBuf = std::env::temp_dir().join(format!("ocp_studies_linear_{study}_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
-    let res = Command::new(env!("CARGO_BIN_EXE_ocp"))
-        .args(["experiment", study, "--json", "--out"])
-        .arg(&out)
-        .output()
-        .expect("run ocp");
+    let res = common::ocp_command().args(["experiment", study, "--json", "--out"]).arg(&out).output().expect("run ocp");
     assert!(
         res.status.success(),
         "ocp experiment {study} failed:\n{}\n{}",
