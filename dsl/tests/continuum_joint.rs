@@ -26,7 +26,7 @@ struct Built {
 
 /// Elaborates the model file and builds the joint; Tape inputs are [u, v, u̇, v̇, params…].
 fn build(method: DiscIntegration) -> Built {
-    let src = include_str!("robots/continuum_single.ocp");
+    let src = include_str!("../../tests/fixtures/robots/continuum_single.ocp");
     let checked = ocp_dsl::check_source(src);
     let program = checked.program.expect("model elaborates");
     let model = &program.models[0];

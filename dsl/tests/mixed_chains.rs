@@ -35,7 +35,7 @@ fn point(seed: &mut u64, n: usize, scale: f64, model: &Model) -> Vec<f64> {
 #[test]
 fn dh_chains_agree_with_recursive_newton_euler() {
     for file in ["planar3_gplane.ocp", "puma560.ocp"] {
-        let path = format!("{}/tests/robots/{file}", env!("CARGO_MANIFEST_DIR"));
+        let path = format!("{}/../tests/fixtures/robots/{file}", env!("CARGO_MANIFEST_DIR"));
         let src = std::fs::read_to_string(&path).expect("robot file");
         let (mut ctx, model, mech) = load(&src);
         let (q, qd, inputs) = states(&mut ctx, &model);
@@ -69,7 +69,7 @@ fn dh_chains_agree_with_recursive_newton_euler() {
 
 #[test]
 fn single_continuum_joint_agrees_with_the_closed_form() {
-    let path = format!("{}/tests/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../tests/fixtures/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(&path).expect("robot file");
     let (mut ctx, model, mech) = load(&src);
     let (q, qd, inputs) = states(&mut ctx, &model);
@@ -106,7 +106,7 @@ fn single_continuum_joint_agrees_with_the_closed_form() {
 
 #[test]
 fn three_continuum_joints_have_a_positive_definite_mass_matrix_and_skew_mdot_minus_2c() {
-    let path = format!("{}/tests/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../tests/fixtures/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(&path).expect("robot file");
     let (mut ctx, model, mech) = load(&src);
     let (q, qd, inputs) = states(&mut ctx, &model);
@@ -168,7 +168,7 @@ fn three_continuum_joints_have_a_positive_definite_mass_matrix_and_skew_mdot_min
 /// result agrees with the closed form, and a bad node count is a diagnostic.
 #[test]
 fn quadrature_option_of_a_continuum_joint_agrees_with_the_closed_form() {
-    let path = format!("{}/tests/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../tests/fixtures/robots/continuum_single.ocp", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(&path).expect("robot file");
     let quad_src = src.replace("damping = k_damp }", "damping = k_damp, quadrature = 24 }");
     assert_ne!(src, quad_src, "the robot file's continuum line changed; update this test");
@@ -211,7 +211,7 @@ fn quadrature_option_of_a_continuum_joint_agrees_with_the_closed_form() {
 /// bodies (Kane's form, what `coriolis` holds) and the Christoffel matrix of M times q̇.
 #[test]
 fn velocity_product_forces_equal_the_christoffel_form() {
-    let path = format!("{}/tests/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
+    let path = format!("{}/../tests/fixtures/robots/continuum_chain3.ocp", env!("CARGO_MANIFEST_DIR"));
     let src = std::fs::read_to_string(&path).expect("robot file");
     let (mut ctx, model, mech) = load(&src);
     let (q, qd, inputs) = states(&mut ctx, &model);

@@ -136,7 +136,7 @@ fn check(p: &Pair, x: &[f64], tol: f64, label: &str) -> f64 {
 }
 
 fn robots(name: &str) -> String {
-    format!("{}/tests/robots/{name}", env!("CARGO_MANIFEST_DIR"))
+    format!("{}/../tests/fixtures/robots/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 fn models(name: &str) -> String {

@@ -108,7 +108,7 @@ fn assert_no_params(b: &Built, r: &Regressor) {
 #[test]
 fn continuum_joint_is_linear_in_m_h2_m_r2_m_h_and_matches_the_reference() {
     let t0 = std::time::Instant::now();
-    let b = build(include_str!("robots/continuum_adaptive.ocp"), &RegressorOptions::default());
+    let b = build(include_str!("../../tests/fixtures/robots/continuum_adaptive.ocp"), &RegressorOptions::default());
     let r = b.result.as_ref().expect("regressor");
     eprintln!("columns {:?} (built in {:?})", r.columns, t0.elapsed());
     let mut cols = r.columns.clone();
@@ -159,7 +159,7 @@ fn continuum_joint_is_linear_in_m_h2_m_r2_m_h_and_matches_the_reference() {
 
 #[test]
 fn dh_chain_is_linear_in_each_link_mass() {
-    let b = build(include_str!("robots/planar2_adaptive.ocp"), &RegressorOptions::default());
+    let b = build(include_str!("../../tests/fixtures/robots/planar2_adaptive.ocp"), &RegressorOptions::default());
     let r = b.result.as_ref().expect("regressor");
     assert_eq!(r.columns, ["m[0]", "m[1]", "b"]);
     assert_no_params(&b, r);
@@ -170,7 +170,7 @@ fn dh_chain_is_linear_in_each_link_mass() {
 
 #[test]
 fn an_angle_offset_inside_the_kinematics_is_reported_and_can_be_frozen() {
-    let src = include_str!("robots/planar2_adaptive_offset.ocp");
+    let src = include_str!("../../tests/fixtures/robots/planar2_adaptive_offset.ocp");
     let b = build(src, &RegressorOptions::default());
     match &b.result {
         Err(e @ RegressorError::NotPolynomial { param, context }) => {
@@ -197,7 +197,7 @@ fn an_angle_offset_inside_the_kinematics_is_reported_and_can_be_frozen() {
 
 #[test]
 fn a_model_without_adaptive_parameters_is_an_error() {
-    let checked = ocp_dsl::check_source(include_str!("robots/planar2_gplane.ocp"));
+    let checked = ocp_dsl::check_source(include_str!("../../tests/fixtures/robots/planar2_gplane.ocp"));
     let program = checked.program.expect("model elaborates");
     let model = &program.models[0];
     let mut ctx = program.ctx.clone();
@@ -212,7 +212,7 @@ fn a_model_without_adaptive_parameters_is_an_error() {
 /// `offset_torques` appends an identity block (section 7.4.2) and leaves the other columns alone.
 #[test]
 fn offset_torques_append_an_identity_block() {
-    let src = include_str!("robots/continuum_adaptive.ocp");
+    let src = include_str!("../../tests/fixtures/robots/continuum_adaptive.ocp");
     let plain = build(src, &RegressorOptions::default());
     let with = build(src, &RegressorOptions { offset_torques: true, ..Default::default() });
     let (a, b) = (plain.result.expect("regressor"), with.result.expect("regressor"));

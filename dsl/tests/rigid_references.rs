@@ -1,8 +1,8 @@
 //! Rigid-chain equations of motion (`ocp_dsl::mechanics::rigid`) against references: Pinocchio's
 //! values in `shared/refs/*.json` (20 states per robot: M, C q̇, g, b q̇, q̈, the tip pose and the
-//! energies) for the `.ocp` models in `tests/robots/` written from each file's `description`,
-//! and the independent Jacobian path of `rigid_common` (see there for where the references
-//! live). Run with `--nocapture` to see the error table.
+//! energies) for the `.ocp` models in the workspace's `tests/fixtures/robots/` written from each
+//! file's `description`, and the independent Jacobian path of `rigid_common` (see there for
+//! where the references live). Run with `--nocapture` to see the error table.
 
 #![allow(clippy::needless_range_loop)] // index loops read like the formulas
 

@@ -12,5 +12,6 @@
 //!   (`macro_expand.rs`).
 //!
 //! The CLI tests run `ocp-e2e`, the `ocp` binary compiled by this package from `cli/src/main.rs`
-//! (cargo builds a binary only for its own package's tests; see `Cargo.toml`). The reference
-//! values (Pinocchio, anchors) are outside the workspace, in `../shared/refs` or `$OCP_REFS_DIR`.
+//! (cargo builds a binary only for its own package's tests; see `Cargo.toml`). The robot fixtures
+//! shared by these tests and `ocp-dsl`'s are in `tests/fixtures/robots/`; the reference values
+//! (Pinocchio, anchors) are outside the workspace, in `../shared/refs` or `$OCP_REFS_DIR`.

@@ -102,7 +102,7 @@ fn generated_crates_build_and_pass_their_tests() {
 fn build_reports_bad_input_clearly() {
     let out = scratch("never-written");
     let out_s = out.display().to_string();
-    let o = ocp(&["build", "cli/tests/robots/../../../models/no_such.ocp", "--out", &out_s]);
+    let o = ocp(&["build", "tests/fixtures/robots/../../../models/no_such.ocp", "--out", &out_s]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no_such.ocp"), "{}", stderr(&o));
     let o = ocp(&["build", "models/nlink_planar.ocp", "--const", "n", "--out", &out_s]);

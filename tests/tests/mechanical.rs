@@ -132,8 +132,8 @@ fn nlink_planar_with_n_overridden_matches_other_references() {
     }
 }
 
-/// The other planar references and the pendulum, through copies of the robot files under
-/// `cli/tests/robots/`, on all 20 states.
+/// The other planar references and the pendulum, through the shared robot fixtures in
+/// `tests/fixtures/robots/`, on all 20 states.
 #[test]
 fn other_planar_chains_and_pendulum_match_references() {
     let some = all(20);
@@ -149,7 +149,7 @@ fn other_planar_chains_and_pendulum_match_references() {
         "planar6_gplane",
         "planar7_gperp",
     ] {
-        check_against_reference(&format!("cli/tests/robots/{name}.ocp"), name, &some);
+        check_against_reference(&format!("tests/fixtures/robots/{name}.ocp"), name, &some);
     }
 }
 

@@ -10,7 +10,7 @@ mod common;
 use common::{ocp, reference, stderr, stdout};
 use serde_json::Value;
 
-const CONTINUUM: &str = "dsl/tests/robots/continuum_adaptive.ocp";
+const CONTINUUM: &str = "tests/fixtures/robots/continuum_adaptive.ocp";
 
 fn numbers(v: &Value) -> Vec<f64> {
     v.as_array().unwrap_or_else(|| panic!("not an array: {v}")).iter().map(|x| x.as_f64().expect("number")).collect()
@@ -136,7 +136,7 @@ fn continuum_regressor_matches_reference_columns() {
 fn dh_chain_regressor_is_linear_and_has_mass_columns() {
     let v = eval_json(&[
         "eval",
-        "dsl/tests/robots/planar2_adaptive.ocp",
+        "tests/fixtures/robots/planar2_adaptive.ocp",
         "--q",
         "0.3,-0.7",
         "--qd",
@@ -164,7 +164,7 @@ fn dh_chain_regressor_is_linear_and_has_mass_columns() {
 fn frozen_parameter_inside_the_kinematics() {
     let args = [
         "eval",
-        "dsl/tests/robots/planar2_adaptive_offset.ocp",
+        "tests/fixtures/robots/planar2_adaptive_offset.ocp",
         "--q",
         "0.3,-0.2",
         "--regressor",
@@ -214,7 +214,7 @@ fn regressor_errors_exit_1() {
         a
     };
     // No adaptive parameter.
-    let err = fails(&with("dsl/tests/robots/continuum_single.ocp", &point));
+    let err = fails(&with("tests/fixtures/robots/continuum_single.ocp", &point));
     assert!(err.contains("has no `adaptive` parameter"), "{err}");
     // A free-form model.
     let err = fails(&["eval", "models/pendulum.ocp", "--x", "0.1,0", "--regressor", "--qd-ref", "1", "--qdd-ref", "1"]);

@@ -1,10 +1,11 @@
-//! Helpers of the rigid-chain tests (`tests/rigid_*.rs`): the robots of `tests/robots/` with
-//! their equations of motion compiled to Tapes, the Pinocchio references in `shared/refs/*.json`,
-//! small dense linear algebra, a deterministic random generator, and an independent numeric
-//! path written from the JSON descriptions (not from the `.ocp` files): forward kinematics by
-//! 4×4 products of elementary DH transforms, M from geometric Jacobians
-//! (Σ m Jᵥᵀ Jᵥ + J_ωᵀ R I Rᵀ J_ω), g = −Σ m Jᵥᵀ gravity, C q̇ = Ṁ q̇ − ½ ∇_q(q̇ᵀ M q̇) by central
-//! differences, and the potential energy from the centres of mass.
+//! Helpers of the rigid-chain tests (`tests/rigid_*.rs`): the robots of the workspace's shared
+//! fixtures (`tests/fixtures/robots/`) with their equations of motion compiled to Tapes, the
+//! Pinocchio references in `shared/refs/*.json`, small dense linear algebra, a deterministic
+//! random generator, and an independent numeric path written from the JSON descriptions (not
+//! from the `.ocp` files): forward kinematics by 4×4 products of elementary DH transforms, M from
+//! geometric Jacobians (Σ m Jᵥᵀ Jᵥ + J_ωᵀ R I Rᵀ J_ω), g = −Σ m Jᵥᵀ gravity,
+//! C q̇ = Ṁ q̇ − ½ ∇_q(q̇ᵀ M q̇) by central differences, and the potential energy from the
+//! centres of mass.
 //!
 //! The reference files live outside the workspace, in `../shared/refs` (override with
 //! `OCP_REFS_DIR`); the tests fail, with that path in the message, when they are missing.
@@ -38,7 +39,7 @@ pub fn reference(file: &str) -> Value {
 }
 
 pub fn robot_source(name: &str) -> String {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/robots").join(format!("{name}.ocp"));
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/robots").join(format!("{name}.ocp"));
     std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
